@@ -1,0 +1,70 @@
+"""Discrete LTI blocks discretized with scipy at the control rate."""
+import numpy as np
+from scipy import signal
+
+from ..errors import ConfigurationError
+
+
+class DiscreteLTI:
+    """SISO discrete state-space block ``x+ = A x + B u, y = C x + D u``.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Continuous-time transfer function coefficients, descending powers of s.
+    dt : float
+        Sample time [s].
+    method : str
+        scipy ``cont2discrete`` method ("bilinear" = Tustin, "zoh", ...).
+    name : str
+        For messages.
+    """
+
+    def __init__(self, num, den, dt, method="bilinear", name="filter"):
+        num = np.atleast_1d(np.asarray(num, float))
+        den = np.atleast_1d(np.asarray(den, float))
+        num = np.trim_zeros(num, "f") if np.any(num) else np.array([0.0])
+        den = np.trim_zeros(den, "f")
+        if den.size == 0 or not np.all(np.isfinite(den)) or not np.all(np.isfinite(num)):
+            raise ConfigurationError(f"{name}: transfer function coefficients must be finite and the "
+                                     "denominator non-zero")
+        if num.size > den.size:
+            raise ConfigurationError(f"{name}: transfer function is improper "
+                                     f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})")
+        if dt <= 0:
+            raise ConfigurationError(f"{name}: sample time must be > 0, got {dt}")
+        A, B, C, D = signal.tf2ss(num, den)
+        Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), dt, method=method)
+        self.A = np.asarray(Ad)
+        self.B = np.asarray(Bd).ravel()
+        self.C = np.asarray(Cd).ravel()
+        self.D = float(np.asarray(Dd).ravel()[0]) if np.size(Dd) else 0.0
+        self.n = self.A.shape[0]
+        if self.n and np.max(np.abs(np.linalg.eigvals(self.A))) >= 1.0 + 1e-12:
+            raise ConfigurationError(f"{name}: the filter is unstable (pole outside the unit circle)")
+        self.x = np.zeros(self.n)
+
+    def reset(self, u0=0.0):
+        """Set the state to the steady state for a constant input ``u0``."""
+        if self.n:
+            self.x = np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
+
+    def step(self, u):
+        """Output for input ``u`` at this sample, then advance the state."""
+        if self.n == 0:
+            return self.D * u
+        x = self.x
+        y = float(self.C @ x) + self.D * u
+        self.x = self.A @ x + self.B * u
+        return y
+
+    def dc_gain(self):
+        if self.n == 0:
+            return self.D
+        return float(self.C @ np.linalg.solve(np.eye(self.n) - self.A, self.B) + self.D)
+
+    def get_state(self):
+        return self.x.tolist()
+
+    def set_state(self, s):
+        self.x = np.asarray(s, float).reshape(self.n).copy()

@@ -1,0 +1,4 @@
+"""Design-time tools (python-control, scipy): analytic models, coupling analysis, controller design.
+
+Not bundled into FMUs.
+"""

@@ -1,0 +1,53 @@
+"""The one exception hierarchy of shakefmu.
+
+Every error a user can cause (bad file, bad parameter, bad connection, a run that fails) is a
+:class:`ShakefmuError`; the CLI turns it into a one-line message and a non-zero exit code.  The
+classes also derive from the matching built-in so callers may catch ``ValueError`` as usual.
+
+This module has no dependencies: it is bundled into every FMU.
+"""
+
+
+class ShakefmuError(Exception):
+    """Base class of every error raised by shakefmu."""
+
+
+class ConfigurationError(ShakefmuError, ValueError):
+    """A parameter is missing, non-finite or non-physical (e.g. a mass <= 0)."""
+
+
+class RecordError(ShakefmuError, ValueError):
+    """A ground-motion record file is unreadable, corrupt or inconsistent."""
+
+
+class SpecError(ShakefmuError, ValueError):
+    """A system specification (SSD/SSV) is malformed or inconsistent."""
+
+
+class ConnectionCheckError(SpecError):
+    """A connection joins variables that do not fit (causality, type or unit)."""
+
+
+class FMUError(ShakefmuError, RuntimeError):
+    """An FMU could not be loaded, built or validated."""
+
+
+class SimulationError(ShakefmuError, RuntimeError):
+    """A co-simulation run failed (an FMU error, divergence, a stroke limit hit hard).
+
+    Attributes
+    ----------
+    component : str or None
+        Name of the component that failed.
+    time : float or None
+        Simulation time of the failure [s].
+    """
+
+    def __init__(self, message, component=None, time=None):
+        super().__init__(message)
+        self.component = component
+        self.time = time
+
+
+class LimitError(ConfigurationError):
+    """A reference motion exceeds the table's stroke, velocity or force limits."""

@@ -1,0 +1,1 @@
+"""What every FMU adapter shares: the variable table, the slave base class (bundled), the build."""

@@ -1,0 +1,267 @@
+"""Build the shakefmu FMUs with pythonfmu, post-process their modelDescription, and validate them.
+
+Bundling: the FMU's ``resources/`` holds a copy of the numpy/scipy-only parts of shakefmu under a
+versioned name, ``sfmu_<version>_<hash>``, and the adapter module as ``<adapter>_<hash>``; the
+adapter's ``shakefmu.`` imports are renamed to the bundle. A host that has imported an installed
+``shakefmu`` (or an FMU of another version) therefore never shadows an FMU's code, and two FMUs of
+the same build share one bundle.
+
+pythonfmu writes no units, no ``InitialUnknowns`` and no output dependencies; the modelDescription's
+``ModelVariables`` and ``ModelStructure`` are rewritten from the adapter's variable table (with the
+value references pythonfmu assigned, checked name by name), so ``fmpy validate`` reports 0 problems
+and every output declares its true dependencies.
+"""
+import hashlib
+import importlib
+import logging
+import os
+import re
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .. import __version__
+from ..errors import FMUError
+from ..fmus import ADAPTERS
+from .units import base_unit
+
+log = logging.getLogger(__name__)
+
+PKG = Path(__file__).resolve().parents[1]
+#: the parts of shakefmu an FMU carries (numpy/scipy only)
+BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py"]
+RECORDS = PKG / "data" / "records"
+
+
+def _bundle_files():
+    files = []
+    for entry in BUNDLED:
+        p = PKG / entry
+        files += sorted(p.rglob("*.py")) if p.is_dir() else [p]
+    return files
+
+
+def bundle_hash():
+    """Hash of the bundled sources and adapters (changes whenever FMU code changes)."""
+    h = hashlib.sha256(__version__.encode())
+    for f in _bundle_files() + sorted((PKG / "fmus").glob("*.py")):
+        h.update(str(f.relative_to(PKG)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:10]
+
+
+def bundle_name():
+    return "sfmu_" + __version__.replace(".", "_") + "_" + bundle_hash()
+
+
+def _write_bundle(dest):
+    dest.mkdir(parents=True)
+    (dest / "__init__.py").write_text('"""shakefmu runtime bundled into an FMU (numpy/scipy only)."""\n'
+                                      f'__version__ = "{__version__}"\n')
+    for f in _bundle_files():
+        rel = f.relative_to(PKG)
+        out = dest / rel
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, out)
+    for d in {p.parent for p in dest.rglob("*.py")}:
+        init = d / "__init__.py"
+        if not init.exists():
+            init.write_text("")
+
+
+def adapter_class(model_name):
+    """The adapter class of an FMU, imported from the installed package (for tables and docs)."""
+    if model_name not in ADAPTERS:
+        raise FMUError(f"unknown FMU {model_name!r}; shakefmu builds {', '.join(ADAPTERS)}")
+    mod = importlib.import_module(f"shakefmu.fmus.{ADAPTERS[model_name]}")
+    return getattr(mod, model_name)
+
+
+def _fmt(value, typ):
+    if typ == "Boolean":
+        return "true" if value else "false"
+    if typ == "Real":
+        return repr(float(value))
+    return str(value)
+
+
+def rewrite_model_description(xml_bytes, table, default_experiment=None, description=None,
+                              version=None):
+    """Return the post-processed modelDescription for a variable ``table``."""
+    root = ET.fromstring(xml_bytes)
+    mv = root.find("ModelVariables")
+    old = mv.findall("ScalarVariable")
+    if [sv.get("name") for sv in old] != [v.name for v in table]:
+        raise FMUError("pythonfmu's variable list does not match the adapter's variable table")
+    vrs = [sv.get("valueReference") for sv in old]
+    for sv in old:
+        mv.remove(sv)
+    index = {}
+    for i, (v, vr) in enumerate(zip(table, vrs), start=1):
+        index[v.name] = i
+        attrs = {"name": v.name, "valueReference": vr, "causality": v.causality,
+                 "variability": v.fmi_variability}
+        if v.description:
+            attrs["description"] = v.description
+        if v.causality in ("output", "calculatedParameter"):
+            attrs["initial"] = "calculated"
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        tattrs = {}
+        if v.type == "Real" and v.unit:
+            tattrs["unit"] = v.unit
+        if v.start is not None and v.causality in ("parameter", "input"):
+            tattrs["start"] = _fmt(v.start, v.type)
+        ET.SubElement(sv, v.type, tattrs)
+    for v in table:
+        if v.type == "Real" and v.unit:
+            base_unit(v.unit)  # raises for a unit we cannot declare
+    # UnitDefinitions go before ModelVariables (after CoSimulation / LogCategories per the schema)
+    for tag in ("UnitDefinitions", "ModelStructure", "DefaultExperiment"):
+        e = root.find(tag)
+        if e is not None:
+            root.remove(e)
+    units = sorted({v.unit for v in table if v.type == "Real" and v.unit})
+    ud = ET.Element("UnitDefinitions")
+    for u in units:
+        ue = ET.SubElement(ud, "Unit", {"name": u})
+        exps = base_unit(u)
+        ET.SubElement(ue, "BaseUnit", {k: str(e) for k, e in exps.items()})
+    children = list(root)
+    pos = children.index(mv)
+    # schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment,
+    # VendorAnnotations, ModelVariables, ModelStructure
+    cs_pos = [i for i, c in enumerate(children) if c.tag == "CoSimulation"][0]
+    root.insert(cs_pos + 1, ud)
+    if default_experiment is not None:
+        de = ET.Element("DefaultExperiment", {k: repr(float(x)) for k, x in default_experiment.items()})
+        root.insert(list(root).index(mv), de)
+    ms = ET.SubElement(root, "ModelStructure")
+    inputs = {v.name for v in table if v.causality == "input"}
+    outs = [v for v in table if v.causality == "output"]
+    if outs:
+        oe = ET.SubElement(ms, "Outputs")
+        for v in outs:
+            bad = set(v.depends) - inputs
+            if bad:
+                raise FMUError(f"output {v.name} depends on unknown input(s) {sorted(bad)}")
+            deps = " ".join(str(index[d]) for d in v.depends)
+            ET.SubElement(oe, "Unknown", {"index": str(index[v.name]), "dependencies": deps,
+                                          "dependenciesKind": " ".join("dependent" for _ in v.depends)})
+    initial = [v for v in table if v.causality in ("output", "calculatedParameter")]
+    if initial:
+        ie = ET.SubElement(ms, "InitialUnknowns")
+        for v in initial:
+            ET.SubElement(ie, "Unknown", {"index": str(index[v.name])})
+    if description:
+        root.set("description", description)
+    if version:
+        root.set("version", version)
+    root.set("generationTool", f"shakefmu {__version__} (pythonfmu)")
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def _rewrite_zip(path, md_bytes):
+    tmp = path.with_suffix(".tmp")
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = md_bytes if item.filename == "modelDescription.xml" else zin.read(item.filename)
+            zout.writestr(item.filename, data)
+    os.replace(tmp, path)
+
+
+def validate_fmu(path):
+    """fmpy's validation problems of an FMU (empty list = valid)."""
+    from fmpy.validation import validate_fmu as _v
+    return _v(str(path))
+
+
+def build_fmu(model_name, dest_dir):
+    """Build one FMU into ``dest_dir``; return its path.
+
+    Raises
+    ------
+    FMUError
+        If pythonfmu fails or the result does not validate.
+    """
+    from pythonfmu.builder import FmuBuilder
+
+    cls = adapter_class(model_name)
+    module = ADAPTERS[model_name]
+    tag = bundle_hash()
+    bundle = bundle_name()
+    dest_dir = Path(dest_dir)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="shakefmu_build_") as td:
+        td = Path(td)
+        src = (PKG / "fmus" / f"{module}.py").read_text()
+        src = re.sub(r"^(\s*)from shakefmu\.", rf"\1from {bundle}.", src, flags=re.M)
+        src = re.sub(r"^(\s*)import shakefmu\.", rf"\1import {bundle}.", src, flags=re.M)
+        if "shakefmu." in re.sub(r"#.*", "", src).replace('"""', ""):
+            pass  # docstrings may mention shakefmu; only imports are rewritten
+        script = td / f"{module}_{tag}.py"
+        script.write_text(src)
+        _write_bundle(td / bundle)
+        project = [td / bundle]
+        if model_name == "GroundMotion":
+            rec = td / "records"
+            rec.mkdir()
+            for f in RECORDS.iterdir():
+                shutil.copy2(f, rec / f.name)
+            project.append(rec)
+        out = td / "out"
+        try:
+            built = FmuBuilder.build_FMU(script, dest=out, project_files=project,
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        except Exception as e:
+            raise FMUError(f"pythonfmu failed to build {model_name}: {e}") from e
+        finally:
+            for name in [m for m in list(__import__("sys").modules) if m.startswith((bundle, f"{module}_{tag}"))]:
+                __import__("sys").modules.pop(name, None)
+        built = Path(built)
+        with zipfile.ZipFile(built) as z:
+            md = z.read("modelDescription.xml")
+        de = cls.default_experiment
+        md = rewrite_model_description(
+            md, list(cls.VARIABLES),
+            default_experiment={"startTime": de.start_time, "stopTime": de.stop_time, "stepSize": de.step_size},
+            description=cls.description, version=f"{__version__}+{tag}")
+        _rewrite_zip(built, md)
+        target = dest_dir / f"{model_name}.fmu"
+        shutil.move(str(built), target)
+    problems = validate_fmu(target)
+    if problems:
+        raise FMUError(f"{target.name} fails validation:\n  " + "\n  ".join(problems))
+    log.info("built %s (bundle %s)", target, bundle)
+    return target
+
+
+def build_all(dest_dir, names=None):
+    """Build every shakefmu FMU (or ``names``) into ``dest_dir``; return their paths."""
+    return [build_fmu(n, dest_dir) for n in (names or ADAPTERS)]
+
+
+def built_tag(path):
+    """The bundle hash an FMU was built from ("" if it is not a shakefmu FMU)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except (OSError, zipfile.BadZipFile, KeyError, ET.ParseError):
+        return ""
+    v = root.get("version") or ""
+    return v.split("+", 1)[1] if "+" in v else ""
+
+
+def ensure_built(path):
+    """Build a shakefmu FMU at ``path`` if it is missing or stale; return True if it was built."""
+    path = Path(path)
+    name = path.stem
+    if name not in ADAPTERS:
+        return False
+    if path.is_file() and built_tag(path) == bundle_hash():
+        return False
+    log.info("building %s (%s)", path.name, "stale" if path.is_file() else "missing")
+    build_fmu(name, path.parent)
+    return True

@@ -1,0 +1,210 @@
+"""Runtime shared by every shakefmu FMU adapter (bundled into each FMU; needs pythonfmu + numpy).
+
+One variable table per component (:class:`Var`) drives ``register_variable``, the units, start
+values and dependencies of the modelDescription (post-processed by :mod:`shakefmu.fmi.build`), the
+SSD connectors and the docs.
+
+Error policy: a bad parameter or a failed step is logged through the FMU logger with a message that
+names the component, parameter or time. pythonfmu 0.7 maps a Python exception to ``fmi2Fatal`` and
+``do_step() -> False`` to ``fmi2Discard``; it offers no way to return ``fmi2Error`` from Python, so
+parameter errors surface as ``fmi2Fatal`` (after the message) and step failures as ``fmi2Discard``.
+No exception ever escapes into the host.
+"""
+from dataclasses import dataclass
+import math
+
+from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
+from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
+
+from ..errors import ShakefmuError
+
+_CAUS = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+         "output": Fmi2Causality.output, "calculatedParameter": Fmi2Causality.calculatedParameter,
+         "local": Fmi2Causality.local}
+_VARI = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+         "continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
+         "constant": Fmi2Variability.constant}
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+
+
+@dataclass(frozen=True)
+class Var:
+    """One row of a component's variable table.
+
+    Attributes
+    ----------
+    name : FMI variable name (paper notation where one exists)
+    causality : "parameter", "calculatedParameter", "input" or "output"
+    unit : SI unit string ("" for dimensionless or non-Real)
+    description : one line
+    start : start value (parameters and inputs); ``None`` for calculated values
+    type : "Real", "Integer", "Boolean" or "String"
+    depends : for outputs, the inputs it depends on directly within a step (``()`` = none)
+    attr : Python attribute holding the value (default: ``name``); ``"list[i]"`` for array elements
+    variability : overrides the default (fixed parameters, continuous Real signals)
+    """
+
+    name: str
+    causality: str
+    unit: str = ""
+    description: str = ""
+    start: object = None
+    type: str = "Real"
+    depends: tuple = ()
+    attr: str = None
+    variability: str = None
+
+    @property
+    def fmi_variability(self):
+        if self.variability:
+            return self.variability
+        if self.causality in ("parameter", "calculatedParameter"):
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
+
+def array(name, n, causality, unit, description, start, attr=None, type="Real"):
+    """Rows ``name[1]..name[n]`` backed by the list attribute ``attr`` (default ``name``)."""
+    attr = attr or name
+    starts = start if isinstance(start, (list, tuple)) else [start] * n
+    return [Var(f"{name}[{i + 1}]", causality, unit, f"{description} ({i + 1})", starts[i], type,
+                attr=f"{attr}[{i}]") for i in range(n)]
+
+
+class ShakeSlave(Fmi2Slave):
+    """Base class of the shakefmu adapters.
+
+    Subclasses define ``VARIABLES`` (list of :class:`Var`), :meth:`setup` (build the model from the
+    parameters, raising :class:`~shakefmu.errors.ShakefmuError` on bad values), :meth:`step`, and
+    :meth:`get_model_state` / :meth:`set_model_state` covering every internal state.
+    """
+
+    VARIABLES = []
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._ready = False
+        self._warned = set()
+        for v in self.VARIABLES:
+            if v.attr and "[" in v.attr:
+                base, idx = v.attr[:-1].split("[")
+                if not hasattr(self, base):
+                    setattr(self, base, [])
+                lst = getattr(self, base)
+                while len(lst) <= int(idx):
+                    lst.append(None)
+                lst[int(idx)] = v.start
+            elif not hasattr(type(self), v.attr or v.name):
+                default = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[v.type]
+                setattr(self, v.attr or v.name, default if v.start is None else v.start)
+        for v in self.VARIABLES:
+            self._register(v)
+
+    def _register(self, v):
+        getter, setter = self._accessors(v)
+        kw = dict(causality=_CAUS[v.causality], variability=_VARI[v.fmi_variability],
+                  description=v.description or None, getter=getter, setter=setter)
+        if v.start is not None:
+            kw["start"] = v.start
+        self.register_variable(_TYPES[v.type](v.name, **kw), nested=False)
+
+    def _accessors(self, v):
+        attr = v.attr or v.name
+        if "[" in attr:
+            base, idx = attr[:-1].split("[")
+            i = int(idx)
+            lst = getattr(self, base)
+
+            def get():
+                return lst[i]
+
+            def put(value):
+                lst[i] = value
+            return get, (put if v.causality in ("parameter", "input") else None)
+
+        def get():
+            return getattr(self, attr)
+
+        def put(value):
+            setattr(self, attr, value)
+        return get, (put if v.causality in ("parameter", "input") else None)
+
+    # -- to be provided by the adapters ----------------------------------------------------------
+    def setup(self):
+        """Build the model from the parameters (called when initialization mode is left)."""
+        raise NotImplementedError
+
+    def step(self, t, h):
+        raise NotImplementedError
+
+    def get_model_state(self):
+        return {}
+
+    def set_model_state(self, s):
+        pass
+
+    def is_finite(self):
+        return True
+
+    # -- FMI ---------------------------------------------------------------------------------------
+    def error(self, msg):
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+
+    def warn_once(self, key, msg):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning)
+
+    def exit_initialization_mode(self):
+        try:
+            self.setup()
+        except ShakefmuError as e:
+            self.error(str(e))
+            raise
+        except Exception as e:  # never a bare traceback: say what failed
+            self.error(f"initialization failed: {type(e).__name__}: {e}")
+            raise
+        self._ready = True
+
+    def do_step(self, current_time, step_size):
+        if not self._ready:
+            self.error("do_step called before initialization finished")
+            return False
+        if not (step_size > 0.0) or not math.isfinite(step_size):
+            self.error(f"communication step size must be > 0, got {step_size} at t={current_time}")
+            return False
+        try:
+            self.step(current_time, step_size)
+        except ShakefmuError as e:
+            self.error(f"t={current_time:.6g} s: {e}")
+            return False
+        except Exception as e:
+            self.error(f"t={current_time:.6g} s: step failed: {type(e).__name__}: {e}")
+            return False
+        if not self.is_finite():
+            self.error(f"state became non-finite at t={current_time + step_size:.6g} s")
+            return False
+        return True
+
+    def _get_fmu_state(self):
+        values = {}
+        for v in self.VARIABLES:
+            if v.causality in ("parameter", "input"):
+                values[v.name] = self.vars_by_name_get(v)
+        return {"values": values, "ready": self._ready, "warned": sorted(self._warned),
+                "model": self.get_model_state() if self._ready else None}
+
+    def vars_by_name_get(self, v):
+        g, _ = self._accessors(v)
+        return g()
+
+    def _set_fmu_state(self, state):
+        for v in self.VARIABLES:
+            if v.name in state["values"]:
+                self._accessors(v)[1](state["values"][v.name])
+        self._warned = set(state["warned"])
+        if state["ready"]:
+            if not self._ready:
+                self.setup()
+                self._ready = True
+            self.set_model_state(state["model"])

@@ -1,0 +1,102 @@
+"""GroundMotion FMU: plays a ground-motion record or a test signal as a reference triple."""
+import os
+
+from pythonfmu import DefaultExperiment
+
+from shakefmu.errors import ConfigurationError
+from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.signals import test_signals
+from shakefmu.signals.at2 import G, read_at2
+from shakefmu.signals.reference import TableLimits, make_reference
+
+_L = TableLimits()
+SIGNALS = {0: "record", 1: "band-limited random", 2: "sine", 3: "sweep"}
+
+
+class GroundMotion(ShakeSlave):
+    """Reference source: AT2 record or test signal, baseline-corrected and scaled to the table."""
+
+    author = "shakefmu"
+    description = "Reference acceleration, velocity and displacement from a record or test signal"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=5e-4)
+
+    VARIABLES = [
+        Var("record", "parameter", "", "AT2 file path, or the name of a record bundled in the FMU",
+            "kobe_1995_RSN1106_KJM000.AT2", "String"),
+        Var("signal", "parameter", "", "0 record, 1 band-limited random, 2 sine, 3 sweep", 0, "Integer"),
+        Var("scale", "parameter", "1", "amplitude factor applied to the record", 1.0),
+        Var("auto_scale", "parameter", "", "scale down to the table limits (else refuse)", True, "Boolean"),
+        Var("f_hp", "parameter", "Hz", "baseline-correction high-pass corner", 0.1),
+        Var("f_lp", "parameter", "Hz", "band-limit low-pass corner", 50.0),
+        Var("fs", "parameter", "Hz", "internal sample rate of the reference", 2000.0),
+        Var("pre", "parameter", "s", "rest before the motion", 1.0),
+        Var("post", "parameter", "s", "rest after the motion", 2.0),
+        Var("amplitude", "parameter", "m/s2", "test-signal amplitude (RMS for random)", 1.0),
+        Var("freq", "parameter", "Hz", "sine frequency", 5.0),
+        Var("f0", "parameter", "Hz", "random/sweep lower frequency", 0.5),
+        Var("f1", "parameter", "Hz", "random/sweep upper frequency", 30.0),
+        Var("length", "parameter", "s", "test-signal length", 10.0),
+        Var("seed", "parameter", "", "random-signal seed", 1, "Integer"),
+        Var("stroke_limit", "parameter", "m", "peak displacement allowed", _L.stroke),
+        Var("vel_limit", "parameter", "m/s", "peak velocity allowed", _L.velocity),
+        Var("acc_limit", "parameter", "m/s2", "peak acceleration allowed", _L.acceleration),
+        Var("a_ref", "output", "m/s2", "reference table acceleration", attr="o_a"),
+        Var("v_ref", "output", "m/s", "reference table velocity", attr="o_v"),
+        Var("d_ref", "output", "m", "reference table displacement", attr="o_d"),
+        Var("factor", "calculatedParameter", "1", "total amplitude factor applied", attr="o_factor"),
+        Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur"),
+    ]
+
+    def _record_path(self):
+        rec = str(self.record)
+        if os.path.isfile(rec):
+            return rec
+        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
+        if os.path.isfile(bundled):
+            return bundled
+        raise ConfigurationError(f"GroundMotion: record file not found: {rec!r} (neither a path nor a "
+                                 "record bundled in the FMU)")
+
+    def setup(self):
+        sig = int(self.signal)
+        if sig not in SIGNALS:
+            raise ConfigurationError(f"GroundMotion: parameter 'signal' must be one of {sorted(SIGNALS)}, got {sig}")
+        lim = TableLimits(self.stroke_limit, self.vel_limit, self.acc_limit).validate()
+        common = dict(fs=self.fs, f_hp=self.f_hp, f_lp=self.f_lp, pre=self.pre, post=self.post,
+                      scale=self.scale, limits=lim, auto_scale=bool(self.auto_scale))
+        if sig == 0:
+            rec = read_at2(self._record_path())
+            self.ref = make_reference(rec.acc, rec.dt, name=rec.name, **common)
+            src = rec.name
+        else:
+            fs = float(self.fs)
+            if sig == 1:
+                acc = test_signals.band_limited_random(self.length, fs, self.f0, self.f1, self.amplitude, self.seed)
+            elif sig == 2:
+                acc = test_signals.sine(self.length, fs, self.freq, self.amplitude)
+            else:
+                acc = test_signals.sweep(self.length, fs, self.f0, self.f1, self.amplitude)
+            self.ref = make_reference(acc, 1.0 / fs, name=SIGNALS[sig], **common)
+            src = SIGNALS[sig]
+        if self.ref.limited_by:
+            self.log(f"{self.instance_name}: {src} scaled by {self.ref.limit_factor:.4f} to fit the table's "
+                     f"{self.ref.limited_by} limit (total factor {self.ref.factor:.4f})")
+        self.t = 0.0
+
+    def _val(self, i):
+        return self.ref.at(self.t)[i] if self._ready else 0.0
+
+    o_a = property(lambda self: self._val(0))
+    o_v = property(lambda self: self._val(1))
+    o_d = property(lambda self: self._val(2))
+    o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
+    o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
+
+    def step(self, t, h):
+        self.t = t + h
+
+    def get_model_state(self):
+        return {"t": self.t}
+
+    def set_model_state(self, s):
+        self.t = float(s["t"])

@@ -1,0 +1,98 @@
+"""HydraulicActuator FMU: servo valve + double-acting actuator (shakefmu.models.hydraulics)."""
+from dataclasses import fields
+
+from pythonfmu import DefaultExperiment
+
+from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.models.hydraulics import ActuatorParams, HydraulicActuator as Model
+
+_D = ActuatorParams()
+_PARAMS = [
+    ("A", "m2", "piston area"),
+    ("stroke", "m", "total stroke (end stop to end stop)"),
+    ("dead_length", "m", "oil column left in a chamber at the end of stroke"),
+    ("beta", "Pa", "effective bulk modulus of the oil"),
+    ("Ps", "Pa", "supply pressure"),
+    ("Pr", "Pa", "return pressure"),
+    ("Cl", "m3/(s.Pa)", "internal leakage coefficient"),
+    ("Q_rated", "m3/s", "rated valve flow at dp_rated and u_max"),
+    ("dp_rated", "Pa", "total valve pressure drop at rated flow"),
+    ("u_max", "V", "valve command saturation"),
+    ("tau", "s", "first-order valve time constant (Nakata eq. 1)"),
+    ("f_v", "Hz", "second-order valve natural frequency (ADC eq. 5)"),
+    ("zeta_v", "1", "second-order valve damping ratio"),
+    ("h_max", "s", "largest internal integration step"),
+]
+
+
+class HydraulicActuator(ShakeSlave):
+    """Servo-valve controlled hydraulic actuator (linear Nakata model or nonlinear orifice model)."""
+
+    author = "shakefmu"
+    description = "Servo valve + double-acting hydraulic actuator; force out, piston motion in"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
+
+    VARIABLES = (
+        [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
+        + [Var("valve_order", "parameter", "", "servo valve model order (1 or 2)", _D.valve_order, "Integer"),
+           Var("linear", "parameter", "", "linear flow and constant volumes (Nakata eqs. 1-2)", _D.linear, "Boolean"),
+           Var("u", "input", "V", "valve command", 0.0),
+           Var("xa", "input", "m", "actuator (piston) displacement", 0.0),
+           Var("va", "input", "m/s", "actuator (piston) velocity", 0.0),
+           Var("Fa", "output", "N", "hydraulic force on the rod", attr="Fa_out"),
+           Var("pL", "output", "Pa", "load pressure p1 - p2", attr="pL_out"),
+           Var("p1", "output", "Pa", "chamber 1 pressure", attr="p1_out"),
+           Var("p2", "output", "Pa", "chamber 2 pressure", attr="p2_out"),
+           Var("xv", "output", "V", "valve spool position (volts equivalent)", attr="xv_out"),
+           Var("kv", "calculatedParameter", "m3/(s.V)", "valve flow gain at zero load", attr="kv_out")]
+    )
+
+    def setup(self):
+        vals = {f.name: getattr(self, f.name) for f in fields(ActuatorParams)}
+        vals["valve_order"] = int(vals["valve_order"])
+        vals["linear"] = bool(vals["linear"])
+        self.model = Model(ActuatorParams(**vals))
+
+    # outputs read the model state, so they are valid right after initialization
+    @property
+    def Fa_out(self):
+        return self.model.force if self._ready else 0.0
+
+    @property
+    def pL_out(self):
+        return self.model.load_pressure if self._ready else 0.0
+
+    @property
+    def p1_out(self):
+        return self.model.p1 if self._ready else 0.0
+
+    @property
+    def p2_out(self):
+        return self.model.p2 if self._ready else 0.0
+
+    @property
+    def xv_out(self):
+        return self.model.xv if self._ready else 0.0
+
+    @property
+    def kv_out(self):
+        return ActuatorParams(**{f.name: getattr(self, f.name) for f in fields(ActuatorParams)}).kv
+
+    def step(self, t, h):
+        m = self.model
+        if abs(self.xa) > 0.5 * m.p.stroke:
+            self.warn_once("stroke", f"t={t:.4f} s: actuator displacement {self.xa:.4f} m is beyond the "
+                                     f"stroke end (+-{0.5 * m.p.stroke:.4f} m)")
+        m.step(h, self.u, self.xa, self.va)
+        if m.cavitation:
+            self.warn_once("cavitation", f"t={t:.4f} s: chamber pressure reached zero (cavitation); "
+                                         "pressure clamped")
+
+    def get_model_state(self):
+        return self.model.get_state()
+
+    def set_model_state(self, s):
+        self.model.set_state(s)
+
+    def is_finite(self):
+        return self.model.is_finite()

@@ -1,0 +1,106 @@
+"""UniaxialPlatform FMU: table on guides + base support + end stops + sensors."""
+from dataclasses import fields
+
+from pythonfmu import DefaultExperiment
+
+from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.models.sensors import Sensor
+from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
+
+_D = UniaxialParams()
+_PARAMS = [
+    ("mt", "kg", "table + piston rod mass"),
+    ("ct", "N.s/m", "guide viscous damping"),
+    ("Fc", "N", "guide Coulomb friction"),
+    ("v_eps", "m/s", "velocity that smooths the Coulomb friction"),
+    ("mb", "kg", "base support (reaction) mass"),
+    ("kb", "N/m", "base support stiffness"),
+    ("cb", "N.s/m", "base support damping"),
+    ("stroke", "m", "total actuator stroke; end stops at +-stroke/2"),
+    ("k_stop", "N/m", "end-stop contact stiffness"),
+    ("c_stop", "N.s/m", "end-stop contact damping"),
+    ("h_max", "s", "largest internal integration step"),
+]
+
+
+class UniaxialPlatform(ShakeSlave):
+    """Uniaxial shake table with a compliant base (Nakata 2010 eqs. 4-6) and noisy sensors."""
+
+    author = "shakefmu"
+    description = "Uniaxial table + base support; actuator force in, motion and measurements out"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
+
+    VARIABLES = (
+        [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
+        + [Var("noise_xa", "parameter", "m", "displacement sensor noise (RMS)", 2.0e-6),
+           Var("noise_at", "parameter", "m/s2", "accelerometer noise (RMS)", 0.01),
+           Var("res_xa", "parameter", "m", "displacement quantization step (0 = none)", 0.0),
+           Var("res_at", "parameter", "m/s2", "acceleration quantization step (0 = none)", 0.0),
+           Var("seed", "parameter", "", "noise seed", 1, "Integer"),
+           Var("Fa", "input", "N", "actuator force on the table", 0.0),
+           Var("Fs", "input", "N", "specimen base shear on the table", 0.0),
+           Var("xt", "output", "m", "table displacement", attr="o_xt"),
+           Var("vt", "output", "m/s", "table velocity", attr="o_vt"),
+           Var("at", "output", "m/s2", "table acceleration", depends=("Fa", "Fs"), attr="o_at"),
+           Var("xb", "output", "m", "base support displacement", attr="o_xb"),
+           Var("vb", "output", "m/s", "base support velocity", attr="o_vb"),
+           Var("xa", "output", "m", "actuator displacement xt - xb", attr="o_xa"),
+           Var("va", "output", "m/s", "actuator velocity vt - vb", attr="o_va"),
+           Var("xa_m", "output", "m", "measured actuator displacement (noise, quantization)", attr="o_xa_m"),
+           Var("at_m", "output", "m/s2", "measured table acceleration (noise, quantization)",
+               depends=("Fa", "Fs"), attr="o_at_m"),
+           Var("F_stop", "output", "N", "end-stop contact force on the table", attr="o_fstop")]
+    )
+
+    def setup(self):
+        vals = {f.name: getattr(self, f.name) for f in fields(UniaxialParams)}
+        self.model = Model(UniaxialParams(**vals))
+        self.s_xa = Sensor(self.noise_xa, self.res_xa, self.seed, "UniaxialPlatform displacement sensor")
+        self.s_at = Sensor(self.noise_at, self.res_at, int(self.seed) + 7919, "UniaxialPlatform accelerometer")
+        self.s_xa.sample()
+        self.s_at.sample()
+
+    def _m(self, name):
+        return getattr(self.model, name) if self._ready else 0.0
+
+    o_xt = property(lambda self: self._m("xt"))
+    o_vt = property(lambda self: self._m("vt"))
+    o_xb = property(lambda self: self._m("xb"))
+    o_vb = property(lambda self: self._m("vb"))
+    o_xa = property(lambda self: self._m("xa"))
+    o_va = property(lambda self: self._m("va"))
+    o_fstop = property(lambda self: self._m("stop_force"))
+
+    @property
+    def o_at(self):
+        return self.model.accelerations(self.Fa, self.Fs)[0] if self._ready else 0.0
+
+    @property
+    def o_xa_m(self):
+        return self.s_xa.read(self.model.xa) if self._ready else 0.0
+
+    @property
+    def o_at_m(self):
+        return self.s_at.read(self.o_at) if self._ready else 0.0
+
+    def step(self, t, h):
+        m = self.model
+        hits = m.stop_hits
+        m.step(h, self.Fa, self.Fs)
+        if m.stop_hits > hits:
+            self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many",
+                           f"t={t + h:.4f} s: end stop hit (actuator displacement {m.xa:.4f} m, "
+                           f"stroke +-{m.stop.half_stroke:.4f} m)")
+        self.s_xa.sample()
+        self.s_at.sample()
+
+    def get_model_state(self):
+        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "at": self.s_at.get_state()}
+
+    def set_model_state(self, s):
+        self.model.set_state(s["plant"])
+        self.s_xa.set_state(s["xa"])
+        self.s_at.set_state(s["at"])
+
+    def is_finite(self):
+        return self.model.is_finite()

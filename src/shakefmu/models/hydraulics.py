@@ -1,0 +1,308 @@
+r"""Servo-valve controlled, double-acting hydraulic actuator.
+
+Equations
+---------
+Servo valve, command :math:`u` [V] saturated at :math:`\pm u_{max}`, spool position :math:`x_v` in
+volts-equivalent (steady state :math:`x_v = u`):
+
+* first order (Nakata 2010, eq. 1):  :math:`\tau \dot x_v = u - x_v`
+* second order (ADC paper, eq. 5):   :math:`\ddot x_v = \omega_v^2 (u - x_v) - 2\xi_v\omega_v \dot x_v`
+
+Linear mode (Nakata eqs. 1-2, linearized about the centre): load pressure :math:`p_L`,
+
+.. math:: \frac{V_t}{4\beta_e}\dot p_L = k_v x_v - A\dot x_a - C_l p_L,\qquad F_a = A p_L
+
+with :math:`k_v = \frac{Q_r}{u_{max}}\sqrt{(P_s-P_r)/\Delta p_r}` and Nakata's
+:math:`k_e = C_l/A`, :math:`k_1 = V_t/(4\beta_e A)`.
+
+Nonlinear mode: two chambers with position-dependent volumes
+:math:`V_{1,2} = A(L/2 + l_0 \pm x_a)`, turbulent orifice flow through a critically lapped
+four-way valve (ADC eqs. 6-8),
+
+.. math::
+    Q_1 = K_q x_v \sqrt{P_s - p_1}\;(x_v\ge 0),\quad K_q x_v\sqrt{p_1-P_r}\;(x_v<0)
+
+and likewise for chamber 2, internal leakage :math:`C_l (p_1-p_2)`,
+:math:`\dot p_i = \beta_e/V_i\,(\pm Q_i \mp A\dot x_a \mp C_l(p_1-p_2))`, :math:`F_a = A(p_1-p_2)`.
+At the centre with :math:`p_1=p_2=(P_s+P_r)/2` it linearizes exactly to the linear mode.
+
+The stroke end stops are contact forces between rod and cylinder; they act on the bodies whose
+motion the platform integrates, so :class:`EndStop` is evaluated inside the platform models.
+"""
+from dataclasses import dataclass, fields
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._check import check_all, positive
+from ..errors import ConfigurationError
+
+
+@dataclass
+class ActuatorParams:
+    """Hydraulic actuator parameters (defaults: DESIGN.md section 5, JHU-like 27 kN actuator).
+
+    Attributes
+    ----------
+    A : piston area [m2]
+    stroke : total stroke, end stop to end stop [m]
+    dead_length : oil column length left in a chamber at the end of stroke [m]
+    beta : effective bulk modulus [Pa]
+    Ps, Pr : supply and return pressure [Pa]
+    Cl : internal leakage coefficient [m3/(s.Pa)]
+    Q_rated : rated valve flow [m3/s] at dp_rated total valve drop [Pa] and u_max [V]
+    valve_order : 1 (time constant tau [s]) or 2 (f_v [Hz], zeta_v [1])
+    linear : linear flow and constant volumes (Nakata's model) instead of the nonlinear model
+    h_max : largest internal integration step [s]
+    """
+
+    A: float = 1.31e-3
+    stroke: float = 0.152
+    dead_length: float = 0.035
+    beta: float = 0.7e9
+    Ps: float = 20.7e6
+    Pr: float = 0.35e6
+    Cl: float = 2.0e-12
+    Q_rated: float = 38.0 / 60000.0
+    dp_rated: float = 6.9e6
+    u_max: float = 10.0
+    valve_order: int = 1
+    tau: float = 0.01
+    f_v: float = 100.0
+    zeta_v: float = 0.7
+    linear: bool = False
+    h_max: float = 1.0e-4
+
+    def validate(self):
+        """Raise :class:`ConfigurationError` naming the first non-physical parameter."""
+        check_all(self, "HydraulicActuator",
+                  positives=("A", "stroke", "dead_length", "beta", "Ps", "Q_rated", "dp_rated",
+                             "u_max", "tau", "f_v", "h_max"),
+                  nonnegatives=("Pr", "Cl", "zeta_v"))
+        if self.Pr >= self.Ps:
+            raise ConfigurationError(
+                f"HydraulicActuator: return pressure Pr={self.Pr} Pa must be below supply Ps={self.Ps} Pa")
+        if int(self.valve_order) not in (1, 2):
+            raise ConfigurationError(
+                f"HydraulicActuator: parameter 'valve_order' must be 1 or 2, got {self.valve_order}")
+        return self
+
+    @property
+    def Vt(self):
+        """Total oil volume of both chambers at the centre [m3]."""
+        return self.A * (self.stroke + 2.0 * self.dead_length)
+
+    @property
+    def kv(self):
+        """Linearized valve flow gain at zero load [m3/(s.V)]."""
+        return self.Q_rated / self.u_max * math.sqrt((self.Ps - self.Pr) / self.dp_rated)
+
+    @property
+    def ke(self):
+        """Nakata's flow-force coefficient C_l / A [m3/(s.N)]."""
+        return self.Cl / self.A
+
+    @property
+    def k1(self):
+        """Nakata's compressibility coefficient V_t / (4 beta A) [m3/N]."""
+        return self.Vt / (4.0 * self.beta * self.A)
+
+    @property
+    def F_max(self):
+        """Stall force A (Ps - Pr) [N]."""
+        return self.A * (self.Ps - self.Pr)
+
+
+@dataclass
+class EndStop:
+    """Stiff, damped stroke end stop acting on the actuator displacement.
+
+    Attributes
+    ----------
+    half_stroke : free travel either side of the centre [m]
+    k : contact stiffness [N/m]
+    c : contact damping [N.s/m] (acts only while in contact and compressing)
+    """
+
+    half_stroke: float = 0.076
+    k: float = 1.0e8
+    c: float = 2.0e5
+
+    def force(self, xa, va):
+        """Contact force pushing the piston back towards the centre [N] (>0 pushes xa up)."""
+        e = abs(xa) - self.half_stroke
+        if e <= 0.0:
+            return 0.0
+        if xa > 0.0:
+            return -max(0.0, self.k * e + self.c * va)
+        return max(0.0, self.k * e - self.c * va)
+
+
+def _sqrt_signed(dp, dp_lam=1.0e4):
+    """sign(dp) sqrt(|dp|), laminar (linear) below dp_lam [Pa] so the derivative stays finite."""
+    if dp >= dp_lam:
+        return math.sqrt(dp)
+    if dp <= -dp_lam:
+        return -math.sqrt(-dp)
+    return dp / math.sqrt(dp_lam)
+
+
+class HydraulicActuator:
+    """Servo valve + double-acting actuator, integrated with inputs held over each step.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+    """
+
+    def __init__(self, params=None):
+        self.p = (params or ActuatorParams()).validate()
+        p = self.p
+        self.order = int(p.valve_order)
+        self.linear = bool(p.linear)
+        self._wv = 2.0 * math.pi * p.f_v
+        self._Kq = p.Q_rated / (p.u_max * math.sqrt(p.dp_rated / 2.0))
+        self._V0 = p.A * (0.5 * p.stroke + p.dead_length)
+        self._Vmin = 0.05 * p.A * p.dead_length
+        self._zoh_h = None
+        self.cavitation = False
+        self.reset()
+
+    # -- state -----------------------------------------------------------------------------------
+    def reset(self):
+        """Rest at the centre: spool closed, both chambers at (Ps + Pr) / 2 (pL = 0)."""
+        self.xv = 0.0
+        self.xvd = 0.0
+        pm = 0.5 * (self.p.Ps + self.p.Pr)
+        self.p1 = pm
+        self.p2 = pm
+        self.pL = 0.0
+
+    def get_state(self):
+        """Internal state as a list of floats (exact round trip with :meth:`set_state`)."""
+        return [self.xv, self.xvd, self.p1, self.p2, self.pL, float(self.cavitation)]
+
+    def set_state(self, s):
+        self.xv, self.xvd, self.p1, self.p2, self.pL = (float(v) for v in s[:5])
+        self.cavitation = bool(s[5])
+
+    @property
+    def load_pressure(self):
+        """p1 - p2 (nonlinear) or pL (linear) [Pa]."""
+        return self.pL if self.linear else self.p1 - self.p2
+
+    @property
+    def force(self):
+        """Hydraulic force on the rod [N]."""
+        return self.p.A * self.load_pressure
+
+    def is_finite(self):
+        return all(math.isfinite(v) for v in (self.xv, self.xvd, self.p1, self.p2, self.pL))
+
+    # -- stepping --------------------------------------------------------------------------------
+    def step(self, h, u, xa, va):
+        """Advance by ``h`` [s] with valve command ``u`` [V] and piston motion ``xa`` [m],
+        ``va`` [m/s] held over the step."""
+        umax = self.p.u_max
+        u = umax if u > umax else (-umax if u < -umax else u)
+        if self.linear:
+            self._step_linear(h, u, va)
+        else:
+            n = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
+            dt = h / n
+            for _ in range(n):
+                self._rk4(dt, u, xa, va)
+
+    def _linear_matrices(self):
+        """Continuous linear model x' = Ac x + Bc [u, va], x = [xv, (xvd,) pL]."""
+        p = self.p
+        c = 4.0 * p.beta / p.Vt
+        if self.order == 1:
+            Ac = np.array([[-1.0 / p.tau, 0.0], [c * p.kv, -c * p.Cl]])
+            Bc = np.array([[1.0 / p.tau, 0.0], [0.0, -c * p.A]])
+        else:
+            w, z = self._wv, p.zeta_v
+            Ac = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, 0.0], [c * p.kv, 0.0, -c * p.Cl]])
+            Bc = np.array([[0.0, 0.0], [w * w, 0.0], [0.0, -c * p.A]])
+        return Ac, Bc
+
+    def _step_linear(self, h, u, va):
+        # exact zero-order-hold discretization, cached per step size
+        if self._zoh_h != h:
+            Ac, Bc = self._linear_matrices()
+            n, m = Bc.shape
+            M = np.zeros((n + m, n + m))
+            M[:n, :n] = Ac
+            M[:n, n:] = Bc
+            E = expm(M * h)
+            self._Ad = E[:n, :n].tolist()
+            self._Bd = E[:n, n:].tolist()
+            self._zoh_h = h
+        Ad, Bd = self._Ad, self._Bd
+        if self.order == 1:
+            x = (self.xv, self.pL)
+            self.xv = Ad[0][0] * x[0] + Ad[0][1] * x[1] + Bd[0][0] * u + Bd[0][1] * va
+            self.pL = Ad[1][0] * x[0] + Ad[1][1] * x[1] + Bd[1][0] * u + Bd[1][1] * va
+        else:
+            x = (self.xv, self.xvd, self.pL)
+            new = [sum(Ad[i][j] * x[j] for j in range(3)) + Bd[i][0] * u + Bd[i][1] * va for i in range(3)]
+            self.xv, self.xvd, self.pL = new
+
+    def _deriv(self, xv, xvd, p1, p2, u, xa, va):
+        p = self.p
+        if self.order == 1:
+            dxv = (u - xv) / p.tau
+            dxvd = 0.0
+        else:
+            w = self._wv
+            dxv = xvd
+            dxvd = w * w * (u - xv) - 2.0 * p.zeta_v * w * xvd
+        Kq = self._Kq
+        if xv >= 0.0:
+            q1 = Kq * xv * _sqrt_signed(p.Ps - p1)
+            q2 = Kq * xv * _sqrt_signed(p2 - p.Pr)
+        else:
+            q1 = Kq * xv * _sqrt_signed(p1 - p.Pr)
+            q2 = Kq * xv * _sqrt_signed(p.Ps - p2)
+        ql = p.Cl * (p1 - p2)
+        V1 = self._V0 + p.A * xa
+        V2 = self._V0 - p.A * xa
+        V1 = V1 if V1 > self._Vmin else self._Vmin
+        V2 = V2 if V2 > self._Vmin else self._Vmin
+        av = p.A * va
+        dp1 = p.beta / V1 * (q1 - av - ql)
+        dp2 = p.beta / V2 * (-q2 + av + ql)
+        return dxv, dxvd, dp1, dp2
+
+    def _rk4(self, dt, u, xa, va):
+        f = self._deriv
+        x0, y0, a0, b0 = self.xv, self.xvd, self.p1, self.p2
+        k1 = f(x0, y0, a0, b0, u, xa, va)
+        h2 = 0.5 * dt
+        k2 = f(x0 + h2 * k1[0], y0 + h2 * k1[1], a0 + h2 * k1[2], b0 + h2 * k1[3], u, xa, va)
+        k3 = f(x0 + h2 * k2[0], y0 + h2 * k2[1], a0 + h2 * k2[2], b0 + h2 * k2[3], u, xa, va)
+        k4 = f(x0 + dt * k3[0], y0 + dt * k3[1], a0 + dt * k3[2], b0 + dt * k3[3], u, xa, va)
+        s = dt / 6.0
+        self.xv = x0 + s * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        self.xvd = y0 + s * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        p1 = a0 + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        p2 = b0 + s * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
+        # the orifice model is only valid for non-negative absolute pressure: clamp, and remember
+        if p1 < 0.0 or p2 < 0.0:
+            self.cavitation = True
+            p1 = max(p1, 0.0)
+            p2 = max(p2, 0.0)
+        self.p1, self.p2 = p1, p2
+
+
+def params_from_dict(cls, values, owner):
+    """Build a parameter dataclass from ``values``, naming any unknown key."""
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ConfigurationError(f"{owner}: unknown parameter(s) {', '.join(unknown)}")
+    return cls(**values)
+
+
+__all__ = ["ActuatorParams", "HydraulicActuator", "EndStop", "params_from_dict", "positive"]

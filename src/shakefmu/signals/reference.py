@@ -1,0 +1,195 @@
+r"""Reference motion for the table: a consistent, drift-free (acceleration, velocity, displacement)
+triple from one corrected acceleration signal, scaled to the table's limits.
+
+Processing (all in the frequency domain, so the three signals are exact derivatives of one
+another and no numerical integrator can drift):
+
+1. taper both ends of the record (cosine, ``taper`` s) and pad it with ``pre`` s of rest before
+   and ``post`` s after;
+2. zero-phase band-pass: Butterworth high-pass magnitude at ``f_hp`` (baseline correction) and
+   low-pass at ``f_lp`` (the table's band; never above the record's Nyquist frequency);
+3. interpolate to the output rate ``fs`` by zero-padding the spectrum (band-limited);
+4. displacement :math:`D = -A/\omega^2`, cosine window to exactly zero in the pads, then
+   :math:`V = j\omega D` and :math:`A = -\omega^2 D` recomputed from the windowed displacement.
+
+Scaling: the triple is multiplied by ``scale``; if its peaks exceed the limits (stroke, velocity,
+acceleration) it is either scaled down with the factor reported, or refused with
+:class:`~shakefmu.errors.LimitError` naming the limit.
+"""
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ..errors import ConfigurationError, LimitError
+from ..models._check import positive, nonnegative
+from .at2 import G
+
+
+@dataclass
+class TableLimits:
+    """Motion limits of the table the reference must respect.
+
+    Attributes
+    ----------
+    stroke : peak displacement allowed [m] (half the stroke less a margin)
+    velocity : peak velocity [m/s]
+    acceleration : peak acceleration [m/s2] (force limit / moving mass)
+    """
+
+    stroke: float = 0.068
+    velocity: float = 0.60
+    acceleration: float = 3.8 * G
+
+    def validate(self):
+        for n in ("stroke", "velocity", "acceleration"):
+            positive("TableLimits", n, getattr(self, n))
+        return self
+
+
+@dataclass
+class Reference:
+    """A reference triple on a uniform grid starting at t = 0.
+
+    Attributes
+    ----------
+    fs : sample rate [Hz]
+    acc, vel, disp : [m/s2], [m/s], [m]
+    factor : total amplitude factor applied to the source (scale x limit scaling) [1]
+    limit_factor : part of ``factor`` due to the limits (1 if none) [1]
+    limited_by : name of the limit that set ``limit_factor`` ("" if none)
+    t0 : time of the first record sample in the output [s] (the pre-pad)
+    """
+
+    fs: float
+    acc: np.ndarray
+    vel: np.ndarray
+    disp: np.ndarray
+    factor: float = 1.0
+    limit_factor: float = 1.0
+    limited_by: str = ""
+    t0: float = 0.0
+
+    @property
+    def duration(self):
+        return self.acc.size / self.fs
+
+    def at(self, t):
+        """(acc, vel, disp) at time ``t`` [s] (linear interpolation, zero outside)."""
+        x = t * self.fs
+        i = int(math.floor(x + 1e-9))
+        n = self.acc.size
+        if i < 0 or i >= n:
+            return 0.0, 0.0, 0.0
+        f = x - i
+        if f < 1e-9 or i + 1 >= n:
+            return float(self.acc[i]), float(self.vel[i]), float(self.disp[i])
+        a, v, d = self.acc, self.vel, self.disp
+        return (float(a[i] + f * (a[i + 1] - a[i])), float(v[i] + f * (v[i + 1] - v[i])),
+                float(d[i] + f * (d[i + 1] - d[i])))
+
+
+def _butter_mag(f, fc, order, kind):
+    with np.errstate(divide="ignore"):
+        r = (f / fc) if kind == "low" else np.where(f > 0, fc / np.maximum(f, 1e-300), np.inf)
+    return 1.0 / np.sqrt(1.0 + r ** (2 * order))
+
+
+def _cos_ramp(n):
+    return 0.5 - 0.5 * np.cos(np.pi * (np.arange(n) + 0.5) / n) if n > 0 else np.zeros(0)
+
+
+def make_reference(acc, dt, fs=2000.0, f_hp=0.1, f_lp=50.0, order=4, pre=1.0, post=2.0, taper=0.5,
+                   scale=1.0, limits=None, auto_scale=True, name="record"):
+    """Build a drift-free reference triple from an acceleration signal.
+
+    Parameters
+    ----------
+    acc : array_like  acceleration [m/s2] sampled at ``dt`` [s]
+    fs : output sample rate [Hz]
+    f_hp, f_lp : band-pass corners [Hz]; ``order`` of each Butterworth magnitude
+    pre, post : rest padding before and after the record [s]; ``taper`` end taper of the record [s]
+    scale : amplitude factor [1] applied before the limit check
+    limits : TableLimits or None (no limit check)
+    auto_scale : scale down to the limits (True) or refuse (False)
+    name : for messages
+
+    Returns
+    -------
+    Reference
+    """
+    acc = np.asarray(acc, float)
+    if acc.ndim != 1 or acc.size < 4:
+        raise ConfigurationError(f"{name}: the acceleration signal needs at least 4 samples")
+    if not np.all(np.isfinite(acc)):
+        raise ConfigurationError(f"{name}: the acceleration signal has non-finite values")
+    positive(name, "dt", dt)
+    positive(name, "fs", fs)
+    positive(name, "f_hp", f_hp)
+    positive(name, "f_lp", f_lp)
+    nonnegative(name, "scale", scale)
+    for n_, v_ in (("pre", pre), ("post", post), ("taper", taper)):
+        nonnegative(name, n_, v_)
+    if f_hp >= f_lp:
+        raise ConfigurationError(f"{name}: high-pass corner f_hp={f_hp} Hz must be below f_lp={f_lp} Hz")
+    x = acc.copy()
+    nt = min(int(round(taper / dt)), x.size // 2)
+    if nt:
+        r = _cos_ramp(nt)
+        x[:nt] *= r
+        x[-nt:] *= r[::-1]
+    npre, npost = int(round(pre / dt)), int(round(post / dt))
+    x = np.concatenate([np.zeros(npre), x, np.zeros(npost)])
+    # frequency-domain processing at the source rate, on a length that is a whole number of
+    # output samples too
+    ratio = fs * dt
+    n_src = x.size
+    n_out = int(round(n_src * ratio))
+    X = np.fft.rfft(x)
+    f = np.fft.rfftfreq(n_src, dt)
+    H = _butter_mag(f, f_hp, order, "high") * _butter_mag(f, min(f_lp, 0.5 / dt), order, "low")
+    X = X * H
+    # move to the output grid: same spectrum, more bins (band-limited interpolation)
+    Xo = np.zeros(n_out // 2 + 1, complex)
+    m = min(Xo.size, X.size)
+    Xo[:m] = X[:m] * (n_out / n_src)
+    if n_src % 2 == 0 and m == X.size:
+        Xo[m - 1] *= 0.5  # split the source Nyquist bin (keeps a real signal real)
+    fo = np.fft.rfftfreq(n_out, 1.0 / fs)
+    w = 2 * np.pi * fo
+    D = np.zeros_like(Xo)
+    D[1:] = -Xo[1:] / (w[1:] ** 2)
+    d = np.fft.irfft(D, n_out)
+    # window the displacement to exactly zero in the pads, then re-derive v and a from it
+    win = np.ones(n_out)
+    nwp, nwq = int(round(pre * fs)), int(round(post * fs))
+    if nwp:
+        win[:nwp] = _cos_ramp(nwp)
+    if nwq:
+        win[-nwq:] = _cos_ramp(nwq)[::-1]
+    d = d * win
+    Dw = np.fft.rfft(d)
+    v = np.fft.irfft(1j * w * Dw, n_out)
+    a = np.fft.irfft(-(w ** 2) * Dw, n_out)
+    ref = Reference(fs=fs, acc=a * scale, vel=v * scale, disp=d * scale, factor=scale, t0=pre)
+    if limits is not None:
+        limits.validate()
+        peaks = {"stroke": float(np.max(np.abs(ref.disp))), "velocity": float(np.max(np.abs(ref.vel))),
+                 "acceleration": float(np.max(np.abs(ref.acc)))}
+        ratios = {k: getattr(limits, k) / peaks[k] if peaks[k] > 0 else math.inf for k in peaks}
+        which = min(ratios, key=ratios.get)
+        if ratios[which] < 1.0:
+            units = {"stroke": "m", "velocity": "m/s", "acceleration": "m/s2"}
+            if not auto_scale:
+                raise LimitError(
+                    f"{name}: scaled motion exceeds the table's {which} limit "
+                    f"(peak {peaks[which]:.4g} {units[which]} > {getattr(limits, which):.4g} {units[which]}); "
+                    f"scale by {ratios[which]:.4f} or less, or enable auto_scale")
+            k = ratios[which]
+            ref.acc *= k
+            ref.vel *= k
+            ref.disp *= k
+            ref.factor *= k
+            ref.limit_factor = k
+            ref.limited_by = which
+    return ref
