@@ -33,8 +33,14 @@ class DiscreteLTI:
                                      f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})")
         if dt <= 0:
             raise ConfigurationError(f"{name}: sample time must be > 0, got {dt}")
-        A, B, C, D = signal.tf2ss(num, den)
-        Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), dt, method=method)
+        # scale s = w0 p so the coefficients are O(1): tf2ss of raw high-order coefficients (1e17)
+        # is badly conditioned; the realization in p, times w0, is the same system
+        num = np.concatenate([np.zeros(den.size - num.size), num])
+        n = den.size - 1
+        w0 = abs(den[-1] / den[0]) ** (1.0 / n) if n and den[-1] != 0 else 1.0
+        powers = w0 ** np.arange(n, -1, -1.0)
+        A, B, C, D = signal.tf2ss(num * powers / den[0] / powers[0], den * powers / den[0] / powers[0])
+        Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A * w0, B * w0, C, D), dt, method=method)
         self.A = np.asarray(Ad)
         self.B = np.asarray(Bd).ravel()
         self.C = np.asarray(Cd).ravel()

@@ -1,0 +1,118 @@
+"""Run a system spec end to end: build missing FMUs, apply overrides, stream results, score."""
+from dataclasses import dataclass
+import logging
+import math
+from pathlib import Path
+
+from ..errors import SpecError
+from ..fmi.build import ensure_built
+from ..signals.at2 import read_at2
+from .master import Master
+from .observers import CSVRecorder, MemoryRecorder
+from .ssp import Parameter, read_ssd
+
+log = logging.getLogger(__name__)
+
+
+def parse_param(text):
+    """``comp.name=value`` -> Parameter (value typed as bool, int, float or string)."""
+    if "=" not in text:
+        raise SpecError(f"--param {text!r}: expected component.name=value")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    if "." not in key or not key.split(".", 1)[0] or not key.split(".", 1)[1]:
+        raise SpecError(f"--param {text!r}: expected component.name=value")
+    comp, name = key.split(".", 1)
+    if raw.lower() in ("true", "false"):
+        return Parameter(comp, name, raw.lower() == "true", "Boolean", "", "--param")
+    try:
+        v = int(raw)
+        return Parameter(comp, name, v, "Integer", "", "--param")
+    except ValueError:
+        pass
+    try:
+        v = float(raw)
+    except ValueError:
+        return Parameter(comp, name, raw, "String", "", "--param")
+    if not math.isfinite(v):
+        raise SpecError(f"--param {text!r}: value must be finite")
+    return Parameter(comp, name, v, "Real", "", "--param")
+
+
+def _retype(p, system, fmu_types):
+    """An Integer literal given for a Real parameter is a Real."""
+    t = fmu_types.get((p.component, p.name))
+    if t == "Real" and p.type == "Integer":
+        p.value, p.type = float(p.value), "Real"
+    return p
+
+
+@dataclass
+class RunResult:
+    info: object
+    csv: Path
+    recorder: object
+    system: object
+
+
+def record_duration(path, pre=1.0, post=2.0):
+    """Length of the reference built from an AT2 record [s] (record + rest before and after)."""
+    return read_at2(path).duration + pre + post
+
+
+def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
+               build=True):
+    """Run ``spec`` (.ssd) with optional record override and parameter overrides.
+
+    Parameters
+    ----------
+    spec : path of the .ssd
+    record : AT2 path for every GroundMotion component (sets ``record`` and ``signal=0``)
+    stop_time : [s]; default: the record's duration if a record is given, else the spec's
+    out : CSV path (default: ``results/<system>.csv``)
+    params : iterable of "comp.name=value" strings or Parameter objects
+    """
+    system = read_ssd(spec)
+    if build:
+        for c in system.components:
+            ensure_built(c.path)
+    overrides = [parse_param(p) if isinstance(p, str) else p for p in params]
+    from fmpy import read_model_description
+    types = {}
+    grounds = []
+    for c in system.components:
+        if not c.path.is_file():
+            raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
+        md = read_model_description(str(c.path))
+        for v in md.modelVariables:
+            types[(c.name, v.name)] = v.type
+        if md.modelName == "GroundMotion":
+            grounds.append(c.name)
+    overrides = [_retype(p, system, types) for p in overrides]
+    if record is not None:
+        rec = Path(record).resolve()
+        read_at2(rec)  # refuse a corrupt record before any FMU starts
+        if not grounds:
+            raise SpecError(f"{system.path}: --record given but the system has no GroundMotion component")
+        for g in grounds:
+            overrides += [Parameter(g, "record", str(rec), "String", "", "--record"),
+                          Parameter(g, "signal", 0, "Integer", "", "--record")]
+        if stop_time is None:
+            stop_time = record_duration(rec)
+    if stop_time is not None:
+        # whole number of steps (and of every decimation)
+        lcm = 1
+        for c in system.components:
+            lcm = lcm * c.decimation // math.gcd(lcm, c.decimation)
+        k = lcm * system.step
+        stop_time = system.start_time + math.floor((float(stop_time) - system.start_time) / k + 1e-9) * k
+    out = Path(out) if out else Path("results") / f"{system.name}.csv"
+    csv = CSVRecorder(out)
+    observers = [csv]
+    mem = None
+    if keep_in_memory:
+        mem = MemoryRecorder()
+        observers.append(mem)
+    master = Master(system, overrides=overrides, observers=observers, progress=progress)
+    info = master.run(stop_time)
+    return RunResult(info, csv.final, mem, system)

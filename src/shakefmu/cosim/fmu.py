@@ -1,0 +1,152 @@
+"""One FMU instance loaded through fmpy, with its log captured and cleanup guaranteed."""
+import ctypes
+import logging
+import shutil
+
+import fmpy.fmi2 as fmi2
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+
+from ..errors import FMUError, SimulationError, SpecError
+
+log = logging.getLogger("shakefmu.fmu")
+_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+
+class FMUInstance:
+    """Context manager around :class:`fmpy.fmi2.FMU2Slave`.
+
+    Parameters
+    ----------
+    name : str
+        Instance (component) name.
+    path : str or Path
+        The ``.fmu`` file.
+    """
+
+    def __init__(self, name, path):
+        self.name = name
+        self.path = path
+        self.messages = []
+        self.fmu = None
+        self._unzip = None
+        self._instantiated = False
+        self._initialized = False
+        try:
+            self.md = read_model_description(str(path))
+        except Exception as e:
+            raise FMUError(f"component {name}: cannot read FMU {path}: {e}") from None
+        if self.md.coSimulation is None:
+            raise FMUError(f"component {name}: {path} does not support co-simulation")
+        self.vars = {v.name: v for v in self.md.modelVariables}
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def __enter__(self):
+        self._unzip = extract(str(self.path))
+        self.fmu = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
+                                  modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                  instanceName=self.name)
+        self._logger = fmi2.fmi2CallbackLoggerTYPE(self._on_log)
+        cb = fmi2.fmi2CallbackFunctions()
+        cb.logger = self._logger
+        cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+        cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+        self._callbacks = cb
+        try:
+            self.fmu.instantiate(callbacks=cb, loggingOn=True)
+        except Exception as e:
+            self.close()
+            raise FMUError(f"component {self.name}: instantiation failed: {e} {self.last_error()}") from None
+        self._instantiated = True
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        """Terminate and free the instance and remove its unzip folder (each step guarded)."""
+        if self.fmu is not None and self._instantiated:
+            if self._initialized:
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+            self._instantiated = False
+        if self.fmu is not None:
+            try:
+                self.fmu.freeLibrary()
+            except Exception:
+                pass
+            self.fmu = None
+        if self._unzip:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+            self._unzip = None
+
+    def _on_log(self, env, instance, status, category, message):
+        msg = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        self.messages.append((status, msg))
+        level = logging.ERROR if status >= 3 else (logging.WARNING if status >= 1 else logging.INFO)
+        log.log(level, "[%s] %s", self.name, msg)
+
+    def last_error(self):
+        errs = [m for s, m in self.messages if s >= 2]
+        return errs[-1] if errs else ""
+
+    # -- variables ---------------------------------------------------------------------------------
+    def variable(self, name, where=""):
+        try:
+            return self.vars[name]
+        except KeyError:
+            raise SpecError(f"{where}component {self.name} ({self.md.modelName}) has no variable {name!r}") from None
+
+    def set_value(self, name, value, where=""):
+        v = self.variable(name, where)
+        vr = [v.valueReference]
+        try:
+            if v.type == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                self.fmu.setInteger(vr, [int(value)])
+            elif v.type == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+        except FMICallException as e:
+            raise SimulationError(f"{where}setting {self.name}.{name} = {value!r} failed: {e} "
+                                  f"{self.last_error()}", self.name) from None
+
+    def get_value(self, name):
+        v = self.variable(name)
+        vr = [v.valueReference]
+        if v.type == "Real":
+            return self.fmu.getReal(vr)[0]
+        if v.type in ("Integer", "Enumeration"):
+            return self.fmu.getInteger(vr)[0]
+        if v.type == "Boolean":
+            return bool(self.fmu.getBoolean(vr)[0])
+        return self.fmu.getString(vr)[0].decode() if isinstance(self.fmu.getString(vr)[0], bytes) else self.fmu.getString(vr)[0]
+
+    def initialize(self, start_time, parameters):
+        """setupExperiment, apply ``parameters`` [(name, value, where)], enter/exit initialization."""
+        try:
+            self.fmu.setupExperiment(startTime=start_time)
+            for name, value, where in parameters:
+                self.set_value(name, value, where)
+            self.fmu.enterInitializationMode()
+            self.fmu.exitInitializationMode()
+        except FMICallException as e:
+            raise SimulationError(f"component {self.name}: initialization failed ({_STATUS.get(e.status, e.status)}): "
+                                  f"{self.last_error() or e}", self.name, start_time) from None
+        self._initialized = True
+
+    # -- fast path for the master --------------------------------------------------------------------
+    def real_io(self, names):
+        """(value-reference array, value buffer) for repeated fmi2Get/SetReal on ``names``."""
+        n = len(names)
+        vrs = (ctypes.c_uint * n)(*[self.vars[x].valueReference for x in names])
+        return vrs, (ctypes.c_double * n)()

@@ -1,0 +1,382 @@
+"""shakefmu's co-simulation master.
+
+Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP system:
+
+* time as integer ticks of the base step (``t = t0 + n h``, no accumulated drift);
+* each component steps every ``decimation`` ticks with step ``decimation * h``;
+* Gauss-Seidel in the declared order (each component reads the newest outputs, DESIGN.md section 4
+  shows why the actuator-platform joint needs it) or Jacobi (all read the previous tick's outputs);
+* connection checks that say why (causality, type, unit) and algebraic-loop detection from the
+  FMUs' declared output dependencies;
+* observers receive every tick's values (results streamed, see :mod:`shakefmu.cosim.observers`);
+  manipulators may drive unconnected inputs before each tick;
+* every FMU is freed on every exit path; a failure or Ctrl-C raises :class:`SimulationError`
+  naming component, time and cause, after observers were told the run is partial.
+"""
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+import logging
+import math
+import time as _time
+
+from fmpy.fmi1 import FMICallException
+
+from ..errors import ConnectionCheckError, SimulationError, SpecError
+from .fmu import FMUInstance
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunInfo:
+    """Outcome of a run."""
+
+    complete: bool
+    t_end: float
+    steps: int
+    wall_s: float
+    reason: str = ""
+    columns: list = field(default_factory=list)
+
+
+def _check_connection(con, fa, fb, where):
+    """Raise ConnectionCheckError explaining why ``con`` cannot join these FMU variables."""
+    (ca, va), (cb, vb) = con.start, con.end
+    a = fa.variable(va, where)
+    b = fb.variable(vb, where)
+    if a.causality != "output":
+        raise ConnectionCheckError(f"{where}connection {con}: start {ca}.{va} has causality "
+                                   f"'{a.causality}', it must be an output")
+    if b.causality != "input":
+        raise ConnectionCheckError(f"{where}connection {con}: end {cb}.{vb} has causality "
+                                   f"'{b.causality}', it must be an input")
+    if a.type != b.type:
+        raise ConnectionCheckError(f"{where}connection {con}: type mismatch ({a.type} -> {b.type})")
+    if a.type != "Real":
+        raise ConnectionCheckError(f"{where}connection {con}: only Real connections are supported")
+    ua, ub = a.unit or "", b.unit or ""
+    if ua != ub:
+        raise ConnectionCheckError(f"{where}connection {con}: unit mismatch ('{ua or '-'}' -> '{ub or '-'}')")
+
+
+def _feedthrough(fmu):
+    """{output name: set of input names it depends on directly}."""
+    out = {}
+    for u in fmu.md.outputs:
+        deps = u.dependencies
+        if deps is None:  # undeclared: depends on every input
+            out[u.variable.name] = {v.name for v in fmu.md.modelVariables if v.causality == "input"}
+        else:
+            out[u.variable.name] = {d.name for d in deps if d.causality == "input"}
+    return out
+
+
+def find_algebraic_loop(system, fmus):
+    """A list of 'comp.var' forming a direct-feedthrough cycle, or None."""
+    edges = {}
+    for con in system.connections:
+        edges.setdefault(con.start, set()).add(con.end)
+    for c in system.components:
+        for o, ins in _feedthrough(fmus[c.name]).items():
+            for i in ins:
+                edges.setdefault((c.name, i), set()).add((c.name, o))
+    state, stack = {}, []
+
+    def visit(n):
+        state[n] = 1
+        stack.append(n)
+        for m in edges.get(n, ()):
+            if state.get(m) == 1:
+                return stack[stack.index(m):] + [m]
+            if m not in state:
+                r = visit(m)
+                if r:
+                    return r
+        state[n] = 2
+        stack.pop()
+        return None
+
+    for n in list(edges):
+        if n not in state:
+            r = visit(n)
+            if r:
+                return [f"{a}.{b}" for a, b in r]
+    return None
+
+
+class Master:
+    """Co-simulation master for one :class:`~shakefmu.cosim.ssp.System`.
+
+    Parameters
+    ----------
+    system : System
+    overrides : list of Parameter, optional
+        Parameter values applied after the system's own (``--param``).
+    observers : list
+        Objects with ``start(columns, t0)``, ``record(t, values)`` and ``finish(info)``.
+    manipulators : list of callables ``f(n, t, master)``
+        Called before each tick; may call :meth:`set_input` on unconnected inputs.
+    record_every : int
+        Observers see every ``record_every``-th tick [1].
+    progress : bool
+        Show a progress bar (tqdm, only on a terminal).
+    """
+
+    def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False):
+        self.system = system.check()
+        self.overrides = list(overrides)
+        self.observers = list(observers)
+        self.manipulators = list(manipulators)
+        self.record_every = int(record_every)
+        if self.record_every < 1:
+            raise SpecError(f"record_every must be >= 1, got {record_every}")
+        self.progress = progress
+        self.fmus = {}
+
+    # -- setup -------------------------------------------------------------------------------------
+    def _load(self, stack):
+        sysname = self.system.path or self.system.name
+        for c in self.system.components:
+            if c.path is None or not c.path.is_file():
+                raise SpecError(f"{sysname}: component {c.name}: FMU not found at {c.path} "
+                                "(run 'shakefmu build')")
+        for c in self.system.components:
+            self.fmus[c.name] = FMUInstance(c.name, c.path)
+        where = f"{sysname}: "
+        for c in self.system.components:
+            f = self.fmus[c.name]
+            for k in c.connectors:
+                v = f.variable(k.name, f"{where}connector of ")
+                if v.causality != k.kind and not (k.kind == "parameter" and v.causality == "parameter"):
+                    raise ConnectionCheckError(f"{where}connector {c.name}.{k.name} is declared '{k.kind}' "
+                                               f"but the FMU variable is '{v.causality}'")
+                if k.type != v.type:
+                    raise ConnectionCheckError(f"{where}connector {c.name}.{k.name} is declared {k.type} "
+                                               f"but the FMU variable is {v.type}")
+                if k.unit and (v.unit or "") != k.unit:
+                    raise ConnectionCheckError(f"{where}connector {c.name}.{k.name} has unit '{k.unit}' "
+                                               f"but the FMU variable has '{v.unit or '-'}'")
+        for con in self.system.connections:
+            _check_connection(con, self.fmus[con.start[0]], self.fmus[con.end[0]], where)
+        if self.system.algorithm == "gauss-seidel":
+            loop = find_algebraic_loop(self.system, self.fmus)
+            if loop:
+                raise SpecError(f"{where}algebraic loop {' -> '.join(loop)}: every output in it depends "
+                                "directly on its input, so no Gauss-Seidel order can resolve it")
+        params = {c.name: [] for c in self.system.components}
+        for p in list(self.system.parameters) + self.overrides:
+            if p.component not in params:
+                raise SpecError(f"{p.origin or sysname}: parameter {p.component}.{p.name} names unknown "
+                                f"component {p.component!r}")
+            f = self.fmus[p.component]
+            v = f.variable(p.name, f"{p.origin}: parameter of ")
+            if v.causality not in ("parameter", "input"):
+                raise SpecError(f"{p.origin}: {p.component}.{p.name} is '{v.causality}', not a parameter")
+            if p.type != v.type and not (p.type == "Real" and v.type == "Integer" and float(p.value).is_integer()):
+                raise SpecError(f"{p.origin}: {p.component}.{p.name} is {v.type}, the value given is {p.type}")
+            if p.unit and (v.unit or "") != p.unit:
+                raise SpecError(f"{p.origin}: {p.component}.{p.name} has unit '{v.unit or '-'}', "
+                                f"the value given is in '{p.unit}'")
+            params[p.component].append((p.name, p.value, f"{p.origin}: "))
+        t0 = self.system.start_time
+        for c in self.system.components:
+            stack.enter_context(self.fmus[c.name])
+        for c in self.system.components:
+            self.fmus[c.name].initialize(t0, params[c.name])
+
+    def _wire(self):
+        """Slots: every output and every unconnected input gets a place in one value list."""
+        self.slot = {}
+        self.columns = []
+        for c in self.system.components:
+            f = self.fmus[c.name]
+            for v in f.md.modelVariables:
+                if v.causality == "output" and v.type == "Real":
+                    self.slot[(c.name, v.name)] = len(self.columns)
+                    self.columns.append(f"{c.name}.{v.name}")
+        driven = {con.end: con.start for con in self.system.connections}
+        self.free_inputs = {}
+        for c in self.system.components:
+            f = self.fmus[c.name]
+            for v in f.md.modelVariables:
+                if v.causality == "input" and v.type == "Real" and (c.name, v.name) not in driven:
+                    self.free_inputs[(c.name, v.name)] = len(self.columns)
+                    self.slot[(c.name, v.name)] = len(self.columns)
+                    self.columns.append(f"{c.name}.{v.name}")
+        self.values = [0.0] * len(self.columns)
+        self.plan = []
+        for c in self.system.components:
+            f = self.fmus[c.name]
+            ins = [v.name for v in f.md.modelVariables if v.causality == "input" and v.type == "Real"]
+            src = [self.slot[driven.get((c.name, i), (c.name, i))] for i in ins]
+            outs = [v.name for v in f.md.modelVariables if v.causality == "output" and v.type == "Real"]
+            in_vr, in_buf = f.real_io(ins)
+            out_vr, out_buf = f.real_io(outs)
+            self.plan.append(dict(name=c.name, fmu=f, d=int(c.decimation), ins=ins, src=src,
+                                  in_vr=in_vr, in_buf=in_buf, n_in=len(ins),
+                                  out_vr=out_vr, out_buf=out_buf, n_out=len(outs),
+                                  out_slots=[self.slot[(c.name, o)] for o in outs]))
+        if self.system.algorithm == "gauss-seidel":
+            rank = {n: i for i, n in enumerate(self.system.order)}
+            self.plan.sort(key=lambda p: rank[p["name"]])
+        for (c, v), s in self.free_inputs.items():
+            self.values[s] = float(self.fmus[c].get_value(v))
+
+    def set_input(self, component, name, value):
+        """Drive an unconnected Real input (from a manipulator)."""
+        try:
+            self.values[self.free_inputs[(component, name)]] = value
+        except KeyError:
+            raise SpecError(f"{component}.{name} is not an unconnected Real input") from None
+
+    def value(self, component, name):
+        """Current value of an output or unconnected input."""
+        return self.values[self.slot[(component, name)]]
+
+    # -- run ---------------------------------------------------------------------------------------
+    def run(self, stop_time=None):
+        """Run from the system's start time to ``stop_time`` [s] (default: the system's).
+
+        Returns
+        -------
+        RunInfo
+        """
+        s = self.system
+        stop = s.stop_time if stop_time is None else float(stop_time)
+        h = s.step
+        t0 = s.start_time
+        if not (math.isfinite(stop) and stop > t0):
+            raise SpecError(f"stop time {stop} s must be after the start time {t0} s")
+        n_ticks = int(round((stop - t0) / h))
+        if abs(n_ticks * h - (stop - t0)) > 1e-9 * max(1.0, abs(stop)):
+            raise SpecError(f"stop time {stop} s is not a whole number of steps of {h} s after {t0} s")
+        for c in s.components:
+            if n_ticks % int(c.decimation):
+                raise SpecError(f"decimation {c.decimation} of {c.name} does not divide the {n_ticks} steps "
+                                f"of the run (stop time {stop} s)")
+        info = RunInfo(False, t0, 0, 0.0)
+        wall0 = _time.perf_counter()
+        with ExitStack() as stack:
+            self._load(stack)
+            self._wire()
+            self._read_all()
+            info.columns = list(self.columns)
+            for ob in self.observers:
+                ob.start(self.columns, t0)
+                ob.record(t0, self.values)
+            try:
+                n = self._loop(n_ticks, t0, h, info)
+                info.complete = True
+                info.t_end = t0 + n_ticks * h
+                info.steps = n_ticks
+            except KeyboardInterrupt:
+                info.reason = f"interrupted by the user at t={info.t_end:.6g} s"
+                self._finish(info, wall0)
+                raise SimulationError(info.reason, None, info.t_end) from None
+            except SimulationError as e:
+                info.reason = str(e)
+                self._finish(info, wall0)
+                raise
+            self._finish(info, wall0)
+        return info
+
+    def _finish(self, info, wall0):
+        info.wall_s = _time.perf_counter() - wall0
+        for ob in self.observers:
+            try:
+                ob.finish(info)
+            except Exception:  # an observer must not hide the run's own outcome
+                log.exception("observer failed while finishing")
+
+    def _read_all(self):
+        vals = self.values
+        for p in self.plan:
+            f = p["fmu"].fmu
+            if p["n_out"]:
+                f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], p["out_buf"])
+                for j, sl in enumerate(p["out_slots"]):
+                    vals[sl] = p["out_buf"][j]
+
+    def _loop(self, n_ticks, t0, h, info):
+        vals = self.values
+        plan = self.plan
+        gs = self.system.algorithm == "gauss-seidel"
+        observers = self.observers
+        manip = self.manipulators
+        every = self.record_every
+        isfinite = math.isfinite
+        bar = None
+        if self.progress:
+            try:
+                from tqdm import tqdm
+                bar = tqdm(total=n_ticks, unit="step", disable=None, leave=False, mininterval=0.5)
+            except ImportError:
+                bar = None
+        chunk = max(1, n_ticks // 200)
+        p = None
+        t = t0
+        try:
+            for n in range(n_ticks):
+                t = t0 + n * h
+                info.t_end = t
+                for m in manip:
+                    m(n, t, self)
+                if gs:
+                    for p in plan:
+                        d = p["d"]
+                        if n % d:
+                            continue
+                        f = p["fmu"].fmu
+                        c = f.component
+                        if p["n_in"]:
+                            buf = p["in_buf"]
+                            for j, sl in enumerate(p["src"]):
+                                buf[j] = vals[sl]
+                            f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
+                        f.fmi2DoStep(c, t, d * h, 1)
+                        if p["n_out"]:
+                            ob = p["out_buf"]
+                            f.fmi2GetReal(c, p["out_vr"], p["n_out"], ob)
+                            for j, sl in enumerate(p["out_slots"]):
+                                vals[sl] = ob[j]
+                else:
+                    due = [q for q in plan if n % q["d"] == 0]
+                    for p in due:
+                        f = p["fmu"].fmu
+                        if p["n_in"]:
+                            buf = p["in_buf"]
+                            for j, sl in enumerate(p["src"]):
+                                buf[j] = vals[sl]
+                    for p in due:
+                        f = p["fmu"].fmu
+                        c = f.component
+                        if p["n_in"]:
+                            f.fmi2SetReal(c, p["in_vr"], p["n_in"], p["in_buf"])
+                        f.fmi2DoStep(c, t, p["d"] * h, 1)
+                    for p in due:
+                        f = p["fmu"].fmu
+                        if p["n_out"]:
+                            ob = p["out_buf"]
+                            f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], ob)
+                            for j, sl in enumerate(p["out_slots"]):
+                                vals[sl] = ob[j]
+                if not isfinite(sum(vals)):
+                    bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
+                    raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
+                                          bad[0].split(".")[0], t + h)
+                if (n + 1) % every == 0:
+                    tn = t0 + (n + 1) * h
+                    for ob_ in observers:
+                        ob_.record(tn, vals)
+                info.t_end = t0 + (n + 1) * h
+                if bar is not None and (n + 1) % chunk == 0:
+                    bar.update(chunk)
+        except FMICallException as e:
+            name = p["name"] if p else "?"
+            status = {2: "discard", 3: "error", 4: "fatal"}.get(e.status, str(e.status))
+            msg = self.fmus[name].last_error() if name in self.fmus else ""
+            raise SimulationError(f"component {name} failed at t={t:.6g} s ({status}): {msg or e}", name, t) from None
+        finally:
+            if bar is not None:
+                bar.close()
+        return n_ticks

@@ -1,0 +1,105 @@
+"""Observers: they receive every recorded tick of a run.
+
+:class:`CSVRecorder` streams to disk (time first, readable by ``fmpy.util.read_csv``) so a long run
+keeps flat memory and a failed run keeps what it computed: it writes ``<name>.partial.csv`` while
+running and renames it to ``<name>.csv`` only when the run completes. A sidecar ``<name>.json``
+states whether the run is complete, where it ended and why.
+"""
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def partial_path(path):
+    path = Path(path)
+    return path.with_name(path.stem + ".partial" + path.suffix)
+
+
+class CSVRecorder:
+    """Stream the chosen columns (default: all) to a CSV file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Final file name (``.csv``).
+    columns : list of str, optional
+        Subset of ``component.variable`` names to write.
+    buffer_rows : int
+        Rows collected before each write.
+    """
+
+    def __init__(self, path, columns=None, buffer_rows=2000):
+        self.path = Path(path)
+        self.want = columns
+        self.buffer_rows = buffer_rows
+        self.info = None
+
+    def start(self, columns, t0):
+        self.idx = list(range(len(columns))) if self.want is None else [columns.index(c) for c in self.want]
+        names = ["time"] + [columns[i] for i in self.idx]
+        self.tmp = partial_path(self.path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for old in (self.path, self.tmp):
+            if old.exists():
+                old.unlink()
+        self.f = open(self.tmp, "w")
+        self.f.write(",".join(f'"{n}"' for n in names) + "\n")
+        self.buf = np.empty((self.buffer_rows, len(names)))
+        self.k = 0
+        self.rows = 0
+
+    def record(self, t, values):
+        row = self.buf[self.k]
+        row[0] = t
+        idx = self.idx
+        for j, i in enumerate(idx, start=1):
+            row[j] = values[i]
+        self.k += 1
+        if self.k == self.buffer_rows:
+            self._flush()
+
+    def _flush(self):
+        if self.k:
+            np.savetxt(self.f, self.buf[:self.k], delimiter=",", fmt="%.17g")
+            self.rows += self.k
+            self.k = 0
+            self.f.flush()
+
+    def finish(self, info):
+        self._flush()
+        self.f.close()
+        self.info = info
+        final = self.path if info.complete else self.tmp
+        if info.complete:
+            os.replace(self.tmp, self.path)
+        meta = {"complete": info.complete, "file": final.name, "rows": self.rows, "t_end": info.t_end,
+                "steps": info.steps, "wall_s": round(info.wall_s, 3), "reason": info.reason}
+        self.path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+        self.final = final
+
+
+class MemoryRecorder:
+    """Keep the recorded ticks in memory (tests, short runs, the API)."""
+
+    def __init__(self, columns=None):
+        self.want = columns
+
+    def start(self, columns, t0):
+        self.all_columns = list(columns)
+        self.idx = list(range(len(columns))) if self.want is None else [columns.index(c) for c in self.want]
+        self.columns = [columns[i] for i in self.idx]
+        self._t, self._rows = [], []
+
+    def record(self, t, values):
+        self._t.append(t)
+        self._rows.append([values[i] for i in self.idx])
+
+    def finish(self, info):
+        self.info = info
+        self.time = np.asarray(self._t)
+        self.data = np.asarray(self._rows).reshape(len(self._t), len(self.idx))
+
+    def __getitem__(self, name):
+        return self.data[:, self.columns.index(name)]

@@ -1,0 +1,373 @@
+"""SSP 1.0 system descriptions: read and validate ``.ssd`` / ``.ssv`` files, and write them.
+
+Validation uses the SSP 1.0 XSDs that fmpy ships. fmpy's own reader is not used because it only
+opens ``.ssp`` archives and drops what a master needs: connector units, parameter bindings relative
+to the ``.ssd`` file, and the co-simulation annotation. That annotation
+(``<ssc:Annotation type="org.shakefmu.cosim">``) declares the step, the algorithm, the Gauss-Seidel
+order and per-component decimation, so a system says how it must be run::
+
+    <sfm:CoSimulation xmlns:sfm="urn:shakefmu:cosim:1" step="0.0005" algorithm="gauss-seidel"
+                      order="dfcs platform actuator ground">
+      <sfm:Rate component="dfcs" decimation="1"/>
+    </sfm:CoSimulation>
+"""
+from dataclasses import dataclass, field
+import math
+import os
+from pathlib import Path
+
+from lxml import etree
+
+from ..errors import SpecError
+from ..fmi.units import base_unit
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "sfm": "urn:shakefmu:cosim:1",
+}
+ANNOTATION_TYPE = "org.shakefmu.cosim"
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+def _schema(name):
+    import fmpy.ssp.ssd as fssd
+    return etree.XMLSchema(file=os.path.join(os.path.dirname(fssd.__file__), "schema", name))
+
+
+@dataclass
+class Connector:
+    name: str
+    kind: str
+    type: str = "Real"
+    unit: str = ""
+
+
+@dataclass
+class Component:
+    name: str
+    source: str                      # as written in the SSD
+    path: Path = None                # resolved FMU path
+    connectors: list = field(default_factory=list)
+    decimation: int = 1
+
+
+@dataclass
+class Connection:
+    start: tuple   # (component, variable)
+    end: tuple
+
+    def __str__(self):
+        return f"{self.start[0]}.{self.start[1]} -> {self.end[0]}.{self.end[1]}"
+
+
+@dataclass
+class Parameter:
+    component: str
+    name: str
+    value: object
+    type: str = "Real"
+    unit: str = ""
+    origin: str = ""   # file (and binding) it came from, for messages
+
+
+@dataclass
+class System:
+    """A system of FMU components and how to co-simulate it."""
+
+    name: str
+    components: list = field(default_factory=list)
+    connections: list = field(default_factory=list)
+    parameters: list = field(default_factory=list)
+    step: float = 5e-4
+    algorithm: str = "gauss-seidel"
+    order: list = field(default_factory=list)
+    start_time: float = 0.0
+    stop_time: float = 1.0
+    path: Path = None
+    description: str = ""
+
+    def component(self, name):
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise SpecError(f"{self.path or self.name}: no component named {name!r}")
+
+    def check(self):
+        """Structural checks that need no FMU (names, order, step, decimation)."""
+        where = self.path or self.name
+        names = [c.name for c in self.components]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise SpecError(f"{where}: duplicate component name(s) {', '.join(dup)}")
+        if not self.components:
+            raise SpecError(f"{where}: the system has no components")
+        if not (isinstance(self.step, (int, float)) and math.isfinite(self.step) and self.step > 0):
+            raise SpecError(f"{where}: step must be > 0, got {self.step}")
+        if not (math.isfinite(self.start_time) and math.isfinite(self.stop_time)):
+            raise SpecError(f"{where}: start and stop time must be finite")
+        if self.stop_time <= self.start_time:
+            raise SpecError(f"{where}: stop time {self.stop_time} s is not after start time {self.start_time} s")
+        if self.algorithm not in ALGORITHMS:
+            raise SpecError(f"{where}: algorithm must be one of {ALGORITHMS}, got {self.algorithm!r}")
+        if self.algorithm == "gauss-seidel":
+            missing = [n for n in names if n not in self.order]
+            extra = [n for n in self.order if n not in names]
+            if missing or extra or len(set(self.order)) != len(self.order):
+                raise SpecError(f"{where}: the Gauss-Seidel order must list every component exactly once "
+                                f"(missing {missing}, unknown {extra})")
+        for c in self.components:
+            if int(c.decimation) != c.decimation or c.decimation < 1:
+                raise SpecError(f"{where}: decimation of {c.name} must be an integer >= 1, got {c.decimation}")
+        for con in self.connections:
+            for comp, _ in (con.start, con.end):
+                if comp not in names:
+                    raise SpecError(f"{where}: connection {con} names unknown component {comp!r}")
+        ends = [con.end for con in self.connections]
+        dup_in = sorted({f"{a}.{b}" for a, b in ends if ends.count((a, b)) > 1})
+        if dup_in:
+            raise SpecError(f"{where}: input(s) driven by more than one connection: {', '.join(dup_in)}")
+        return self
+
+
+# -- reading ---------------------------------------------------------------------------------------
+def _parse(path, schema_name):
+    path = Path(path)
+    try:
+        tree = etree.parse(str(path))
+    except OSError as e:
+        raise SpecError(f"cannot read {path}: {e}") from None
+    except etree.XMLSyntaxError as e:
+        raise SpecError(f"{path}: malformed XML: {e}") from None
+    schema = _schema(schema_name)
+    if not schema.validate(tree):
+        errs = "; ".join(f"line {e.line}: {e.message}" for e in list(schema.error_log)[:5])
+        raise SpecError(f"{path}: not a valid SSP 1.0 file ({schema_name}): {errs}")
+    return tree.getroot()
+
+
+def _typed(el):
+    for t in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+        e = el.find(f"ssc:{t}", NS)
+        if e is None:
+            e = el.find(f"ssv:{t}", NS)
+        if e is not None:
+            return t, e
+    return "Real", None
+
+
+def _value(typ, text, where):
+    try:
+        if typ == "Real":
+            v = float(text)
+            if not math.isfinite(v):
+                raise ValueError
+            return v
+        if typ == "Integer":
+            return int(text)
+        if typ == "Boolean":
+            if text not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text in ("true", "1")
+        return text
+    except (TypeError, ValueError):
+        raise SpecError(f"{where}: invalid {typ} value {text!r}") from None
+
+
+def read_ssv(path, component=None, prefix=""):
+    """Parameters of an ``.ssv`` file.
+
+    Names are ``component.variable`` unless ``component`` is given (component-level binding).
+    """
+    path = Path(path)
+    root = _parse(path, "SystemStructureParameterValues.xsd")
+    out = []
+    for p in root.findall("ssv:Parameters/ssv:Parameter", NS):
+        name = p.get("name")
+        typ, e = _typed(p)
+        where = f"{path}: parameter {name!r}"
+        value = _value(typ, e.get("value"), where)
+        if prefix:
+            if not name.startswith(prefix):
+                continue
+            name = name[len(prefix):]
+        if component is None:
+            if "." not in name:
+                raise SpecError(f"{where}: a system-level parameter needs a 'component.variable' name")
+            comp, var = name.split(".", 1)
+        else:
+            comp, var = component, name
+        unit = e.get("unit") or "" if typ == "Real" else ""
+        out.append(Parameter(comp, var, value, typ, unit, str(path)))
+    return out
+
+
+def read_ssd(path):
+    """Read and validate an ``.ssd`` file.
+
+    Returns
+    -------
+    System
+    """
+    path = Path(path).resolve()
+    root = _parse(path, "SystemStructureDescription.xsd")
+    base = path.parent
+    sysel = root.find("ssd:System", NS)
+    system = System(name=sysel.get("name"), path=path, description=sysel.get("description") or "")
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is not None:
+        system.start_time = float(de.get("startTime", 0.0))
+        if de.get("stopTime") is not None:
+            system.stop_time = float(de.get("stopTime"))
+    decim = {}
+    ann = [a for a in root.findall("ssd:Annotations/ssc:Annotation", NS) if a.get("type") == ANNOTATION_TYPE]
+    if ann:
+        cs = ann[0].find("sfm:CoSimulation", NS)
+        if cs is None:
+            raise SpecError(f"{path}: annotation {ANNOTATION_TYPE} has no sfm:CoSimulation element")
+        try:
+            system.step = float(cs.get("step"))
+        except (TypeError, ValueError):
+            raise SpecError(f"{path}: co-simulation step {cs.get('step')!r} is not a number") from None
+        system.algorithm = cs.get("algorithm", "gauss-seidel")
+        system.order = (cs.get("order") or "").split()
+        for r in cs.findall("sfm:Rate", NS):
+            try:
+                decim[r.get("component")] = int(r.get("decimation"))
+            except (TypeError, ValueError):
+                raise SpecError(f"{path}: decimation of {r.get('component')} must be an integer, "
+                                f"got {r.get('decimation')!r}") from None
+    for c in sysel.findall("ssd:Elements/ssd:Component", NS):
+        comp = Component(name=c.get("name"), source=c.get("source"))
+        comp.path = (base / comp.source).resolve()
+        comp.decimation = decim.pop(comp.name, 1)
+        for k in c.findall("ssd:Connectors/ssd:Connector", NS):
+            typ, e = _typed(k)
+            unit = (e.get("unit") or "") if (e is not None and typ == "Real") else ""
+            comp.connectors.append(Connector(k.get("name"), k.get("kind"), typ, unit))
+        for b in c.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            system.parameters += _binding(b, base, path, component=comp.name)
+        system.components.append(comp)
+    if decim:
+        raise SpecError(f"{path}: decimation given for unknown component(s) {sorted(decim)}")
+    if not ann:
+        system.order = [c.name for c in system.components]
+    for b in sysel.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        system.parameters += _binding(b, base, path)
+    for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
+        if c.get("startElement") is None or c.get("endElement") is None:
+            raise SpecError(f"{path}: connections to system connectors are not supported "
+                            f"({c.get('startConnector')} -> {c.get('endConnector')})")
+        system.connections.append(Connection((c.get("startElement"), c.get("startConnector")),
+                                             (c.get("endElement"), c.get("endConnector"))))
+    return system.check()
+
+
+def _binding(b, base, ssd_path, component=None):
+    src = b.get("source")
+    prefix = b.get("prefix") or ""
+    params = []
+    if src:
+        params += read_ssv((base / src).resolve(), component=component, prefix=prefix)
+    for ps in b.findall("ssd:ParameterValues/ssv:ParameterSet", NS):
+        for p in ps.findall("ssv:Parameters/ssv:Parameter", NS):
+            typ, e = _typed(p)
+            name = p.get("name")
+            where = f"{ssd_path}: inline parameter {name!r}"
+            comp, var = (component, name) if component else name.split(".", 1)
+            params.append(Parameter(comp, var, _value(typ, e.get("value"), where), typ,
+                                    (e.get("unit") or "") if typ == "Real" else "", str(ssd_path)))
+    return params
+
+
+# -- writing ---------------------------------------------------------------------------------------
+def _q(prefix, tag):
+    return etree.QName(NS[prefix], tag)
+
+
+def _fmt(v, typ):
+    if typ == "Boolean":
+        return "true" if v else "false"
+    if typ == "Real":
+        return repr(float(v))
+    return str(v)
+
+
+def _units_el(parent_prefix, units):
+    el = etree.Element(_q(parent_prefix, "Units"))
+    for u in sorted(units):
+        ue = etree.SubElement(el, _q("ssc", "Unit"), name=u)
+        etree.SubElement(ue, _q("ssc", "BaseUnit"), {k: str(e) for k, e in base_unit(u).items()})
+    return el
+
+
+def write_ssv(path, name, parameters):
+    """Write ``parameters`` (list of Parameter, system-level names) as an ``.ssv`` file."""
+    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
+                         version="1.0", name=name)
+    ps = etree.SubElement(root, _q("ssv", "Parameters"))
+    units = set()
+    for p in parameters:
+        pe = etree.SubElement(ps, _q("ssv", "Parameter"), name=f"{p.component}.{p.name}")
+        attrs = {"value": _fmt(p.value, p.type)}
+        if p.type == "Real" and p.unit:
+            attrs["unit"] = p.unit
+            units.add(p.unit)
+        etree.SubElement(pe, _q("ssv", p.type), attrs)
+    if units:
+        root.append(_units_el("ssv", units))
+    _write(root, path, "SystemStructureParameterValues.xsd")
+
+
+def write_ssd(path, system, ssv_name=None):
+    """Write ``system`` as an ``.ssd`` file (FMU sources as given in ``Component.source``)."""
+    root = etree.Element(_q("ssd", "SystemStructureDescription"),
+                         nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv")}, version="1.0", name=system.name)
+    se = etree.SubElement(root, _q("ssd", "System"), name=system.name)
+    if system.description:
+        se.set("description", system.description)
+    els = etree.SubElement(se, _q("ssd", "Elements"))
+    units = set()
+    for c in system.components:
+        ce = etree.SubElement(els, _q("ssd", "Component"), name=c.name, source=c.source,
+                              type="application/x-fmu-sharedlibrary")
+        ks = etree.SubElement(ce, _q("ssd", "Connectors"))
+        for k in c.connectors:
+            ke = etree.SubElement(ks, _q("ssd", "Connector"), name=k.name, kind=k.kind)
+            attrs = {}
+            if k.type == "Real" and k.unit:
+                attrs["unit"] = k.unit
+                units.add(k.unit)
+            etree.SubElement(ke, _q("ssc", k.type), attrs)
+    if system.connections:
+        cs = etree.SubElement(se, _q("ssd", "Connections"))
+        for con in system.connections:
+            etree.SubElement(cs, _q("ssd", "Connection"), startElement=con.start[0], startConnector=con.start[1],
+                             endElement=con.end[0], endConnector=con.end[1])
+    if ssv_name:
+        pb = etree.Element(_q("ssd", "ParameterBindings"))
+        etree.SubElement(pb, _q("ssd", "ParameterBinding"), source=ssv_name)
+        se.insert(0, pb)  # TElement order: Connectors, ElementGeometry, ParameterBindings, then Elements
+    if units:
+        root.append(_units_el("ssd", units))
+    etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(float(system.start_time)),
+                     stopTime=repr(float(system.stop_time)))
+    anns = etree.SubElement(root, _q("ssd", "Annotations"))
+    an = etree.SubElement(anns, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
+    cse = etree.SubElement(an, _q("sfm", "CoSimulation"), nsmap={"sfm": NS["sfm"]}, step=repr(float(system.step)),
+                           algorithm=system.algorithm, order=" ".join(system.order))
+    for c in system.components:
+        if c.decimation != 1:
+            etree.SubElement(cse, _q("sfm", "Rate"), component=c.name, decimation=str(c.decimation))
+    _write(root, path, "SystemStructureDescription.xsd")
+
+
+def _write(root, path, schema_name):
+    schema = _schema(schema_name)
+    tree = etree.ElementTree(root)
+    if not schema.validate(tree):
+        raise SpecError(f"internal error: generated {path} does not validate: {schema.error_log}")
+    etree.indent(tree, space="  ")
+    data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    Path(path).write_bytes(data)

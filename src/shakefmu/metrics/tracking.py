@@ -1,0 +1,43 @@
+"""Tracking metrics as scored by Nakata 2010, Table 1 (plus NRMS and peak error)."""
+import numpy as np
+from scipy import signal
+
+from ..errors import ConfigurationError
+from ..signals.at2 import G
+
+
+def tracking_metrics(reference, measured, fs, nperseg=None):
+    """Compare measured with reference table acceleration.
+
+    Parameters
+    ----------
+    reference, measured : array_like
+        Acceleration [m/s2] on the same time grid.
+    fs : float
+        Sample rate [Hz].
+    nperseg : int, optional
+        Welch segment length (default: 4 s of data, at most the signal).
+
+    Returns
+    -------
+    dict
+        ``rms_time_g``: RMS of (measured - reference) [g]; ``rms_freq_g2hz``: RMS over frequency of
+        the difference of the PSDs (Welch, in g^2/Hz) [g^2/Hz]; ``nrms_pct``: time RMS error as % of
+        the reference RMS [%]; ``peak_err_g``: max |error| [g]; ``pga_ref_g``: reference peak [g].
+    """
+    r = np.asarray(reference, float) / G
+    m = np.asarray(measured, float) / G
+    if r.shape != m.shape or r.ndim != 1 or r.size < 8:
+        raise ConfigurationError("tracking_metrics: reference and measured need the same length (>= 8)")
+    e = m - r
+    rms_ref = float(np.sqrt(np.mean(r ** 2)))
+    nper = int(nperseg or min(r.size, int(4 * fs)))
+    _, pr = signal.welch(r, fs=fs, nperseg=nper)
+    _, pm = signal.welch(m, fs=fs, nperseg=nper)
+    return {
+        "rms_time_g": float(np.sqrt(np.mean(e ** 2))),
+        "rms_freq_g2hz": float(np.sqrt(np.mean((pm - pr) ** 2))),
+        "nrms_pct": float(100 * np.sqrt(np.mean(e ** 2)) / rms_ref) if rms_ref > 0 else float("nan"),
+        "peak_err_g": float(np.max(np.abs(e))),
+        "pga_ref_g": float(np.max(np.abs(r))),
+    }
