@@ -14,8 +14,12 @@ from .models.hydraulics import ActuatorParams
 from .models.specimen import SpecimenParams
 from .models.uniaxial import UniaxialParams
 
-#: default exchange step: 2 kHz control, and Gauss-Seidel keeps the oil column exact at 0.5 ms
-STEP = 5e-4
+#: base exchange step of the plant joint [s]. Gauss-Seidel keeps the oil-column damping exact even
+#: at 0.5 ms, but zero-order hold of the force adds half a step of delay to the plant (4.5 deg at
+#: 50 Hz for 0.5 ms); at 0.25 ms it is 2.2 deg, inside the 3 deg the plant model must meet
+STEP = 2.5e-4
+#: the controller and the reference run at 2 kHz (Nakata's control rate)
+CONTROL_DECIMATION = 2
 DEFAULT_RECORD = "kobe_1995_RSN1106_KJM000.AT2"
 
 
@@ -62,6 +66,9 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False):
                      Connection(("actuator", "Fa"), ("platform", "Fa"))]
     # the controller samples first (zero computational delay), then the plant joint platform-first
     s.order = ["dfcs", "platform", "actuator", "ground"]
+    for c in s.components:
+        if c.name in ("dfcs", "ground"):
+            c.decimation = CONTROL_DECIMATION
     design = design_dfcs(act=act, plat=plat)
     s.parameters = (_params("actuator", "HydraulicActuator", _dataclass_values(act))
                     + _params("platform", "UniaxialPlatform", _dataclass_values(plat))

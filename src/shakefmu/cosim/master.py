@@ -212,13 +212,22 @@ class Master:
             outs = [v.name for v in f.md.modelVariables if v.causality == "output" and v.type == "Real"]
             in_vr, in_buf = f.real_io(ins)
             out_vr, out_buf = f.real_io(outs)
+            ft = _feedthrough(f)
+            ft_outs = [o for o in outs if ft.get(o)]
+            ft_vr, ft_buf = f.real_io(ft_outs)
             self.plan.append(dict(name=c.name, fmu=f, d=int(c.decimation), ins=ins, src=src,
                                   in_vr=in_vr, in_buf=in_buf, n_in=len(ins),
                                   out_vr=out_vr, out_buf=out_buf, n_out=len(outs),
-                                  out_slots=[self.slot[(c.name, o)] for o in outs]))
+                                  out_slots=[self.slot[(c.name, o)] for o in outs],
+                                  ft_vr=ft_vr, ft_buf=ft_buf, n_ft=len(ft_outs),
+                                  ft_slots=[self.slot[(c.name, o)] for o in ft_outs]))
         if self.system.algorithm == "gauss-seidel":
             rank = {n: i for i, n in enumerate(self.system.order)}
             self.plan.sort(key=lambda p: rank[p["name"]])
+        # outputs that depend directly on inputs (e.g. the table acceleration on the actuator force)
+        # are refreshed at the end of each tick from the newest inputs, so that every recorded value
+        # belongs to the same instant
+        self.ft_plan = [p for p in self.plan if p["n_ft"]]
         for (c, v), s in self.free_inputs.items():
             self.values[s] = float(self.fmus[c].get_value(v))
 
@@ -360,6 +369,17 @@ class Master:
                             f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], ob)
                             for j, sl in enumerate(p["out_slots"]):
                                 vals[sl] = ob[j]
+                for p in self.ft_plan:
+                    f = p["fmu"].fmu
+                    c = f.component
+                    buf = p["in_buf"]
+                    for j, sl in enumerate(p["src"]):
+                        buf[j] = vals[sl]
+                    f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
+                    fb = p["ft_buf"]
+                    f.fmi2GetReal(c, p["ft_vr"], p["n_ft"], fb)
+                    for j, sl in enumerate(p["ft_slots"]):
+                        vals[sl] = fb[j]
                 if not isfinite(sum(vals)):
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",

@@ -1,0 +1,38 @@
+"""Small builders for test systems (plain SSP System objects around built FMUs)."""
+import math
+
+import numpy as np
+
+from shakefmu.cosim.ssp import Component, Connection, Parameter, System
+
+
+def plant_pair(fmu_dir, step, algorithm="gauss-seidel", linear=True, ct=None, noise=False, stop=1.0):
+    """Actuator + platform joined by force and piston motion; actuator.u left free."""
+    comps = [Component("platform", "UniaxialPlatform.fmu", fmu_dir / "UniaxialPlatform.fmu"),
+             Component("actuator", "HydraulicActuator.fmu", fmu_dir / "HydraulicActuator.fmu")]
+    cons = [Connection(("actuator", "Fa"), ("platform", "Fa")),
+            Connection(("platform", "xa"), ("actuator", "xa")),
+            Connection(("platform", "va"), ("actuator", "va"))]
+    params = [Parameter("actuator", "linear", bool(linear), "Boolean")]
+    if ct is not None:
+        params.append(Parameter("platform", "ct", float(ct), "Real"))
+    if not noise:
+        params += [Parameter("platform", "noise_xa", 0.0), Parameter("platform", "noise_at", 0.0)]
+    return System("pair", comps, cons, params, step=step, algorithm=algorithm,
+                  order=["platform", "actuator"], start_time=0.0, stop_time=stop)
+
+
+def prony_modes(y, h, order):
+    """Continuous-time poles of an AR(order) model fitted exactly to a free response ``y``."""
+    y = np.asarray(y, float)
+    n = y.size
+    H = np.column_stack([y[order - k - 1:n - k - 1] for k in range(order)])
+    a, *_ = np.linalg.lstsq(H, y[order:], rcond=None)
+    z = np.roots(np.concatenate([[1.0], -a]))
+    return np.log(z.astype(complex)) / h
+
+
+def oil_mode(poles, lo=20.0, hi=80.0):
+    c = [p for p in poles if p.imag > 0 and lo <= abs(p) / (2 * math.pi) <= hi]
+    p = min(c, key=abs)
+    return abs(p) / (2 * math.pi), -p.real / abs(p)

@@ -1,0 +1,52 @@
+"""Controllers and their design."""
+import control
+import numpy as np
+import pytest
+from scipy import signal
+
+from shakefmu.control.dfcs import DFCS
+from shakefmu.control.lti import DiscreteLTI
+from shakefmu.design.analytic import nakata_tfs
+from shakefmu.design.dfcs import design_dfcs
+from shakefmu.errors import ConfigurationError
+
+
+def test_lti_block_matches_scipy_bilinear():
+    num, den = [1.0, 30.0, 2e4], [1.0, 400.0, 9e4]
+    f = DiscreteLTI(num, den, 1e-3)
+    bz, az = signal.bilinear(num, den, fs=1000.0)
+    u = np.random.default_rng(0).standard_normal(500)
+    y = np.array([f.step(x) for x in u])
+    np.testing.assert_allclose(y, signal.lfilter(bz, az, u), rtol=1e-9, atol=1e-12)
+
+
+def test_lti_rejects_improper_and_unstable():
+    with pytest.raises(ConfigurationError, match="improper"):
+        DiscreteLTI([1, 0, 0], [1, 1], 1e-3)
+    with pytest.raises(ConfigurationError, match="unstable"):
+        DiscreteLTI([1], [1, -5], 1e-3)
+
+
+def test_dfcs_design_margins_and_inverse():
+    d = design_dfcs()
+    assert d.gm_db == pytest.approx(6.0, abs=0.05)
+    assert d.pm_deg > 40.0
+    P = nakata_tfs()["xa_u"]
+    C = control.tf([d.kp, d.ki], [1, 0])
+    Gcl = control.feedback(C * P, 1)
+    S = control.tf(d.num, d.den)
+    w = 2 * np.pi * np.array([0.5, 2.0, 10.0, 30.0])
+    b, a = signal.butter(4, 2 * np.pi * 100.0, analog=True)
+    glp = control.tf(b, a)(1j * w)
+    # shaping x closed loop = the low-pass alone: the loop is inverted exactly
+    np.testing.assert_allclose(S(1j * w) * Gcl(1j * w), glp, rtol=1e-6)
+
+
+def test_dfcs_controller_unit_dc_and_antiwindup():
+    d = design_dfcs()
+    c = DFCS(5e-4, d.kp, d.ki, 0.0, 200.0, d.num, d.den)
+    assert c.shaper.dc_gain() == pytest.approx(1.0, rel=1e-9)
+    for _ in range(2000):
+        u = c.step(1.0, 0.0)  # huge error: saturates
+    assert u == pytest.approx(10.0)
+    assert c.integral < 1.0 * 2000 * 5e-4  # the integrator stopped growing while saturated
