@@ -33,6 +33,11 @@ class DiscreteLTI:
                                      f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})")
         if dt <= 0:
             raise ConfigurationError(f"{name}: sample time must be > 0, got {dt}")
+        if den.size == 1:  # a static gain
+            self.A, self.B, self.C = np.zeros((0, 0)), np.zeros(0), np.zeros(0)
+            self.D, self.n = float(num[-1] / den[0]), 0
+            self.x = np.zeros(0)
+            return
         # scale s = w0 p so the coefficients are O(1): tf2ss of raw high-order coefficients (1e17)
         # is badly conditioned; the realization in p, times w0, is the same system
         num = np.concatenate([np.zeros(den.size - num.size), num])

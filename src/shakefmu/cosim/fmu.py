@@ -94,8 +94,10 @@ class FMUInstance:
         log.log(level, "[%s] %s", self.name, msg)
 
     def last_error(self):
+        """The FMU's own last error message (pythonfmu's generic 'Fatal py exception' only if alone)."""
         errs = [m for s, m in self.messages if s >= 2]
-        return errs[-1] if errs else ""
+        own = [m for m in errs if not m.startswith("Fatal py exception")]
+        return (own or errs or [""])[-1]
 
     # -- variables ---------------------------------------------------------------------------------
     def variable(self, name, where=""):

@@ -249,6 +249,10 @@ def read_ssd(path):
         for b in c.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             system.parameters += _binding(b, base, path, component=comp.name)
         system.components.append(comp)
+    names = [c.name for c in system.components]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise SpecError(f"{path}: duplicate component name(s) {', '.join(dup)}")
     if decim:
         raise SpecError(f"{path}: decimation given for unknown component(s) {sorted(decim)}")
     if not ann:

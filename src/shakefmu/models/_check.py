@@ -18,14 +18,14 @@ def finite(owner, name, value):
 def positive(owner, name, value, unit=""):
     v = finite(owner, name, value)
     if v <= 0.0:
-        raise ConfigurationError(f"{owner}: parameter '{name}' must be > 0 {unit}, got {v}".replace("  ", " "))
+        raise ConfigurationError(f"{owner}: parameter '{name}' must be > 0{' ' + unit if unit else ''}, got {v}")
     return v
 
 
 def nonnegative(owner, name, value, unit=""):
     v = finite(owner, name, value)
     if v < 0.0:
-        raise ConfigurationError(f"{owner}: parameter '{name}' must be >= 0 {unit}, got {v}".replace("  ", " "))
+        raise ConfigurationError(f"{owner}: parameter '{name}' must be >= 0{' ' + unit if unit else ''}, got {v}")
     return v
 
 

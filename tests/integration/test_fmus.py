@@ -1,0 +1,161 @@
+"""Every built FMU: fmpy validation, default experiment, standalone runtime, state, errors."""
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+
+from shakefmu.fmus import ADAPTERS
+
+NAMES = sorted(ADAPTERS)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_validate_cli_reports_no_problem(fmu_dir, name):
+    r = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmu_dir / f"{name}.fmu")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "No problems found" in r.stdout
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_units_and_dependencies_declared(fmu_dir, name):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    reals = [v for v in md.modelVariables if v.type == "Real" and v.causality in ("input", "output")]
+    assert reals and all(v.unit for v in reals), "every Real signal carries a unit"
+    assert len(md.outputs) == sum(v.causality == "output" for v in md.modelVariables)
+    assert md.initialUnknowns
+    for u in md.outputs:
+        assert u.dependencies is not None, f"{u.variable.name} must declare its dependencies"
+    if name == "UniaxialPlatform":
+        deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+        assert deps["at"] == {"Fa", "Fs"} and deps["xa"] == set() and deps["va"] == set()
+    if name == "HydraulicActuator":
+        assert all(not u.dependencies for u in md.outputs)  # force is a state: no feedthrough
+
+
+def _fmpy_cli_simulate(path, tmp_path):
+    out = tmp_path / f"{path.stem}.csv"
+    r = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(path), "--output-file", str(out)],
+                       capture_output=True, text=True)
+    return r, out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_simulate_default_experiment(fmu_dir, tmp_path, name):
+    r, out = _fmpy_cli_simulate(fmu_dir / f"{name}.fmu", tmp_path)
+    assert r.returncode == 0, r.stderr
+    from fmpy.util import read_csv
+    data = read_csv(out)
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    assert data["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
+    for n in data.dtype.names:
+        assert np.all(np.isfinite(data[n]))
+    if name == "GroundMotion":  # plays the bundled Kobe record by default
+        assert np.max(np.abs(data["a_ref"])) > 0.1
+
+
+_BLOCKER = r'''
+import importlib.abc, sys
+BLOCK = {"shakefmu", "control", "matplotlib", "slycot", "tqdm", "dask", "pythonfmu"}
+FMU_DIRS = []
+class Blocker(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        # as if these were not installed: only a copy inside an FMU can be imported
+        if path is None and name in BLOCK:
+            from importlib.machinery import PathFinder
+            inside = [str(p) for p in sys.path if any(str(p).startswith(d) for d in FMU_DIRS)]
+            spec = PathFinder.find_spec(name, inside)
+            if spec is None:
+                raise ImportError(f"{name} is not available in this environment")
+            return spec
+        return None
+sys.meta_path.insert(0, Blocker())
+import json, tempfile, fmpy
+from fmpy import extract, simulate_fmu
+res = {}
+for path in sys.argv[1:]:
+    d = extract(path, unzipdir=tempfile.mkdtemp())
+    FMU_DIRS.append(str(d))
+    r = simulate_fmu(d, stop_time=0.05, output_interval=0.01, debug_logging=True,
+                     logger=lambda *a: print(a, file=sys.stderr))
+    res[path] = float(r["time"][-1])
+mods = sorted(m for m in sys.modules if m.split(".")[0] in BLOCK)
+print(json.dumps({"res": res, "mods": mods}))
+'''
+
+
+def test_fmus_run_without_shakefmu_or_its_design_libraries(fmu_dir, tmp_path):
+    """A Python with numpy/scipy (and fmpy as host) only: the FMUs use their bundled code."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "-c", _BLOCKER] + [str(fmu_dir / f"{n}.fmu") for n in NAMES],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert all(abs(t - 0.05) < 1e-9 for t in out["res"].values())
+    assert "shakefmu" not in out["mods"] and "control" not in out["mods"]
+
+
+def test_bundle_is_versioned_and_names_no_installed_module(fmu_dir):
+    from shakefmu.fmi.build import bundle_name
+    with zipfile.ZipFile(fmu_dir / "HydraulicActuator.fmu") as z:
+        names = z.namelist()
+        slave = z.read("resources/slavemodule.txt").decode()
+        src = z.read(f"resources/{slave}.py").decode()
+    assert any(n.startswith(f"resources/{bundle_name()}/models/") for n in names)
+    assert "from shakefmu." not in src and f"from {bundle_name()}." in src
+    assert slave.endswith(bundle_name().rsplit("_", 1)[1])
+
+
+def _instance(path, name="x"):
+    from shakefmu.cosim.fmu import FMUInstance
+    return FMUInstance(name, path)
+
+
+def test_state_get_set_and_serialize_roundtrip(fmu_dir):
+    """Platform (noise generator included) + actuator: restore state -> bit-identical rerun."""
+    from shakefmu.cosim.fmu import FMUInstance
+    with FMUInstance("p", fmu_dir / "UniaxialPlatform.fmu") as p:
+        p.initialize(0.0, [])
+        f = p.fmu
+        vr = [p.vars[n].valueReference for n in ("xa_m", "at_m", "xt")]
+        fa = p.vars["Fa"].valueReference
+
+        def run(k0):
+            out = []
+            for k in range(k0, k0 + 50):
+                f.setReal([fa], [500.0 * np.sin(0.1 * k)])
+                f.doStep(k * 5e-4, 5e-4)
+                out.append(f.getReal(vr))
+            return out
+        run(0)
+        st = f.getFMUstate()
+        ser = f.serializeFMUstate(st)
+        a = run(50)
+        f.setFMUstate(st)
+        b = run(50)
+        st2 = f.deSerializeFMUstate(ser)
+        f.setFMUstate(st2)
+        c = run(50)
+        f.freeFMUstate(st)
+        f.freeFMUstate(st2)
+    assert a == b == c
+    assert len({tuple(x) for x in a}) > 1
+
+
+def test_bad_parameter_is_reported_not_crashed(fmu_dir):
+    from shakefmu.cosim.fmu import FMUInstance
+    from shakefmu.errors import SimulationError
+    with FMUInstance("act", fmu_dir / "HydraulicActuator.fmu") as a:
+        with pytest.raises(SimulationError, match="beta"):
+            a.initialize(0.0, [("beta", -1.0, "")])
+    with FMUInstance("plat", fmu_dir / "UniaxialPlatform.fmu") as p:
+        p.initialize(0.0, [])
+        with pytest.raises(Exception):
+            p.fmu.doStep(0.0, 0.0)
+        assert "step size must be > 0" in p.last_error()

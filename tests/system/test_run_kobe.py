@@ -1,0 +1,35 @@
+"""The shipped DFCS system on the full Kobe 1995 record, through the CLI."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+from fmpy.util import read_csv
+
+from conftest import PKG_RECORDS, ROOT
+from shakefmu.models.hydraulics import ActuatorParams
+from shakefmu.models.uniaxial import UniaxialParams
+from shakefmu.signals.reference import TableLimits
+
+
+def test_run_uniaxial_dfcs_on_kobe(tmp_path):
+    out = tmp_path / "kobe.csv"
+    rec = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_dfcs.ssd"),
+                        "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["complete"] is True
+    d = read_csv(out)
+    assert d["time"][-1] >= 150.0                      # the whole record (150 s) plus rest
+    for n in d.dtype.names:
+        assert np.all(np.isfinite(d[n])), n
+    act, plat, lim = ActuatorParams(), UniaxialParams(), TableLimits()
+    assert np.max(np.abs(d["platform.xa"])) < 0.5 * plat.stroke       # never on the end stops
+    assert np.max(np.abs(d["platform.F_stop"])) == 0.0
+    assert np.max(np.abs(d["platform.va"])) < lim.velocity * 1.1
+    assert np.max(np.abs(d["actuator.Fa"])) < act.F_max
+    assert np.max(np.abs(d["dfcs.u"])) < act.u_max                   # command never saturated
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert 0 < m["nrms_pct"] < 30.0                                   # it tracks the record
