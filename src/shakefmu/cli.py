@@ -114,9 +114,11 @@ def cmd_demo(args):
 
 
 def cmd_specs(args):
+    from .fmi.docs import write_readmes
     from .systems import write_specs
-    out = Path(args.out) if args.out else (_repo_dir() or Path.cwd()) / "system_specs"
-    for p in write_specs(out):
+    root = _repo_dir() or Path.cwd()
+    out = Path(args.out) if args.out else root / "system_specs"
+    for p in write_specs(out) + write_readmes(root / "fmus"):
         print(p)
     return 0
 
@@ -149,7 +151,7 @@ def make_parser():
     d.add_argument("--stop-time", type=float, default=30.0, help="[s] [30]")
     d.add_argument("-q", "--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
-    s = sub.add_parser("specs", help="regenerate system_specs/ from shakefmu.systems")
+    s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)
     return p

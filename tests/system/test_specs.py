@@ -104,3 +104,11 @@ def test_cli_user_errors_exit_nonzero_without_traceback(tmp_path):
         assert r.returncode != 0, args
         assert msg in r.stderr, r.stderr
         assert "Traceback" not in r.stderr, r.stderr
+
+
+def test_fmu_readmes_are_current():
+    from shakefmu.fmi.docs import fmu_readme
+    from shakefmu.fmus import ADAPTERS
+    for name in ADAPTERS:
+        assert (ROOT / "fmus" / name / "README.md").read_text() == fmu_readme(name), \
+            "run 'shakefmu specs' to regenerate fmus/*/README.md"

@@ -77,12 +77,9 @@ class FMUInstance:
             except Exception:
                 pass
             self._instantiated = False
-        if self.fmu is not None:
-            try:
-                self.fmu.freeLibrary()
-            except Exception:
-                pass
-            self.fmu = None
+        # the shared library stays loaded: unloading pythonfmu's wrapper while this interpreter runs
+        # is not safe (it holds interpreter state); a process loads each extracted FMU once
+        self.fmu = None
         if self._unzip:
             shutil.rmtree(self._unzip, ignore_errors=True)
             self._unzip = None

@@ -1,0 +1,82 @@
+"""Per-FMU README files generated from the adapters' variable tables and the models' docstrings."""
+import importlib
+import inspect
+from pathlib import Path
+
+from ..fmus import ADAPTERS
+from .build import adapter_class
+
+MODEL_MODULES = {
+    "HydraulicActuator": "shakefmu.models.hydraulics",
+    "UniaxialPlatform": "shakefmu.models.uniaxial",
+    "Specimen": "shakefmu.models.specimen",
+    "GroundMotion": "shakefmu.signals.reference",
+    "DFCS": "shakefmu.control.dfcs",
+}
+
+VALIDATED = {
+    "HydraulicActuator": [
+        "linear mode with `UniaxialPlatform`: co-simulated FRFs u->xa and u->at equal Nakata eqs. (12)-(13) "
+        "under zero-order hold within 0.5 dB / 3 deg, 0.5-50 Hz (`tests/system/test_coupling.py`)",
+        "nonlinear mode linearizes to the linear mode at the centre; blocked-piston stall force = A (Ps - Pr) "
+        "(`tests/unit/test_models.py`)",
+        "oil-column damping of the co-simulated pair = exact coupled eigen-analysis (Gauss-Seidel and Jacobi)"],
+    "UniaxialPlatform": [
+        "RK4 stepping = exact zero-order-hold discretization of the linear table + base (`tests/unit/test_models.py`)",
+        "with the actuator: Nakata eqs. (12)-(13), see HydraulicActuator",
+        "end stops contain a full-valve run into the stop; state get/set/serialize reproduces noisy outputs bit for bit"],
+    "Specimen": [
+        "static base shear = -m a under constant table acceleration; fixed-base frequency of the default "
+        "(250 kg, 3 Hz, 2 %) specimen (`tests/unit/test_models.py`)"],
+    "GroundMotion": [
+        "a, v, d are exact spectral derivatives of one windowed displacement: start and end at rest, "
+        "scaled into the stroke limit (`tests/unit/test_signals.py`)",
+        "plays the bundled Kobe 1995 record with `fmpy simulate` (`tests/integration/test_fmus.py`)"],
+    "DFCS": [
+        "the shaping filter times the closed loop equals the low-pass alone (exact inverse), gain margin 6 dB "
+        "(`tests/unit/test_control.py`)",
+        "the full Kobe 1995 record on the shipped system stays inside stroke, velocity and force limits "
+        "(`tests/system/test_run_kobe.py`)"],
+}
+
+
+def _fmt(v):
+    if v.start is None:
+        return "calculated"
+    if isinstance(v.start, float):
+        return f"{v.start:.6g}"
+    return f"`{v.start}`" if isinstance(v.start, str) else str(v.start)
+
+
+def fmu_readme(name):
+    """Markdown README of FMU ``name``."""
+    cls = adapter_class(name)
+    mod = importlib.import_module(MODEL_MODULES[name])
+    lines = [f"# {name}", "", cls.description + ".", "",
+             f"Adapter: `shakefmu.fmus.{ADAPTERS[name]}`; model: `{MODEL_MODULES[name]}`. "
+             f"Built by `shakefmu build {name}` into `fmus/{name}.fmu` (a build output, not committed).", "",
+             "## Equations", "", inspect.cleandoc(mod.__doc__ or ""), "",
+             "## Variables", "", "| name | causality | type | unit | start | depends on | description |",
+             "|---|---|---|---|---|---|---|"]
+    for v in cls.VARIABLES:
+        deps = ", ".join(v.depends) if v.causality == "output" else ""
+        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit or ''} | {_fmt(v)} | "
+                     f"{deps or ('none' if v.causality == 'output' else '')} | {v.description} |")
+    lines += ["", "## Validated against", ""] + [f"- {t}" for t in VALIDATED[name]]
+    de = cls.default_experiment
+    lines += ["", "## Reference result", "",
+              f"`fmpy simulate fmus/{name}.fmu` runs the default experiment (0 to {de.stop_time} s, step "
+              f"{de.step_size} s) with every input at its start value; the integration tests check that it "
+              "completes with finite outputs.", ""]
+    return "\n".join(lines)
+
+
+def write_readmes(root):
+    """Write ``<root>/<Name>/README.md`` for every FMU; return the paths."""
+    out = []
+    for name in ADAPTERS:
+        p = Path(root) / name / "README.md"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(fmu_readme(name))
+        out.append(p)
+    return out
