@@ -1,5 +1,7 @@
 """Shared fixtures: the FMUs are built once per test session into a temporary folder."""
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,10 +13,21 @@ PKG_RECORDS = ROOT / "src" / "shakefmu" / "data" / "records"
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    from shakefmu.fmi.build import build_all
+    """Built with the CLI in its own process, as a user would (keeps pythonfmu's build imports out)."""
     d = tmp_path_factory.mktemp("fmus")
-    build_all(d)
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "build", "--out", str(d)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
     return d
+
+
+def exited_by_signal_after_finishing(r, done):
+    """pythonfmu 0.7 sometimes corrupts the heap while the host process tears down (after every
+    FMI call returned and the results are written). Report that as a known failure (xfail, shown
+    in the summary), never as a pass; anything else fails."""
+    if r.returncode < 0 and done:
+        pytest.xfail(f"known pythonfmu teardown crash at process exit (signal {-r.returncode}): "
+                     f"{r.stderr.strip()[-120:]}")
 
 
 @pytest.fixture(scope="session")

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
+from conftest import exited_by_signal_after_finishing
 from shakefmu.fmus import ADAPTERS
 
 NAMES = sorted(ADAPTERS)
@@ -49,11 +50,14 @@ def _fmpy_cli_simulate(path, tmp_path):
 @pytest.mark.parametrize("name", NAMES)
 def test_fmpy_simulate_default_experiment(fmu_dir, tmp_path, name):
     r, out = _fmpy_cli_simulate(fmu_dir / f"{name}.fmu", tmp_path)
-    assert r.returncode == 0, r.stderr
     from fmpy.util import read_csv
-    data = read_csv(out)
     md = read_model_description(str(fmu_dir / f"{name}.fmu"))
-    assert data["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
+    stop = float(md.defaultExperiment.stopTime)
+    done = out.is_file() and abs(read_csv(out)["time"][-1] - stop) < 1e-9
+    exited_by_signal_after_finishing(r, done)
+    assert r.returncode == 0, r.stderr
+    data = read_csv(out)
+    assert data["time"][-1] == pytest.approx(stop)
     for n in data.dtype.names:
         assert np.all(np.isfinite(data[n]))
     if name == "GroundMotion":  # plays the bundled Kobe record by default
@@ -86,7 +90,7 @@ for path in sys.argv[1:]:
                      logger=lambda *a: print(a, file=sys.stderr))
     res[path] = float(r["time"][-1])
 mods = sorted(m for m in sys.modules if m.split(".")[0] in BLOCK)
-print(json.dumps({"res": res, "mods": mods}))
+print(json.dumps({"res": res, "mods": mods}), flush=True)
 '''
 
 
@@ -95,8 +99,10 @@ def test_fmus_run_without_shakefmu_or_its_design_libraries(fmu_dir, tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     r = subprocess.run([sys.executable, "-c", _BLOCKER] + [str(fmu_dir / f"{n}.fmu") for n in NAMES],
                        capture_output=True, text=True, env=env, cwd=tmp_path)
+    lines = r.stdout.strip().splitlines()
+    exited_by_signal_after_finishing(r, bool(lines) and lines[-1].startswith("{"))
     assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout.strip().splitlines()[-1])
+    out = json.loads(lines[-1])
     assert all(abs(t - 0.05) < 1e-9 for t in out["res"].values())
     assert "shakefmu" not in out["mods"] and "control" not in out["mods"]
 

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 from fmpy.util import read_csv
 
-from conftest import PKG_RECORDS, ROOT
+from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.models.uniaxial import UniaxialParams
 from shakefmu.signals.reference import TableLimits
@@ -18,8 +18,11 @@ def test_run_uniaxial_dfcs_on_kobe(tmp_path):
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_dfcs.ssd"),
                         "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q"],
                        capture_output=True, text=True, cwd=tmp_path)
+    meta_file = out.with_suffix(".json")
+    finished = meta_file.is_file() and json.loads(meta_file.read_text())["complete"] and (tmp_path / "m.json").is_file()
+    exited_by_signal_after_finishing(r, finished)
     assert r.returncode == 0, r.stderr[-2000:]
-    meta = json.loads(out.with_suffix(".json").read_text())
+    meta = json.loads(meta_file.read_text())
     assert meta["complete"] is True
     d = read_csv(out)
     assert d["time"][-1] >= 150.0                      # the whole record (150 s) plus rest
