@@ -137,7 +137,13 @@ class FMUInstance:
             for name, value, where in parameters:
                 self.set_value(name, value, where)
             self.fmu.enterInitializationMode()
+            n_before = len(self.messages)
             self.fmu.exitInitializationMode()
+            errs = [m for st, m in self.messages[n_before:] if st >= 3]
+            if errs:
+                self._initialized = True  # it is in slave-initialized state: terminate on close
+                raise SimulationError(f"component {self.name}: initialization failed: {errs[-1]}",
+                                      self.name, start_time)
         except FMICallException as e:
             raise SimulationError(f"component {self.name}: initialization failed ({_STATUS.get(e.status, e.status)}): "
                                   f"{self.last_error() or e}", self.name, start_time) from None

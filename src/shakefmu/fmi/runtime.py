@@ -4,11 +4,13 @@ One variable table per component (:class:`Var`) drives ``register_variable``, th
 values and dependencies of the modelDescription (post-processed by :mod:`shakefmu.fmi.build`), the
 SSD connectors and the docs.
 
-Error policy: a bad parameter or a failed step is logged through the FMU logger with a message that
-names the component, parameter or time. pythonfmu 0.7 maps a Python exception to ``fmi2Fatal`` and
-``do_step() -> False`` to ``fmi2Discard``; it offers no way to return ``fmi2Error`` from Python, so
-parameter errors surface as ``fmi2Fatal`` (after the message) and step failures as ``fmi2Discard``.
-No exception ever escapes into the host.
+Error policy: a bad parameter or a failed step is logged through the FMU logger (status error) with
+a message that names the component, parameter or time, and every later ``do_step`` refuses with
+that message. No Python exception ever crosses into pythonfmu's C++ wrapper: 0.7 turns one into
+``fmi2Fatal`` through an exception path that corrupts the host's heap, and it has no way to
+return ``fmi2Error`` from Python (``do_step() -> False`` becomes ``fmi2Discard``). Hosts learn of a
+bad parameter from the error logged during ``fmi2ExitInitializationMode`` (shakefmu's master
+stops there) or from the first refused step.
 """
 from dataclasses import dataclass
 import math
@@ -84,6 +86,7 @@ class ShakeSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._ready = False
+        self._failed = ""
         self._warned = set()
         for v in self.VARIABLES:
             if v.attr and "[" in v.attr:
@@ -159,14 +162,18 @@ class ShakeSlave(Fmi2Slave):
         try:
             self.setup()
         except ShakefmuError as e:
-            self.error(str(e))
-            raise
+            self._failed = str(e)
         except Exception as e:  # never a bare traceback: say what failed
-            self.error(f"initialization failed: {type(e).__name__}: {e}")
-            raise
-        self._ready = True
+            self._failed = f"initialization failed: {type(e).__name__}: {e}"
+        else:
+            self._ready = True
+        if self._failed:
+            self.error(self._failed)
 
     def do_step(self, current_time, step_size):
+        if self._failed:
+            self.error(f"cannot step: {self._failed}")
+            return False
         if not self._ready:
             self.error("do_step called before initialization finished")
             return False
@@ -191,7 +198,7 @@ class ShakeSlave(Fmi2Slave):
         for v in self.VARIABLES:
             if v.causality in ("parameter", "input"):
                 values[v.name] = self.vars_by_name_get(v)
-        return {"values": values, "ready": self._ready, "warned": sorted(self._warned),
+        return {"values": values, "ready": self._ready, "failed": self._failed, "warned": sorted(self._warned),
                 "model": self.get_model_state() if self._ready else None}
 
     def vars_by_name_get(self, v):
@@ -203,6 +210,7 @@ class ShakeSlave(Fmi2Slave):
             if v.name in state["values"]:
                 self._accessors(v)[1](state["values"][v.name])
         self._warned = set(state["warned"])
+        self._failed = state["failed"]
         if state["ready"]:
             if not self._ready:
                 self.setup()
