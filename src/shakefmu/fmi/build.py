@@ -25,6 +25,7 @@ from xml.etree import ElementTree as ET
 from .. import __version__
 from ..errors import FMUError
 from ..fmus import ADAPTERS
+from ..cosim.ssp import _fmt  # one literal format for modelDescription and SSV
 from .units import base_unit
 
 log = logging.getLogger(__name__)
@@ -77,14 +78,6 @@ def adapter_class(model_name):
         raise FMUError(f"unknown FMU {model_name!r}; shakefmu builds {', '.join(ADAPTERS)}")
     mod = importlib.import_module(f"shakefmu.fmus.{ADAPTERS[model_name]}")
     return getattr(mod, model_name)
-
-
-def _fmt(value, typ):
-    if typ == "Boolean":
-        return "true" if value else "false"
-    if typ == "Real":
-        return repr(float(value))
-    return str(value)
 
 
 def rewrite_model_description(xml_bytes, table, default_experiment=None, description=None,

@@ -140,14 +140,15 @@ class ShakeSlave(Fmi2Slave):
     def step(self, t, h):
         raise NotImplementedError
 
+    # adapters whose state lives in one model object (``self.model``) need not override these
     def get_model_state(self):
-        return {}
+        return self.model.get_state()
 
     def set_model_state(self, s):
-        pass
+        self.model.set_state(s)
 
     def is_finite(self):
-        return True
+        return self.model.is_finite()
 
     # -- FMI ---------------------------------------------------------------------------------------
     def error(self, msg):

@@ -63,3 +63,6 @@ class DFCS(ShakeSlave):
         else:
             self._make(s["dt"])
             self.ctrl.set_state(s["ctrl"])
+
+    def is_finite(self):
+        return True  # no continuous state: outputs are table look-ups / a sampled controller

@@ -100,3 +100,6 @@ class GroundMotion(ShakeSlave):
 
     def set_model_state(self, s):
         self.t = float(s["t"])
+
+    def is_finite(self):
+        return True  # no continuous state: outputs are table look-ups / a sampled controller

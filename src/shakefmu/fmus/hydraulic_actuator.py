@@ -87,12 +87,3 @@ class HydraulicActuator(ShakeSlave):
         if m.cavitation:
             self.warn_once("cavitation", f"t={t:.4f} s: chamber pressure reached zero (cavitation); "
                                          "pressure clamped")
-
-    def get_model_state(self):
-        return self.model.get_state()
-
-    def set_model_state(self, s):
-        self.model.set_state(s)
-
-    def is_finite(self):
-        return self.model.is_finite()

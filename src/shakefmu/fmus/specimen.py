@@ -37,12 +37,3 @@ class Specimen(ShakeSlave):
 
     def step(self, t, h):
         self.model.step(h, self.at)
-
-    def get_model_state(self):
-        return self.model.get_state()
-
-    def set_model_state(self, s):
-        self.model.set_state(s)
-
-    def is_finite(self):
-        return self.model.is_finite()
