@@ -39,7 +39,7 @@ def parse_param(text):
     return Parameter(comp, name, v, "Real", "", "--param")
 
 
-def _retype(p, system, fmu_types):
+def _retype(p, fmu_types):
     """An Integer literal given for a Real parameter is a Real."""
     t = fmu_types.get((p.component, p.name))
     if t == "Real" and p.type == "Integer":
@@ -88,7 +88,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
             types[(c.name, v.name)] = v.type
         if md.modelName == "GroundMotion":
             grounds.append(c.name)
-    overrides = [_retype(p, system, types) for p in overrides]
+    overrides = [_retype(p, types) for p in overrides]
     if record is not None:
         rec = Path(record).resolve()
         read_at2(rec)  # refuse a corrupt record before any FMU starts

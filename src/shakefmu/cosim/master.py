@@ -351,7 +351,6 @@ class Master:
                 else:
                     due = [q for q in plan if n % q["d"] == 0]
                     for p in due:
-                        f = p["fmu"].fmu
                         if p["n_in"]:
                             buf = p["in_buf"]
                             for j, sl in enumerate(p["src"]):

@@ -17,6 +17,7 @@ import logging
 import os
 import re
 import shutil
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -192,8 +193,6 @@ def build_fmu(model_name, dest_dir):
         src = (PKG / "fmus" / f"{module}.py").read_text()
         src = re.sub(r"^(\s*)from shakefmu\.", rf"\1from {bundle}.", src, flags=re.M)
         src = re.sub(r"^(\s*)import shakefmu\.", rf"\1import {bundle}.", src, flags=re.M)
-        if "shakefmu." in re.sub(r"#.*", "", src).replace('"""', ""):
-            pass  # docstrings may mention shakefmu; only imports are rewritten
         script = td / f"{module}_{tag}.py"
         script.write_text(src)
         _write_bundle(td / bundle)
@@ -211,8 +210,9 @@ def build_fmu(model_name, dest_dir):
         except Exception as e:
             raise FMUError(f"pythonfmu failed to build {model_name}: {e}") from e
         finally:
-            for name in [m for m in list(__import__("sys").modules) if m.startswith((bundle, f"{module}_{tag}"))]:
-                __import__("sys").modules.pop(name, None)
+            # the build imported the bundle; forget it so FMUs loaded later use their own copy
+            for name in [m for m in list(sys.modules) if m.startswith((bundle, f"{module}_{tag}"))]:
+                sys.modules.pop(name, None)
         built = Path(built)
         with zipfile.ZipFile(built) as z:
             md = z.read("modelDescription.xml")
