@@ -128,7 +128,8 @@ class FMUInstance:
             return self.fmu.getInteger(vr)[0]
         if v.type == "Boolean":
             return bool(self.fmu.getBoolean(vr)[0])
-        return self.fmu.getString(vr)[0].decode() if isinstance(self.fmu.getString(vr)[0], bytes) else self.fmu.getString(vr)[0]
+        value = self.fmu.getString(vr)[0]
+        return value.decode() if isinstance(value, bytes) else value
 
     def initialize(self, start_time, parameters):
         """setupExperiment, apply ``parameters`` [(name, value, where)], enter/exit initialization."""
