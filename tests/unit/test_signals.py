@@ -66,3 +66,15 @@ def test_limits_refuse_when_not_auto():
     r = np.sin(2 * np.pi * 0.5 * np.arange(4000) * 0.01) * 20.0
     with pytest.raises(LimitError, match="stroke"):
         make_reference(r, 0.01, limits=TableLimits(), auto_scale=False)
+
+
+def test_reference_starts_and_ends_at_rest_in_acceleration_too():
+    """The rest pads are rest: the displacement window is C2-smooth, so no acceleration step at t = 0
+    (a feed-forward controller would turn one into a valve kick)."""
+    from shakefmu.signals.test_signals import band_limited_random
+    acc = band_limited_random(8.0, 2000.0, 0.5, 20.0, 0.5, seed=4)
+    ref = make_reference(acc, 1 / 2000.0, pre=0.5, post=0.5, name="random", limits=TableLimits())
+    peak = np.max(np.abs(ref.acc))
+    for k in (0, -1):
+        assert abs(ref.acc[k]) < 0.02 * peak
+        assert abs(ref.vel[k]) < 1e-3 * np.max(np.abs(ref.vel))

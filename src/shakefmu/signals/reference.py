@@ -9,7 +9,8 @@ another and no numerical integrator can drift):
 2. zero-phase band-pass: Butterworth high-pass magnitude at ``f_hp`` (baseline correction) and
    low-pass at ``f_lp`` (the table's band; never above the record's Nyquist frequency);
 3. interpolate to the output rate ``fs`` by zero-padding the spectrum (band-limited);
-4. displacement :math:`D = -A/\omega^2`, cosine window to exactly zero in the pads, then
+4. displacement :math:`D = -A/\omega^2`, a C2-smooth window to exactly zero in the pads (so the
+   acceleration starts and ends at zero too), then
    :math:`V = j\omega D` and :math:`A = -\omega^2 D` recomputed from the windowed displacement.
 
 Scaling: the triple is multiplied by ``scale``; if its peaks exceed the limits (stroke, velocity,
@@ -99,6 +100,17 @@ def _cos_ramp(n):
     return 0.5 - 0.5 * np.cos(np.pi * (np.arange(n) + 0.5) / n) if n > 0 else np.zeros(0)
 
 
+def _smooth_ramp(n):
+    """0 -> 1 with zero first and second derivatives at both ends (6x^5 - 15x^4 + 10x^3).
+
+    The displacement window must be this smooth: acceleration is its second derivative, so a
+    cosine ramp would make the "rest" start with a step in acceleration."""
+    if n <= 0:
+        return np.zeros(0)
+    x = (np.arange(n) + 0.5) / n
+    return x ** 3 * (10 - 15 * x + 6 * x * x)
+
+
 def make_reference(acc, dt, fs=2000.0, f_hp=0.1, f_lp=50.0, order=4, pre=1.0, post=2.0, taper=0.5,
                    scale=1.0, limits=None, auto_scale=True, name="record"):
     """Build a drift-free reference triple from an acceleration signal.
@@ -164,9 +176,9 @@ def make_reference(acc, dt, fs=2000.0, f_hp=0.1, f_lp=50.0, order=4, pre=1.0, po
     win = np.ones(n_out)
     nwp, nwq = int(round(pre * fs)), int(round(post * fs))
     if nwp:
-        win[:nwp] = _cos_ramp(nwp)
+        win[:nwp] = _smooth_ramp(nwp)
     if nwq:
-        win[-nwq:] = _cos_ramp(nwq)[::-1]
+        win[-nwq:] = _smooth_ramp(nwq)[::-1]
     d = d * win
     Dw = np.fft.rfft(d)
     v = np.fft.irfft(1j * w * Dw, n_out)
