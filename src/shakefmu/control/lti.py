@@ -18,9 +18,11 @@ class DiscreteLTI:
         scipy ``cont2discrete`` method ("bilinear" = Tustin, "zoh", ...).
     name : str
         For messages.
+    marginal : bool
+        Accept poles on the unit circle (a plant model with an integrator, for a Kalman filter).
     """
 
-    def __init__(self, num, den, dt, method="bilinear", name="filter"):
+    def __init__(self, num, den, dt, method="bilinear", name="filter", marginal=False):
         num = np.atleast_1d(np.asarray(num, float))
         den = np.atleast_1d(np.asarray(den, float))
         num = np.trim_zeros(num, "f") if np.any(num) else np.array([0.0])
@@ -40,25 +42,29 @@ class DiscreteLTI:
             return
         # scale s = w0 p so the coefficients are O(1): tf2ss of raw high-order coefficients (1e17)
         # is badly conditioned; the realization in p, times w0, is the same system
-        num = np.concatenate([np.zeros(den.size - num.size), num])
         n = den.size - 1
-        w0 = abs(den[-1] / den[0]) ** (1.0 / n) if n and den[-1] != 0 else 1.0
+        nz = np.flatnonzero(den)[-1]  # roots at s = 0 do not set the scale
+        w0 = abs(den[nz] / den[0]) ** (1.0 / nz) if nz > 0 else 1.0
         powers = w0 ** np.arange(n, -1, -1.0)
-        A, B, C, D = signal.tf2ss(num * powers / den[0] / powers[0], den * powers / den[0] / powers[0])
+        # (a shorter numerator is padded by tf2ss itself; padding here would trip scipy's
+        # leading-zero warning)
+        A, B, C, D = signal.tf2ss(num * powers[-num.size:] / den[0] / powers[0], den * powers / den[0] / powers[0])
         Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A * w0, B * w0, C, D), dt, method=method)
         self.A = np.asarray(Ad)
         self.B = np.asarray(Bd).ravel()
         self.C = np.asarray(Cd).ravel()
         self.D = float(np.asarray(Dd).ravel()[0]) if np.size(Dd) else 0.0
         self.n = self.A.shape[0]
-        if self.n and np.max(np.abs(np.linalg.eigvals(self.A))) >= 1.0 + 1e-12:
-            raise ConfigurationError(f"{name}: the filter is unstable (pole outside the unit circle)")
+        rho = np.max(np.abs(np.linalg.eigvals(self.A))) if self.n else 0.0
+        if rho > 1.0 + 1e-9 or (rho >= 1.0 and not marginal):
+            raise ConfigurationError(f"{name}: the filter is unstable (pole {'outside' if rho > 1 else 'on'} "
+                                     "the unit circle)")
         self.x = np.zeros(self.n)
 
     def reset(self, u0=0.0):
         """Set the state to the steady state for a constant input ``u0``."""
         if self.n:
-            self.x = np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
+            self.x = np.zeros(self.n) if u0 == 0 else np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
 
     def step(self, u):
         """Output for input ``u`` at this sample, then advance the state."""
