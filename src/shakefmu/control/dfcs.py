@@ -31,15 +31,19 @@ class DFCS:
     shaping_num, shaping_den : sequence of float
         Continuous command-shaping filter; ``None`` or ``[1], [1]`` disables shaping.
     u_max : float  command limit [V]
+    dp_comp : DeltaPCompensation or None
+        Load-pressure compensation of the valve command (:mod:`shakefmu.control.valve`).
     """
 
-    def __init__(self, dt, kp, ki=0.0, kd=0.0, fd=200.0, shaping_num=None, shaping_den=None, u_max=10.0):
+    def __init__(self, dt, kp, ki=0.0, kd=0.0, fd=200.0, shaping_num=None, shaping_den=None, u_max=10.0,
+                 dp_comp=None):
         self.dt = positive("DFCS", "step size", dt)
         self.kp = nonnegative("DFCS", "kp", kp)
         self.ki = nonnegative("DFCS", "ki", ki)
         self.kd = nonnegative("DFCS", "kd", kd)
         self.fd = positive("DFCS", "fd", fd)
         self.u_max = positive("DFCS", "u_max", u_max)
+        self.dp_comp = dp_comp
         num = [1.0] if shaping_num is None else [finite("DFCS", "shaping_num", v) for v in shaping_num]
         den = [1.0] if shaping_den is None else [finite("DFCS", "shaping_den", v) for v in shaping_den]
         self.shaper = DiscreteLTI(num, den, dt, "bilinear", name="DFCS command shaping")
@@ -57,16 +61,22 @@ class DFCS:
         self.u = 0.0
         self.x_cmd = 0.0
 
-    def step(self, x_ref, x_meas):
-        """Command [V] for this sample from reference and measured displacement [m]."""
+    def step(self, x_ref, x_meas, u_ext=0.0, pL=0.0):
+        """Command [V] for this sample from reference and measured displacement [m].
+
+        ``u_ext`` [V] is added to the command (a drive injection, e.g. identification excitation);
+        ``pL`` [Pa] is the load pressure for the delta-p compensation.
+        """
         xc = self.shaper.step(x_ref)
         e = xc - x_meas
         self.deriv = self._a * self.deriv + self._b * (e - self.e_prev)
         self.e_prev = e
-        u_lin = self.kp * e + self.ki * self.integral + self.kd * self.deriv
+        u_lin = self.kp * e + self.ki * self.integral + self.kd * self.deriv + u_ext
         u = max(-self.u_max, min(self.u_max, u_lin))
         if u == u_lin or (u_lin > 0) != (e > 0):
             self.integral += e * self.dt
+        if self.dp_comp is not None:
+            u = max(-self.u_max, min(self.u_max, self.dp_comp(u, pL)))
         self.u = u
         self.x_cmd = xc
         return u

@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from ..models.hydraulics import ActuatorParams
-from ..models.uniaxial import UniaxialParams
+from ..models.uniaxial import UniaxialParams, nakata_polynomials
 
 
 def _valve_den(act):
@@ -44,15 +44,10 @@ def nakata_tfs(act=None, plat=None):
     """
     act = act or ActuatorParams()
     plat = plat or UniaxialParams()
-    P = np.poly1d
-    s = P([1.0, 0.0])
-    Zb = P([plat.mb, plat.cb, plat.kb])
-    N = P([plat.mt + plat.mb, plat.cb + plat.ct, plat.kb])
-    D = act.A * N + P([act.k1, act.ke]) * P([plat.mt, plat.ct]) * Zb
-    vden, _ = _valve_den(act)
-    Vd = P(vden)
-    xa_u = control.tf((act.kv * N).coeffs, (s * Vd * D).coeffs)
-    at_u = control.tf((act.kv * s * Zb).coeffs, (Vd * D).coeffs)
+    c = nakata_polynomials(act, plat)
+    xa_u = control.tf(*c["xa_u"])
+    at_u = control.tf(*c["at_u"])
+    D = np.poly1d(c["D"])
     return {"xa_u": xa_u, "at_u": at_u, "D": D}
 
 

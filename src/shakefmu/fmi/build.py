@@ -172,6 +172,18 @@ def validate_fmu(path):
     return _v(str(path))
 
 
+# Prepended to every adapter: an FMU freed earlier in this process took its extracted resources
+# with it, but its bundle stays in sys.modules; a later FMU of the same build would then import
+# submodules from a folder that is gone. Forget such a stale bundle so it loads from this FMU.
+_STALE_GUARD = """import os as _os
+import sys as _sys
+_b = _sys.modules.get("{bundle}")
+if _b is not None and not all(_os.path.isdir(_p) for _p in getattr(_b, "__path__", [])):
+    for _k in [_k for _k in _sys.modules if _k == "{bundle}" or _k.startswith("{bundle}.")]:
+        del _sys.modules[_k]
+"""
+
+
 def build_fmu(model_name, dest_dir):
     """Build one FMU into ``dest_dir``; return its path.
 
@@ -194,7 +206,7 @@ def build_fmu(model_name, dest_dir):
         src = re.sub(r"^(\s*)from shakefmu\.", rf"\1from {bundle}.", src, flags=re.M)
         src = re.sub(r"^(\s*)import shakefmu\.", rf"\1import {bundle}.", src, flags=re.M)
         script = td / f"{module}_{tag}.py"
-        script.write_text(src)
+        script.write_text(_STALE_GUARD.format(bundle=bundle) + src)
         _write_bundle(td / bundle)
         project = [td / bundle]
         if model_name == "GroundMotion":

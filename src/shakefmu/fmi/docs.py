@@ -12,6 +12,7 @@ MODEL_MODULES = {
     "Specimen": "shakefmu.models.specimen",
     "GroundMotion": "shakefmu.signals.reference",
     "DFCS": "shakefmu.control.dfcs",
+    "ATTC": "shakefmu.control.attc",
 }
 
 VALIDATED = {
@@ -37,6 +38,12 @@ VALIDATED = {
         "(`tests/unit/test_control.py`)",
         "the full Kobe 1995 record on the shipped system stays inside stroke, velocity and force limits "
         "(`tests/system/test_run_kobe.py`)"],
+    "ATTC": [
+        "Kalman gain (scipy DARE in the FMU) equals python-control `dlqe`; with an exact model the estimate "
+        "obeys K_xu + K_xx H = H, so the feedback is silent and u = u_ff (`tests/unit/test_attc.py`)",
+        "eq. (21) evaluated from the discretized blocks equals the co-simulated closed-loop acceleration FRF "
+        "(`tests/system/test_attc.py`)",
+        "beats DFCS on every shipped record, bare and with the 250 kg specimen (`shakefmu compare`)"],
 }
 
 

@@ -18,7 +18,7 @@ import math
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
 
-from ..errors import ShakefmuError
+from ..errors import ConfigurationError, ShakefmuError
 
 _CAUS = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
          "output": Fmi2Causality.output, "calculatedParameter": Fmi2Causality.calculatedParameter,
@@ -217,3 +217,66 @@ class ShakeSlave(Fmi2Slave):
                 self.setup()
                 self._ready = True
             self.set_model_state(state["model"])
+
+
+#: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve)
+DELTA_P_VARIABLES = [
+    Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", False, "Boolean"),
+    Var("Ps", "parameter", "Pa", "supply pressure (for dp_comp)", 20.7e6),
+    Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", 0.35e6),
+    Var("pL", "input", "Pa", "measured actuator load pressure (for dp_comp)", 0.0),
+]
+
+
+class SampledControllerSlave(ShakeSlave):
+    """Base of the controller adapters: a sampled controller (``self.ctrl``) discretized for the rate
+    of its first step, which must stay fixed. Subclasses provide :meth:`make_controller` and
+    :meth:`sample`; ``setup`` must call ``super().setup()``."""
+
+    NAME = "controller"
+
+    def setup(self):
+        self.ctrl = None
+        self.dt = None
+
+    def make_controller(self, h):
+        """Return the controller for the control period ``h`` [s]."""
+        raise NotImplementedError
+
+    def sample(self):
+        """One control sample from the current inputs."""
+        raise NotImplementedError
+
+    def _make(self, h):
+        self.ctrl = self.make_controller(h)
+        self.dt = h
+
+    def delta_p(self):
+        """The load-pressure compensation the parameters ask for (None when off)."""
+        if not self.dp_comp:
+            return None
+        from ..control.valve import DeltaPCompensation
+        return DeltaPCompensation(self.Ps, self.Pr)
+
+    def step(self, t, h):
+        if self.ctrl is None:
+            self._make(h)
+        elif abs(h - self.dt) > 1e-12 * self.dt:
+            raise ConfigurationError(f"{self.NAME} runs at a fixed rate: step changed from {self.dt} s to {h} s")
+        self.sample()
+
+    def _out(self, name):
+        return getattr(self.ctrl, name) if self._ready and self.ctrl else 0.0
+
+    def get_model_state(self):
+        return {"dt": self.dt, "ctrl": self.ctrl.get_state() if self.ctrl else None}
+
+    def set_model_state(self, s):
+        if s["dt"] is None:
+            self.ctrl, self.dt = None, None
+        else:
+            self._make(s["dt"])
+            self.ctrl.set_state(s["ctrl"])
+
+    def is_finite(self):
+        return True  # a sampled controller with a bounded (saturated) output

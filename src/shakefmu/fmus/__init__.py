@@ -10,4 +10,5 @@ ADAPTERS = {
     "Specimen": "specimen",
     "GroundMotion": "ground_motion",
     "DFCS": "dfcs",
+    "ATTC": "attc",
 }

@@ -1,4 +1,9 @@
-"""GroundMotion FMU: plays a ground-motion record or a test signal as a reference triple."""
+"""GroundMotion FMU: plays a ground-motion record or a test signal as a reference triple.
+
+The reference is known in advance, so it is also offered ``preview`` s ahead: a controller whose
+feed-forward filters are (nearly) a pure delay in the band takes that delay back exactly.
+"""
+import math
 import os
 
 from pythonfmu import DefaultExperiment
@@ -40,9 +45,13 @@ class GroundMotion(ShakeSlave):
         Var("stroke_limit", "parameter", "m", "peak displacement allowed", _L.stroke),
         Var("vel_limit", "parameter", "m/s", "peak velocity allowed", _L.velocity),
         Var("acc_limit", "parameter", "m/s2", "peak acceleration allowed", _L.acceleration),
+        Var("preview", "parameter", "s", "how far ahead the *_pre outputs look (controllers' filter delay)", 0.0),
         Var("a_ref", "output", "m/s2", "reference table acceleration", attr="o_a"),
         Var("v_ref", "output", "m/s", "reference table velocity", attr="o_v"),
         Var("d_ref", "output", "m", "reference table displacement", attr="o_d"),
+        Var("a_pre", "output", "m/s2", "reference acceleration 'preview' s ahead", attr="o_ap"),
+        Var("v_pre", "output", "m/s", "reference velocity 'preview' s ahead", attr="o_vp"),
+        Var("d_pre", "output", "m", "reference displacement 'preview' s ahead", attr="o_dp"),
         Var("factor", "calculatedParameter", "1", "total amplitude factor applied", attr="o_factor"),
         Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur"),
     ]
@@ -81,14 +90,22 @@ class GroundMotion(ShakeSlave):
         if self.ref.limited_by:
             self.log(f"{self.instance_name}: {src} scaled by {self.ref.limit_factor:.4f} to fit the table's "
                      f"{self.ref.limited_by} limit (total factor {self.ref.factor:.4f})")
+        if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
+            raise ConfigurationError(f"GroundMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
         self.t = 0.0
 
     def _val(self, i):
         return self.ref.at(self.t)[i] if self._ready else 0.0
 
+    def _pre(self, i):
+        return self.ref.at(self.t + self.preview)[i] if self._ready else 0.0
+
     o_a = property(lambda self: self._val(0))
     o_v = property(lambda self: self._val(1))
     o_d = property(lambda self: self._val(2))
+    o_ap = property(lambda self: self._pre(0))
+    o_vp = property(lambda self: self._pre(1))
+    o_dp = property(lambda self: self._pre(2))
     o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
 

@@ -134,3 +134,32 @@ class UniaxialPlatform:
         if contact and not self.in_contact:
             self.stop_hits += 1
         self.in_contact = contact
+
+
+def nakata_polynomials(act, plat):
+    """Coefficients of Nakata's eqs. (12)-(13) for a bare table (numpy only; descending powers of s).
+
+    Generalized by the guide damping ``ct`` (the paper's form for ct = 0); the valve is first order
+    (eq. 1) or second order, as ``act.valve_order`` says.
+
+    Returns
+    -------
+    dict
+        ``"xa_u"``: (num, den) of valve command [V] -> actuator displacement [m], the denominator
+        ending in 0 (the integrator); ``"at_u"``: (num, den) of command -> table acceleration
+        [m/s2], the numerator ending in 0; ``"D"``: the coefficients of :math:`\\bar D(s)` (eq. 14).
+    """
+    import numpy as np
+    P = np.poly1d
+    s = P([1.0, 0.0])
+    Zb = P([plat.mb, plat.cb, plat.kb])
+    N = P([plat.mt + plat.mb, plat.cb + plat.ct, plat.kb])
+    D = act.A * N + P([act.k1, act.ke]) * P([plat.mt, plat.ct]) * Zb
+    if int(act.valve_order) == 1:
+        Vd = P([act.tau, 1.0])
+    else:
+        w = 2 * math.pi * act.f_v
+        Vd = P([1.0 / w ** 2, 2 * act.zeta_v / w, 1.0])
+    return {"xa_u": ((act.kv * N).coeffs.tolist(), (s * Vd * D).coeffs.tolist()),
+            "at_u": ((act.kv * s * Zb).coeffs.tolist(), (Vd * D).coeffs.tolist()),
+            "D": D.coeffs.tolist()}
