@@ -36,10 +36,15 @@ def test_dfcs_design_margins_and_inverse():
     Gcl = control.feedback(C * P, 1)
     S = control.tf(d.num, d.den)
     w = 2 * np.pi * np.array([0.5, 2.0, 10.0, 30.0])
-    b, a = signal.butter(4, 2 * np.pi * 100.0, analog=True)
+    b, a = signal.bessel(4, 2 * np.pi * 100.0, analog=True, norm="delay")
     glp = control.tf(b, a)(1j * w)
     # shaping x closed loop = the low-pass alone: the loop is inverted exactly
     np.testing.assert_allclose(S(1j * w) * Gcl(1j * w), glp, rtol=1e-6)
+    # the Bessel low-pass is a near-pure delay of 1/(2 pi 100 Hz) in the band, which the preview returns
+    assert d.preview == pytest.approx(1 / (2 * np.pi * 100.0))
+    g = glp * np.exp(1j * w * d.preview)
+    np.testing.assert_allclose(np.abs(g), 1.0, atol=1e-2)          # droop < 1 % up to 30 Hz
+    np.testing.assert_allclose(np.angle(g), 0.0, atol=1e-4)        # and the phase is taken back
 
 
 def test_dfcs_controller_unit_dc_and_antiwindup():

@@ -5,9 +5,13 @@ Procedure (what a careful lab does with a displacement loop on a lightly damped 
 1. PI displacement loop ``C = kp (1 + wi/s)``; ``kp`` is set so the loop has exactly the requested
    gain margin (default 6 dB) - the oil-column peak limits the gain, not the user's taste; the
    integral corner ``wi`` sits a decade below the resulting crossover;
-2. the closed loop ``Gcl = CP / (1 + CP)`` is inverted and made proper by a Butterworth low-pass
-   ``Glp``: shaping ``S = Glp (1 + CP) / (CP)`` (Twitchell and Symans' non-iterative command shaping);
-3. margins are checked and returned with the design.
+2. the closed loop ``Gcl = CP / (1 + CP)`` is inverted and made proper by a low-pass ``Glp``:
+   shaping ``S = Glp (1 + CP) / (CP)`` (Twitchell and Symans' non-iterative command shaping). The
+   low-pass is a Bessel filter normalized for a DC group delay of ``1/(2 pi f_lp)``: nearly a pure
+   delay in the band, which the reference preview takes back -- the same treatment ATTC's
+   feed-forward gets, so the comparison is between control structures, not filter phase;
+3. the loop delay ``td`` the identification found (hold + transport) enters the margins through a
+   Pade approximant; margins are checked and returned with the design.
 """
 from dataclasses import dataclass
 import math
@@ -18,6 +22,7 @@ from scipy import signal
 
 from ..errors import ConfigurationError
 from .analytic import nakata_tfs
+from .margins import frd_margins, grid
 
 
 @dataclass
@@ -29,6 +34,7 @@ class DFCSDesign:
     gm_db: float       # achieved gain margin [dB]
     pm_deg: float      # phase margin [deg]
     f_c: float         # loop crossover [Hz]
+    preview: float = 0.0  # how far ahead the reference must be seen [s] (low-pass delay + td)
 
     def parameters(self):
         """FMU parameter values of the DFCS component."""
@@ -40,7 +46,8 @@ class DFCSDesign:
         return p
 
 
-def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_order=4, wi_ratio=0.1):
+def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_order=4, wi_ratio=0.1, td=0.0,
+                lowpass="bessel"):
     """Design DFCS for the displacement plant ``plant_xa_u`` [m/V] (default: Nakata eq. 12).
 
     Parameters
@@ -50,6 +57,8 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     gm_db : gain margin of the displacement loop [dB]
     f_lp, lp_order : low-pass of the command shaping [Hz], order (>= relative degree of the plant)
     wi_ratio : integral corner as a fraction of the crossover frequency [1]
+    td : loop delay beyond the rational model [s] (in the margins; compensated by the preview)
+    lowpass : "bessel" (delay-normalized, with preview) or "butter" (causal, no preview)
 
     Returns
     -------
@@ -59,28 +68,40 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     num_p = np.atleast_1d(np.squeeze(P.num[0][0]))
     den_p = np.atleast_1d(np.squeeze(P.den[0][0]))
     reldeg = len(np.trim_zeros(den_p, "f")) - len(np.trim_zeros(num_p, "f"))
+    if lowpass not in ("bessel", "butter"):
+        raise ConfigurationError(f"DFCS design: lowpass must be 'bessel' or 'butter', got {lowpass!r}")
+    if td < 0:
+        raise ConfigurationError(f"DFCS design: delay td must be >= 0, got {td}")
+    # margins on frequency-response data: the delay enters exactly
+    f = grid(1e3)
+    Pf = np.polyval(num_p, 2j * np.pi * f) / np.polyval(den_p, 2j * np.pi * f) * np.exp(-2j * np.pi * f * td)
     if lp_order < reldeg:
         raise ConfigurationError(f"DFCS design: low-pass order {lp_order} is below the plant's relative degree {reldeg}")
     # P-only margin first: it fixes the crossover, then the PI corner, then the final gain
-    gm1, _, _, _ = control.margin(P)
+    gm1, _, _ = frd_margins(Pf, f)
     if not np.isfinite(gm1):
         raise ConfigurationError("DFCS design: the plant has no phase crossover; cannot set a gain margin")
-    kp = gm1 / 10 ** (gm_db / 20)
-    for _ in range(3):
-        _, _, _, wc = control.margin(kp * P)
-        wi = wi_ratio * wc
-        C = control.tf([kp, kp * wi], [1, 0])
-        gm, pm, _, wc = control.margin(C * P)
-        kp *= gm / 10 ** (gm_db / 20)
+    kp = 10 ** ((gm1 - gm_db) / 20)
+    for _ in range(4):
+        _, _, fc = frd_margins(kp * Pf, f)
+        wi = wi_ratio * 2 * math.pi * fc
+        gm, pm, fc = frd_margins(kp * (1 + wi / (2j * np.pi * f)) * Pf, f)
+        kp *= 10 ** ((gm - gm_db) / 20)
+    gm, pm, fc = frd_margins(kp * (1 + wi / (2j * np.pi * f)) * Pf, f)
     C = control.tf([kp, kp * wi], [1, 0])
     L = C * P
-    gm, pm, _, wc = control.margin(L)
     nl = np.atleast_1d(np.squeeze(L.num[0][0]))
     dl = np.atleast_1d(np.squeeze(L.den[0][0]))
-    b, a = signal.butter(lp_order, 2 * math.pi * f_lp, analog=True)
+    if lowpass == "bessel":
+        b, a = signal.bessel(lp_order, 2 * math.pi * f_lp, analog=True, norm="delay")
+        preview = 1.0 / (2 * math.pi * f_lp) + td
+    else:
+        b, a = signal.butter(lp_order, 2 * math.pi * f_lp, analog=True)
+        preview = 0.0
     num = np.polymul(b, np.polyadd(nl, dl))
     den = np.polymul(a, nl)
     num, den = np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
     k = den[0]
     return DFCSDesign(kp=float(kp), ki=float(kp * wi), num=(num / k).tolist(), den=(den / k).tolist(),
-                      gm_db=float(20 * math.log10(gm)), pm_deg=float(pm), f_c=float(wc / (2 * math.pi)))
+                      gm_db=float(gm), pm_deg=float(pm), f_c=float(fc),
+                      preview=float(preview))

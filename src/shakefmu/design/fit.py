@@ -1,0 +1,304 @@
+r"""Rational least-squares fit of the identified table dynamics (Nakata 2010, section 5).
+
+Both measured transfer functions share the plant's poles, so they are fitted jointly with one
+denominator and the paper's orders (eqs. 12-13):
+
+.. math::
+    \bar H_{x_a u}(s) = \frac{N_x(s)}{s\,D(s)} e^{-s t_d}, \qquad
+    \bar H_{a_t u}(s) = \frac{s\,N_a(s)}{D(s)} e^{-s t_d}
+
+with :math:`\deg N_x = \deg N_a = 2 + 2m`, :math:`\deg D = 5 + 2m` (numerator/denominator orders 2/6
+for the displacement and 3/5 for the acceleration; :math:`m` specimen storeys add two each). The
+structural roots at :math:`s = 0` are imposed, not fitted. :math:`t_d` is the delay the sampled
+loop adds (half a control period of hold, plus any transport delay); the controllers compensate it.
+
+Method: Sanathanan-Koerner iterations (the linearized weighted problem re-solved with the previous
+denominator as weight) for each candidate delay, then a nonlinear polish of all coefficients and
+the delay with :func:`scipy.optimize.least_squares` on the relative complex error. Written here
+because neither scipy nor python-control fits a rational model to frequency-response data; the
+linear algebra is numpy's ``lstsq``.
+"""
+from dataclasses import asdict, dataclass, field
+import json
+import math
+
+import numpy as np
+from scipy import optimize
+
+from ..errors import ConfigurationError
+
+
+@dataclass
+class PlantModel:
+    """Identified uniaxial table model (coefficients in descending powers of s).
+
+    Attributes
+    ----------
+    xa_num, xa_den : :math:`\\bar H_{x_a u}` [m/V] (``xa_den`` ends in 0: the integrator)
+    at_num, at_den : :math:`\\bar H_{a_t u}` [m/s2/V] (``at_num`` ends in 0: the zero at s = 0)
+    td : identified loop delay [s]
+    noise_xa : displacement sensor noise RMS measured at rest [m]
+    noise_at : accelerometer noise RMS measured at rest [m/s2]
+    dt : control period of the identification [s]
+    quality : fit errors over the band where the coherence is high
+    meta : where the data came from
+    """
+
+    xa_num: list
+    xa_den: list
+    at_num: list
+    at_den: list
+    td: float
+    noise_xa: float = 0.0
+    noise_at: float = 0.0
+    dt: float = 5e-4
+    quality: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def tfs(self):
+        """(H_xa_u, H_at_u) as python-control transfer functions (rational part, no delay)."""
+        import control
+        return control.tf(self.xa_num, self.xa_den), control.tf(self.at_num, self.at_den)
+
+    def frf(self, f, delay=True):
+        """Complex responses (xa/u, at/u) at frequencies ``f`` [Hz]."""
+        s = 2j * np.pi * np.asarray(f, float)
+        e = np.exp(-s * self.td) if delay else 1.0
+        return (np.polyval(self.xa_num, s) / np.polyval(self.xa_den, s) * e,
+                np.polyval(self.at_num, s) / np.polyval(self.at_den, s) * e)
+
+    def save(self, path):
+        with open(path, "w") as fh:
+            json.dump(asdict(self), fh, indent=1)
+            fh.write("\n")
+
+    @classmethod
+    def load(cls, path):
+        try:
+            with open(path) as fh:
+                d = json.load(fh)
+            return cls(**d)
+        except (OSError, ValueError, TypeError) as e:
+            raise ConfigurationError(f"{path}: not a shakefmu identified-model file ({e})") from None
+
+
+def _unpack(theta, nd, nn):
+    d = np.concatenate([[1.0], theta[:nd]])        # monic, descending, in s/w0
+    nx = theta[nd:nd + nn + 1]
+    na = theta[nd + nn + 1:nd + 2 * nn + 2]
+    return d, nx, na
+
+
+def _model(theta, nd, nn, p, td, w):
+    d, nx, na = _unpack(theta, nd, nn)
+    D = np.polyval(d, p)
+    e = np.exp(-1j * w * td)
+    return np.polyval(nx, p) / (p * D) * e, p * np.polyval(na, p) / D * e
+
+
+def _sk(Hx, Ha, p, wx, wa, w, td, nd, nn, iters=30):
+    """Sanathanan-Koerner iterations for one delay; returns theta and the weighted residual."""
+    e = np.exp(1j * w * td)
+    Hxc, Hac = Hx * e, Ha * e
+    Dprev = np.ones_like(p)
+    theta = None
+    for _ in range(iters):
+        # unknowns: d_1..d_nd (coefficients below the monic lead), nx (nn+1), na (nn+1)
+        pw_d = np.stack([p ** k for k in range(nd - 1, -1, -1)], axis=1)
+        pw_n = np.stack([p ** k for k in range(nn, -1, -1)], axis=1)
+        sx = wx / (np.abs(Hxc) * np.abs(p * Dprev))
+        sa = wa / (np.abs(Hac) * np.abs(Dprev))
+        # xa: Hxc p D - Nx = 0
+        Ax = np.hstack([(Hxc * p)[:, None] * pw_d, -pw_n, np.zeros_like(pw_n)]) * sx[:, None]
+        bx = -(Hxc * p * p ** nd) * sx
+        # at: Hac D - p Na = 0
+        Aa = np.hstack([Hac[:, None] * pw_d, np.zeros_like(pw_n), -p[:, None] * pw_n]) * sa[:, None]
+        ba = -(Hac * p ** nd) * sa
+        A = np.vstack([Ax, Aa])
+        b = np.concatenate([bx, ba])
+        Ar = np.vstack([A.real, A.imag])
+        br = np.concatenate([b.real, b.imag])
+        theta, *_ = np.linalg.lstsq(Ar, br, rcond=None)
+        d, _, _ = _unpack(theta, nd, nn)
+        Dprev = np.polyval(d, p)
+    return theta, _residual(theta, Hx, Ha, p, wx, wa, w, td, nd, nn)
+
+
+def _res_vec(theta, Hx, Ha, p, wx, wa, w, td, nd, nn):
+    mx, ma = _model(theta, nd, nn, p, td, w)
+    r = np.concatenate([(mx / Hx - 1.0) * wx, (ma / Ha - 1.0) * wa])
+    return np.concatenate([r.real, r.imag])
+
+
+def _residual(theta, *args):
+    r = _res_vec(theta, *args)
+    return float(np.sqrt(np.mean(r ** 2)))
+
+
+def _to_s(c, w0):
+    """Polynomial in p = s/w0 -> polynomial in s (descending)."""
+    n = len(c) - 1
+    return np.asarray(c, float) * w0 ** -np.arange(n, -1, -1.0)
+
+
+def _mirror_rhp(roots):
+    return np.where(roots.real > 0, -roots.real + 1j * roots.imag, roots)
+
+
+def _cancelling_pairs(theta, nd, nn, tol=0.05):
+    """Number of complex pole pairs with a zero pair of *both* numerators within ``tol`` (relative)."""
+    d, nx, na = _unpack(theta, nd, nn)
+    zx = np.roots(nx) if len(nx) > 1 else np.zeros(0)
+    za = np.roots(na) if len(na) > 1 else np.zeros(0)
+    n = 0
+    for q in np.roots(d):
+        if q.imag <= 0:
+            continue
+        near = [z.size and np.min(np.abs(z - q)) < tol * abs(q) for z in (zx, za)]
+        n += all(near)
+    return n
+
+
+def _n_params(deg):
+    return deg  # one per real factor, two per quadratic: always the degree
+
+
+def _factor_params(roots):
+    """Log-parameters of monic stable factors whose roots are ``roots`` mirrored into the LHP."""
+    r = list(_mirror_rhp(np.asarray(roots, complex)))
+    r = [complex(-abs(z.real) - 1e-6, z.imag) if z.real >= -1e-6 else z for z in r]
+    pairs = [z for z in r if z.imag > 1e-9]
+    reals = sorted([z.real for z in r if abs(z.imag) <= 1e-9])
+    out = []
+    for z in pairs:
+        out += [math.log(-2 * z.real), math.log(abs(z) ** 2)]
+    while len(reals) >= 2:
+        a, b = reals.pop(), reals.pop()
+        out += [math.log(-(a + b)), math.log(a * b)]
+    if reals:
+        out.append(math.log(-reals[0]))
+    return out
+
+
+def _factor_poly(x, deg):
+    """Monic polynomial of degree ``deg`` from :func:`_factor_params` output (quadratics first)."""
+    c = np.array([1.0])
+    i = 0
+    while deg - (i // 2) * 2 >= 2 and i + 1 < len(x) and (len(x) - i) >= 2:
+        c = np.polymul(c, [1.0, math.exp(x[i]), math.exp(x[i + 1])])
+        i += 2
+    if i < len(x):
+        c = np.polymul(c, [1.0, math.exp(x[i])])
+    return c
+
+
+def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8, td_max=2e-3, f_scale=None):
+    """Fit the joint rational model to measured responses.
+
+    Parameters
+    ----------
+    f : frequencies [Hz]; Hx, Ha : measured xa/u [m/V] and at/u [m/s2/V]
+    coh_x, coh_a : their coherences [1]
+    band : frequency band used [Hz]
+    n_extra : extra pole/zero pairs (2 per specimen storey)
+    coh_min : bins with lower coherence are left out [1]
+    td_max : largest delay searched [s]
+    f_scale : frequency normalization [Hz] (default: geometric middle of the band)
+
+    Returns
+    -------
+    PlantModel
+        Without noise levels; ``quality`` holds RMS/max magnitude [dB] and phase [deg] errors.
+    """
+    f = np.asarray(f, float)
+    sel = (f >= band[0]) & (f <= band[1]) & (np.asarray(coh_x) >= coh_min) & (np.asarray(coh_a) >= coh_min)
+    sel &= np.isfinite(Hx) & np.isfinite(Ha) & (np.abs(Hx) > 0) & (np.abs(Ha) > 0)
+    nd, nn = 5 + n_extra, 2 + n_extra
+    n_unknown = nd + 2 * (nn + 1)
+    if sel.sum() < 2 * n_unknown:
+        raise ConfigurationError(f"fit: only {int(sel.sum())} frequency bins in {band[0]}-{band[1]} Hz have "
+                                 f"coherence >= {coh_min}; at least {2 * n_unknown} are needed (longer or "
+                                 "stronger excitation?)")
+    fs_, Hx_, Ha_ = f[sel], np.asarray(Hx)[sel], np.asarray(Ha)[sel]
+    # weights: coherence-based confidence, and equal weight per decade (bins are linear in f)
+    cx, ca = np.asarray(coh_x)[sel], np.asarray(coh_a)[sel]
+    dec = 1.0 / np.sqrt(np.maximum(fs_, 1e-9))
+    wx = np.sqrt(cx / np.maximum(1 - cx, 1e-3)) * dec
+    wa = np.sqrt(ca / np.maximum(1 - ca, 1e-3)) * dec
+    wx, wa = wx / wx.mean(), wa / wa.mean()
+    w0 = 2 * np.pi * (f_scale or math.sqrt(max(band[0], 0.1) * band[1]) * 3.0)
+    w = 2 * np.pi * fs_
+    p = 1j * w / w0
+    nfd, nfn = _n_params(nd), _n_params(nn)
+
+    def unpack(x):
+        i = 0
+        d = _factor_poly(x[i:i + nfd], nd); i += nfd
+        nx = x[i] * _factor_poly(x[i + 1:i + 1 + nfn], nn); i += 1 + nfn
+        na = x[i] * _factor_poly(x[i + 1:i + 1 + nfn], nn); i += 1 + nfn
+        return np.concatenate([d[1:], nx, na]), x[i] * 1e-3
+
+    def fun(x):
+        th, td_ = unpack(x)
+        return _res_vec(th, Hx_, Ha_, p, wx, wa, w, td_, nd, nn)
+
+    # The band rarely pins the modes above it (the base support sits far above 30 Hz), and a
+    # linearized fit at full order then spends that pole pair on noise. So: start from fits with
+    # r = 0, 1, ... pole pairs left out, put the left-out pairs well damped beyond the band, and
+    # polish every start in a stable, minimum-phase parametrization (each polynomial a gain times
+    # factors (p + e^a) and (p^2 + e^b p + e^c)). The best polished fit wins.
+    candidates, notes = [], []
+    for r in range(0, nn // 2 + 1):
+        ndr, nnr = nd - 2 * r, nn - 2 * r
+        best = None
+        for td in np.linspace(0.0, td_max, 41):
+            theta, res = _sk(Hx_, Ha_, p, wx, wa, w, td, ndr, nnr)
+            if best is None or res < best[2]:
+                best = (theta, td, res)
+        d0, nx0, na0 = _unpack(best[0], ndr, nnr)
+        for j in range(r):
+            wh = (4.0 + 2.0 * j) * 2 * np.pi * band[1] / w0
+            d0 = np.polymul(d0, [1.0, 0.4 * wh, wh * wh])
+            nx0 = np.polymul(nx0, [1.0, 0.4 * 0.9 * wh, (0.9 * wh) ** 2]) / (0.9 * wh / wh) ** 2
+            na0 = np.polymul(na0, [1.0, 0.4 * 1.1 * wh, (1.1 * wh) ** 2]) / (1.1 * wh / wh) ** 2
+        x0 = np.concatenate([_factor_params(np.roots(d0)), [nx0[0]], _factor_params(np.roots(nx0)),
+                             [na0[0]], _factor_params(np.roots(na0)), [best[1] * 1e3]])
+        lo = np.full(x0.size, -np.inf)
+        hi = np.full(x0.size, np.inf)
+        lo[-1], hi[-1] = 0.0, td_max * 1e3  # a causal delay, in ms
+        x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
+        with np.errstate(all="ignore"):
+            sol = optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+        th, td_ = unpack(sol.x)
+        if np.all(np.isfinite(th)) and td_ >= 0:
+            candidates.append((float(sol.cost), th, td_, r, _cancelling_pairs(th, nd, nn)))
+    if not candidates:
+        raise ConfigurationError("fit: the nonlinear least-squares polish failed (no finite solution)")
+    # a pole pair cancelled by zeros of both numerators is noise being fitted, not a plant mode
+    clean = [c for c in candidates if not c[4]] or candidates
+    _, theta, td, r_used, cancel = min(clean, key=lambda c: c[0])
+    if cancel:
+        notes.append(f"{cancel} pole pair(s) nearly cancelled by zeros of both numerators (a mode the valve "
+                     "barely excites, e.g. a specimen on a stiff actuator, or one the band does not pin)")
+    d, nx, na = _unpack(theta, nd, nn)
+    d_s, nx_s, na_s = _to_s(d, w0), _to_s(nx, w0), _to_s(na, w0)
+    # H in p is the same function, only the polynomial variable changed:
+    # H_x = Nx(s/w0) / ((s/w0) D(s/w0)) = w0 Nx_s / (s D_s); H_a = Na_s s / (w0 D_s)
+    nx_s = nx_s * w0
+    na_s = na_s / w0
+    k = d_s[0]
+    model = PlantModel(xa_num=(nx_s / k).tolist(), xa_den=(np.polymul(d_s, [1.0, 0.0]) / k).tolist(),
+                       at_num=(np.polymul(na_s, [1.0, 0.0]) / k).tolist(), at_den=(d_s / k).tolist(), td=td)
+    mx, ma = model.frf(fs_)
+    q = {}
+    for name, m_, h_ in (("xa", mx, Hx_), ("at", ma, Ha_)):
+        db = 20 * np.log10(np.abs(m_ / h_))
+        ph = np.degrees(np.angle(m_ / h_))
+        q[name] = {"mag_rms_db": float(np.sqrt(np.mean(db ** 2))), "mag_max_db": float(np.max(np.abs(db))),
+                   "phase_rms_deg": float(np.sqrt(np.mean(ph ** 2))), "phase_max_deg": float(np.max(np.abs(ph)))}
+    q["band_hz"] = [float(fs_.min()), float(fs_.max())]
+    q["bins"] = int(sel.sum())
+    q["notes"] = notes
+    q["start_pairs_beyond_band"] = r_used
+    model.quality = q
+    return model

@@ -1,0 +1,219 @@
+"""System identification of the uniaxial table through its FMUs (Nakata 2010, section 5).
+
+The table runs under shakefmu's master with a weak stabilizing displacement loop (the DFCS
+component with a low proportional gain, no shaping) while band-limited random valve excitation
+(0.1-30 Hz by default, the paper's band) is injected into the command (``u_ext``). Sensor noise is
+in the plant, so the estimates are as noisy as a lab's. From the recorded command and measurements:
+
+* H1 transfer functions u -> xa_m and u -> at_m with coherence (scipy.signal ``csd``, ``welch``,
+  ``coherence``; Hann windows, 50 % overlap);
+* the sensor noise levels, from a rest period before the excitation starts;
+* the joint rational fit of :mod:`shakefmu.design.fit` with the paper's orders.
+
+Timing: the controller samples ``xa_m`` at t_k and its command holds over [t_k, t_k+1]; the
+recorded row at t_k+1 carries that command. Pairs are aligned as the controller sees them, so the
+fitted delay is the hold's half sample (plus any transport delay).
+"""
+from dataclasses import dataclass
+import logging
+import math
+
+import numpy as np
+from scipy import signal
+
+from ..cosim.master import Master
+from ..cosim.observers import MemoryRecorder
+from ..cosim.ssp import Parameter, read_ssd
+from ..errors import SpecError
+from ..fmi.build import ensure_built
+from ..signals.test_signals import band_limited_random
+from .fit import fit_plant
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Identification:
+    """Measured responses and the fitted model."""
+
+    f: np.ndarray
+    H_xa: np.ndarray
+    H_at: np.ndarray
+    coh_xa: np.ndarray
+    coh_at: np.ndarray
+    model: object
+    data: dict
+
+
+def _model_name(path):
+    from fmpy import read_model_description
+    return read_model_description(str(path)).modelName
+
+
+def find_components(system):
+    """Names of the DFCS, platform and specimen components of a uniaxial system (specimen may be None)."""
+    found = {}
+    for c in system.components:
+        ensure_built(c.path)
+        found.setdefault(_model_name(c.path), c.name)
+    if "DFCS" not in found or "UniaxialPlatform" not in found:
+        raise SpecError(f"{system.path}: identification needs a DFCS component (the weak stabilizing loop) "
+                        "and a UniaxialPlatform")
+    n_storeys = 0
+    if "Specimen" in found:
+        n_storeys = next((int(p.value) for p in system.parameters
+                          if p.component == found["Specimen"] and p.name == "n_storeys"), 1)
+    return found["DFCS"], found["UniaxialPlatform"], found.get("Specimen"), n_storeys
+
+
+def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
+             segment=16.384, coh_min=0.8, progress=False):
+    """Identify the table of ``spec`` (.ssd with a DFCS controller).
+
+    Parameters
+    ----------
+    spec : path of the system
+    duration : excitation length [s]
+    amplitude : RMS of the valve excitation [V]
+    band : excitation band [Hz] (also the fit band)
+    kp : proportional gain of the weak stabilizing loop [V/m]
+    seed : excitation seed
+    rest : rest before the excitation, used to measure the sensor noise [s]
+    segment : Welch segment length [s]
+    coh_min : coherence below which bins are not fitted [1]
+
+    Returns
+    -------
+    Identification
+    """
+    system = read_ssd(spec)
+    ctrl, plat, spec_c, n_storeys = find_components(system)
+    dec = next(c.decimation for c in system.components if c.name == ctrl)
+    h = system.step
+    dt = dec * h
+    fs = 1.0 / dt
+    exc = np.concatenate([np.zeros(int(round(rest * fs))),
+                          band_limited_random(duration, fs, band[0], band[1], amplitude, seed)])
+    # taper the excitation on and off over 1 s so the loop starts and ends quietly
+    nt = int(round(1.0 * fs))
+    r = 0.5 - 0.5 * np.cos(np.pi * np.arange(nt) / nt)
+    i0 = int(round(rest * fs))
+    exc[i0:i0 + nt] *= r
+    exc[-nt:] *= r[::-1]
+    n_ctrl = exc.size
+    overrides = [Parameter(ctrl, "kp", float(kp), "Real"), Parameter(ctrl, "ki", 0.0, "Real"),
+                 Parameter(ctrl, "kd", 0.0, "Real"), Parameter(ctrl, "n_num", 1, "Integer"),
+                 Parameter(ctrl, "n_den", 1, "Integer"), Parameter(ctrl, "num[1]", 1.0, "Real"),
+                 Parameter(ctrl, "den[1]", 1.0, "Real")]
+    for c in system.components:
+        if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
+            overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
+
+    def drive(n, t, master):
+        if n % dec == 0:
+            k = n // dec
+            master.set_input(ctrl, "u_ext", float(exc[k]) if k < n_ctrl else 0.0)
+
+    rec = MemoryRecorder([f"{ctrl}.u", f"{plat}.xa_m", f"{plat}.at_m"])
+    Master(system, overrides=overrides, observers=[rec], manipulators=[drive], record_every=dec,
+           progress=progress).run(system.start_time + n_ctrl * dt)
+    u_rows, x_rows, a_rows = rec[f"{ctrl}.u"], rec[f"{plat}.xa_m"], rec[f"{plat}.at_m"]
+    # row k+1 holds the command computed at t_k from the measurement of row k
+    u, xa, at = u_rows[1:], x_rows[:-1], a_rows[:-1]
+    n_rest = int(round(rest * fs))
+    noise_xa = float(np.std(xa[:n_rest])) if n_rest > 10 else 0.0
+    noise_at = float(np.std(at[:n_rest])) if n_rest > 10 else 0.0
+    sl = slice(n_rest, None)
+    nper = min(int(round(segment * fs)), (u.size - n_rest) // 2)
+    kw = dict(fs=fs, nperseg=nper, window="hann", noverlap=nper // 2)
+    f, Puu = signal.welch(u[sl], **kw)
+    _, Pux = signal.csd(u[sl], xa[sl], **kw)
+    _, Pua = signal.csd(u[sl], at[sl], **kw)
+    _, cx = signal.coherence(u[sl], xa[sl], **kw)
+    _, ca = signal.coherence(u[sl], at[sl], **kw)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Hx, Ha = Pux / Puu, Pua / Puu
+    model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min)
+    model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, dt
+    model.meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
+                  "band_hz": list(band), "kp_V_per_m": kp, "seed": seed, "segment_s": nper / fs,
+                  "specimen_storeys": n_storeys}
+    log.info("identified %s: delay %.3g ms, xa fit %.3f dB rms, at fit %.3f dB rms, noise xa %.3g m",
+             system.name, 1e3 * model.td, model.quality["xa"]["mag_rms_db"], model.quality["at"]["mag_rms_db"],
+             noise_xa)
+    return Identification(f, Hx, Ha, cx, ca, model, {"u": u, "xa_m": xa, "at_m": at, "fs": fs})
+
+
+def plot_identification(path, ident, analytic=None):
+    """Fig. 4: magnitude, phase and coherence of u -> xa and u -> at, measured vs fitted (and analytic)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    f = ident.f
+    band = ident.model.meta.get("band_hz", [0.1, 30.0])
+    sel = (f >= band[0] * 0.8) & (f <= min(f[-1], 60.0))
+    ff = f[sel]
+    mx, ma = ident.model.frf(ff)
+    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for j, (H, M, coh, lab) in enumerate(((ident.H_xa, mx, ident.coh_xa, "u -> xa [m/V]"),
+                                          (ident.H_at, ma, ident.coh_at, "u -> at [m/s2/V]"))):
+        ax[0, j].loglog(ff, np.abs(H[sel]), ".", ms=2, label="measured (H1)")
+        ax[0, j].loglog(ff, np.abs(M), "-", label="fitted")
+        ax[1, j].semilogx(ff, np.degrees(np.angle(H[sel])), ".", ms=2)
+        ax[1, j].semilogx(ff, np.degrees(np.angle(M)), "-")
+        if analytic is not None:
+            A = analytic[j](ff)
+            ax[0, j].loglog(ff, np.abs(A), "--", label="analytic (eqs. 12-13)")
+            ax[1, j].semilogx(ff, np.degrees(np.angle(A)), "--")
+        ax[2, j].semilogx(ff, coh[sel])
+        ax[0, j].set_title(lab)
+        ax[0, j].legend(fontsize=8)
+        ax[1, j].set_ylabel("phase [deg]")
+        ax[2, j].set_ylabel("coherence")
+        ax[2, j].set_ylim(0, 1.05)
+        ax[2, j].set_xlabel("frequency [Hz]")
+        for a in ax[:, j]:
+            a.axvspan(band[1], ff[-1], color="0.9")
+            a.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"Identification of {ident.model.meta.get('system', '')} (shaded: outside the excitation band)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plant_polynomials(system):
+    """Nakata eqs. 12-13 ((num, den) of u -> xa and u -> at) for the plant parameters of a bare-table
+    ``system``; None when it carries a specimen."""
+    from dataclasses import fields
+    from ..models.hydraulics import ActuatorParams
+    from ..models.uniaxial import UniaxialParams, nakata_polynomials
+    names = {}
+    for c in system.components:
+        names[_model_name(c.path)] = c.name
+    if "Specimen" in names:
+        return None
+    vals = {}
+    for p in system.parameters:
+        vals.setdefault(p.component, {})[p.name] = p.value
+    act_f = {f.name for f in fields(ActuatorParams)}
+    plat_f = {f.name for f in fields(UniaxialParams)}
+    a = {k: v for k, v in vals.get(names.get("HydraulicActuator"), {}).items() if k in act_f}
+    p_ = {k: v for k, v in vals.get(names.get("UniaxialPlatform"), {}).items() if k in plat_f}
+    if "valve_order" in a:
+        a["valve_order"] = int(a["valve_order"])
+    if "linear" in a:
+        a["linear"] = bool(a["linear"])
+    c = nakata_polynomials(ActuatorParams(**a), UniaxialParams(**p_))
+    return c["xa_u"], c["at_u"]
+
+
+def analytic_frfs(system):
+    """Callables f [Hz] -> complex response of Nakata eqs. 12-13 for the plant of ``system`` (or None)."""
+    polys = plant_polynomials(system)
+    if polys is None:
+        return None
+
+    def mk(num, den):
+        return lambda f: np.polyval(num, 2j * math.pi * np.asarray(f)) / np.polyval(den, 2j * math.pi * np.asarray(f))
+    return mk(*polys[0]), mk(*polys[1])
