@@ -2,13 +2,14 @@
 
 ``system_specs/*.ssd`` and ``*.ssv`` in the repository are generated from here
 (``shakefmu specs``); a test checks they are current. Connectors come from the adapters' variable
-tables, parameter values from the model defaults (DESIGN.md section 5) and the DFCS design.
+tables, plant parameters from the model defaults (DESIGN.md section 5), controller parameters from
+the designs (:mod:`shakefmu.design`) for the identified models shipped in ``data/identified/``.
 """
 from dataclasses import fields
 from pathlib import Path
 
 from .cosim.ssp import Component, Connection, Connector, Parameter, System, write_ssd, write_ssv
-from .design.dfcs import design_dfcs
+from .errors import SpecError
 from .fmi.build import adapter_class
 from .models.hydraulics import ActuatorParams
 from .models.specimen import SpecimenParams
@@ -43,37 +44,41 @@ def _dataclass_values(obj, skip=()):
     return {f.name: getattr(obj, f.name) for f in fields(obj) if f.name not in skip}
 
 
-def uniaxial_dfcs(fmu_dir="../fmus", payload=False):
-    """The uniaxial table under DFCS (optionally carrying the 250 kg, 3 Hz, 2 % specimen).
+IDENTIFIED_DIR = Path(__file__).parent / "data" / "identified"
+#: the weak stabilizing loop of the identification runs [V/m] (crossover near 0.7 Hz)
+IDENT_KP = 50.0
 
-    Returns
-    -------
-    System
-        With its parameters (the ``.ssv`` content) in ``System.parameters``.
-    """
+
+def identified_model(name):
+    """The shipped identified model ``data/identified/<name>.json`` (``shakefmu identify`` writes it)."""
+    from .design.fit import PlantModel
+    path = IDENTIFIED_DIR / f"{name}.json"
+    if not path.is_file():
+        raise SpecError(f"no identified model {path}; run 'shakefmu identify system_specs/uniaxial_identify"
+                        f"{'_payload' if 'payload' in name else ''}.ssd --save'")
+    return PlantModel.load(path)
+
+
+def _uniaxial(name, controller, fmu_dir, payload, description):
+    """Ground, controller, platform, actuator (and specimen) with the plant parameters set."""
     act, plat = ActuatorParams(), UniaxialParams()
-    name = "uniaxial_dfcs_payload" if payload else "uniaxial_dfcs"
     s = System(name=name, step=STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=40.0,
-               description="Uniaxial shake table (JHU-like) under displacement feedback with command shaping")
-    s.components = [_component("ground", "GroundMotion", fmu_dir), _component("dfcs", "DFCS", fmu_dir),
+               description=description)
+    s.components = [_component("ground", "GroundMotion", fmu_dir), _component("ctrl", controller, fmu_dir),
                     _component("platform", "UniaxialPlatform", fmu_dir),
                     _component("actuator", "HydraulicActuator", fmu_dir)]
-    s.connections = [Connection(("ground", "d_ref"), ("dfcs", "x_ref")),
-                     Connection(("platform", "xa_m"), ("dfcs", "xa_m")),
-                     Connection(("dfcs", "u"), ("actuator", "u")),
+    s.connections = [Connection(("platform", "xa_m"), ("ctrl", "xa_m")),
+                     Connection(("ctrl", "u"), ("actuator", "u")),
                      Connection(("platform", "xa"), ("actuator", "xa")),
                      Connection(("platform", "va"), ("actuator", "va")),
                      Connection(("actuator", "Fa"), ("platform", "Fa"))]
     # the controller samples first (zero computational delay), then the plant joint platform-first
-    s.order = ["dfcs", "platform", "actuator", "ground"]
+    s.order = ["ctrl", "platform", "actuator", "ground"]
     for c in s.components:
-        if c.name in ("dfcs", "ground"):
+        if c.name in ("ctrl", "ground"):
             c.decimation = CONTROL_DECIMATION
-    design = design_dfcs(act=act, plat=plat)
     s.parameters = (_params("actuator", "HydraulicActuator", _dataclass_values(act))
-                    + _params("platform", "UniaxialPlatform", _dataclass_values(plat))
-                    + _params("dfcs", "DFCS", design.parameters())
-                    + _params("ground", "GroundMotion", {"record": DEFAULT_RECORD}))
+                    + _params("platform", "UniaxialPlatform", _dataclass_values(plat)))
     if payload:
         sp = SpecimenParams()
         s.components.append(_component("specimen", "Specimen", fmu_dir))
@@ -87,17 +92,83 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False):
     return s
 
 
-SYSTEMS = {"uniaxial_dfcs": lambda d: uniaxial_dfcs(d),
-           "uniaxial_dfcs_payload": lambda d: uniaxial_dfcs(d, payload=True)}
+def _suffix(payload):
+    return "_payload" if payload else ""
 
 
-def write_specs(out_dir, fmu_dir="../fmus", names=None):
-    """Write ``<name>.ssd`` and ``<name>.ssv`` for the shipped systems; return the ssd paths."""
+def _delta_p(s, controller):
+    """Load-pressure compensation of the valve command, from the actuator's pressures (both
+    controllers alike; shakefmu.control.valve)."""
+    act = ActuatorParams()
+    s.connections.append(Connection(("actuator", "pL"), ("ctrl", "pL")))
+    s.parameters += _params("ctrl", controller, {"dp_comp": True, "Ps": act.Ps, "Pr": act.Pr})
+
+
+def uniaxial_identify(fmu_dir="../fmus", payload=False):
+    """The table under a weak displacement loop, no reference: the plant ``shakefmu identify`` excites."""
+    s = _uniaxial("uniaxial_identify" + _suffix(payload), "DFCS", fmu_dir, payload,
+                  "Uniaxial shake table under a weak displacement loop, for identification")
+    s.connections.append(Connection(("ground", "d_pre"), ("ctrl", "x_ref")))
+    s.parameters += (_params("ctrl", "DFCS", {"kp": IDENT_KP, "ki": 0.0, "kd": 0.0})
+                     + _params("ground", "GroundMotion", {"signal": 2, "amplitude": 0.0}))
+    return s
+
+
+def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None):
+    """The uniaxial table under DFCS designed from the identified model (optionally with the specimen).
+
+    Returns
+    -------
+    System
+        With its parameters (the ``.ssv`` content) in ``System.parameters``.
+    """
+    from .design.dfcs import design_dfcs
+    model = model or identified_model("uniaxial" + _suffix(payload))
+    s = _uniaxial("uniaxial_dfcs" + _suffix(payload), "DFCS", fmu_dir, payload,
+                  "Uniaxial shake table (JHU-like) under displacement feedback with command shaping")
+    s.connections.append(Connection(("ground", "d_pre"), ("ctrl", "x_ref")))
+    design = design_dfcs(model.tfs()[0], td=model.td)
+    _delta_p(s, "DFCS")
+    s.parameters += (_params("ctrl", "DFCS", design.parameters())
+                     + _params("ground", "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
+    return s
+
+
+def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None):
+    """The uniaxial table under ATTC designed from the identified model (optionally with the specimen)."""
+    from .design.attc import design_attc
+    model = model or identified_model("uniaxial" + _suffix(payload))
+    s = _uniaxial("uniaxial_attc" + _suffix(payload), "ATTC", fmu_dir, payload,
+                  "Uniaxial shake table (JHU-like) under acceleration trajectory tracking control")
+    s.connections += [Connection(("ground", "v_pre"), ("ctrl", "v_ref")),
+                      Connection(("ground", "d_pre"), ("ctrl", "d_ref"))]
+    design = design_attc(model, dt=STEP * CONTROL_DECIMATION)
+    _delta_p(s, "ATTC")
+    s.parameters += (_params("ctrl", "ATTC", design.parameters())
+                     + _params("ground", "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
+    return s
+
+
+SYSTEMS = {"uniaxial_identify": lambda d: uniaxial_identify(d),
+           "uniaxial_identify_payload": lambda d: uniaxial_identify(d, payload=True),
+           "uniaxial_dfcs": lambda d: uniaxial_dfcs(d),
+           "uniaxial_dfcs_payload": lambda d: uniaxial_dfcs(d, payload=True),
+           "uniaxial_attc": lambda d: uniaxial_attc(d),
+           "uniaxial_attc_payload": lambda d: uniaxial_attc(d, payload=True)}
+
+
+def write_specs(out_dir, fmu_dir="../fmus", names=None, systems=None):
+    """Write ``<name>.ssd`` and ``<name>.ssv`` for the shipped systems; return the ssd paths.
+
+    ``systems`` (name -> callable(fmu_dir) -> System) replaces the shipped set, e.g. designs from
+    a new identification.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name in names or SYSTEMS:
-        s = SYSTEMS[name](fmu_dir)
+    table = systems or SYSTEMS
+    for name in names or table:
+        s = table[name](fmu_dir)
         write_ssv(out_dir / f"{name}.ssv", name, s.parameters)
         write_ssd(out_dir / f"{name}.ssd", s, ssv_name=f"{name}.ssv")
         paths.append(out_dir / f"{name}.ssd")
