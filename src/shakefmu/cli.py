@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import ShakefmuError, SimulationError
+from .errors import ConfigurationError, ShakefmuError, SimulationError
 
 log = logging.getLogger("shakefmu")
 
@@ -97,20 +97,134 @@ def cmd_run(args):
 
 
 def cmd_demo(args):
-    from .cosim.execution import run_system
+    from . import compare as cmp_
     from .fmi.build import build_all
     from .systems import DEFAULT_RECORD, write_specs
     out = Path(args.out)
     print(f"building FMUs into {out / 'fmus'}")
     build_all(out / "fmus")
-    spec = write_specs(out / "system_specs", fmu_dir="../fmus", names=["uniaxial_dfcs"])[0]
+    specs = write_specs(out / "system_specs", fmu_dir="../fmus", names=["uniaxial_attc", "uniaxial_dfcs"])[0].parent
     rec = Path(args.record) if args.record else Path(__file__).parent / "data" / "records" / DEFAULT_RECORD
-    print(f"running {spec.name} on {rec.name} for {args.stop_time} s")
-    res = run_system(spec, record=rec, stop_time=args.stop_time, out=out / "uniaxial_dfcs.csv",
-                     progress=not args.quiet)
-    m = _report(res, plot=out / "uniaxial_dfcs.png")
-    (out / "metrics.json").write_text(json.dumps({"record": rec.stem, "controller": "DFCS", **m}, indent=2) + "\n")
+    if not rec.is_file():
+        raise ConfigurationError(f"record file not found: {rec}")
+    print(f"running {rec.name} for {args.stop_time} s on the uniaxial table under ATTC and under DFCS")
+    c = cmp_.compare([rec], specs, out, stop_time=args.stop_time, progress=not args.quiet)
+    print(cmp_.table(c))
+    s = c.summary()
+    if s["failed"]:
+        for f in s["failed"]:
+            log.error("%s", f)
+        return 3
+    pngs = cmp_.plot_records(c)
+    cmp_.write_json(c, out / "metrics.json")
+    print(f"ATTC/DFCS time-domain RMS error: {s['ratio_median']:.3f}")
+    print(f"metrics: {out / 'metrics.json'}\nplot: {pngs[0] if pngs else '-'}")
     return 0
+
+
+def cmd_identify(args):
+    from .cosim.ssp import read_ssd
+    from .design.identify import analytic_frfs, identify, plot_identification
+    from .systems import IDENTIFIED_DIR
+    res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band), kp=args.kp,
+                   seed=args.seed, progress=not args.quiet)
+    m = res.model
+    name = m.meta["system"].replace("_identify", "") or "model"
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
+    m.save(path)
+    png = plot_identification(out / f"{name}_identification.png", res, analytic_frfs(read_ssd(args.spec)))
+    q = m.quality
+    print(f"identified {m.meta['system']}: {q['bins']} bins in {q['band_hz'][0]:.2f}-{q['band_hz'][1]:.2f} Hz")
+    nx, nd = len(m.xa_num) - 1, len(m.xa_den) - 1
+    for k, lab in (("xa", f"u -> xa ({nx}/{nd})"), ("at", f"u -> at ({nx + 1}/{nd - 1})")):
+        print(f"  {lab:<14} fit error {q[k]['mag_rms_db']:.3f} dB RMS ({q[k]['mag_max_db']:.2f} max), "
+              f"{q[k]['phase_rms_deg']:.2f} deg RMS ({q[k]['phase_max_deg']:.2f} max)")
+    for note in q.get("notes", []):
+        print(f"  note: {note}")
+    print(f"  loop delay {1e3 * m.td:.3f} ms; sensor noise xa {m.noise_xa:.3g} m, at {m.noise_at:.3g} m/s2")
+    print(f"model: {path}\nplot: {png}")
+    if args.save:
+        IDENTIFIED_DIR.mkdir(parents=True, exist_ok=True)
+        m.save(IDENTIFIED_DIR / f"{name}.json")
+        print(f"shipped model updated: {IDENTIFIED_DIR / (name + '.json')} (run 'shakefmu specs' next)")
+    return 0
+
+
+def cmd_design(args):
+    from .design.attc import design_attc
+    from .design.dfcs import design_dfcs
+    from .design.fit import PlantModel
+    from . import systems
+    m = PlantModel.load(args.model)
+    payload = bool(m.meta.get("specimen_storeys"))
+    a = design_attc(m, dt=systems.STEP * systems.CONTROL_DECIMATION, f_lf=args.f_lf, f_fb=args.f_fb)
+    d = design_dfcs(m.tfs()[0], td=m.td, gm_db=args.gm_dfcs)
+    print(f"ATTC: G_lf Bessel order {a.lf_order} at {a.f_lf:g} Hz, tau {1e3 * a.tau:.3f} ms, kp {a.kp:.2f} V/m, "
+          f"kd {a.kd:g}, Kalman q {a.q_kf:.3g} V2 / r {a.r_kf:.3g} m2 (noise gain {a.noise_gain:.3f}); loop "
+          f"{a.gm_db:.1f} dB / {a.pm_deg:.1f} deg at {a.f_c:.2f} Hz; preview {1e3 * a.preview:.3f} ms")
+    print(f"DFCS: kp {d.kp:.1f} V/m, ki {d.ki:.1f} V/(m.s); loop {d.gm_db:.1f} dB / {d.pm_deg:.1f} deg at "
+          f"{d.f_c:.2f} Hz; preview {1e3 * d.preview:.3f} ms")
+    root = _repo_dir() or Path.cwd()
+    out = Path(args.out) if args.out else root / "system_specs"
+    table = {f"uniaxial_attc{'_payload' if payload else ''}":
+             lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m),
+             f"uniaxial_dfcs{'_payload' if payload else ''}":
+             lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m)}
+    for p in systems.write_specs(out, fmu_dir=args.fmu_dir, systems=table):
+        print(p)
+    return 0
+
+
+def cmd_compare(args):
+    from . import compare as cmp_
+    from .cosim.ssp import read_ssd
+    root = _repo_dir()
+    specs = Path(args.specs) if args.specs else (root / "system_specs" if root else None)
+    out = Path(args.out)
+    if specs is None:
+        from .fmi.build import build_all
+        from .systems import write_specs
+        build_all(out / "fmus")
+        names = [f"uniaxial_{c}{'_payload' if args.payload else ''}" for c in ("attc", "dfcs")]
+        specs = write_specs(out / "system_specs", fmu_dir="../fmus", names=names)[0].parent
+    records = [Path(r) for r in args.records] if args.records else cmp_.default_records()
+    for r in records:
+        if not r.is_file():
+            raise ConfigurationError(f"record file not found: {r}")
+    print(f"comparing ATTC and DFCS on {len(records)} record(s), {len(args.seeds)} seed(s), "
+          f"{'with' if args.payload else 'without'} payload, {args.jobs} process(es)")
+    c = cmp_.compare(records, specs, out, payload=args.payload, seeds=args.seeds, jobs=args.jobs,
+                     stop_time=args.stop_time, progress=not args.quiet)
+    print(cmp_.table(c))
+    s = c.summary()
+    if s["ratio_median"] is not None:
+        print(f"ATTC better on {s['attc_better']}/{s['records']} records; ATTC/DFCS RMS error ratio median "
+              f"{s['ratio_median']:.3f} (range {s['ratio_min']:.3f}-{s['ratio_max']:.3f}); ATTC NRMS median "
+              f"{s['attc_nrms_median_pct']:.2f} %, max {s['attc_nrms_max_pct']:.2f} %")
+    if "seed_spread_pct_max" in s:
+        print(f"repeatability: RMS error spread over seeds at most {s['seed_spread_pct_max']:.2f} %")
+    pngs = cmp_.plot_records(c) + [cmp_.plot_summary(c, out / "table1.png")]
+    if args.frf:
+        import numpy as np
+        panels = {}
+        for kind in ("ATTC", "DFCS"):
+            spec = cmp_.spec_for(specs, kind, args.payload)
+            f, H, coh = cmp_.closed_loop_frf(spec)
+            panels[kind] = [("co-simulated (H1)", f, H, "-")]
+            fth = np.linspace(0.2, 60, 600)
+            try:
+                th = cmp_.theory_frf(read_ssd(spec), fth)
+                panels[kind].append(("theory (eq. 21)" if kind == "ATTC" else "theory", fth, th, "--"))
+            except ShakefmuError:
+                pass  # a specimen on the table: no analytic plant to evaluate the theory with
+        pngs.append(cmp_.plot_closed_loop(out / "closed_loop_frf.png", panels))
+    if args.json:
+        cmp_.write_json(c, args.json)
+        print(f"json: {args.json}")
+    print(f"plots: {out}/ ({len(pngs)} PNG)")
+    return 4 if s["failed"] else 0
 
 
 def cmd_specs(args):
@@ -145,12 +259,44 @@ def make_parser():
     r.add_argument("--json", help="write the metrics as JSON")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
-    d = sub.add_parser("demo", help="build, run Kobe 1995 on the uniaxial DFCS table, report and plot")
+    d = sub.add_parser("demo", help="build, run Kobe 1995 on the uniaxial table under ATTC and DFCS, score, plot")
     d.add_argument("--out", default="shakefmu-demo", help="output folder [shakefmu-demo]")
     d.add_argument("--record", help="AT2 record (default: Kobe 1995 KJMA 000, shipped)")
     d.add_argument("--stop-time", type=float, default=30.0, help="[s] [30]")
     d.add_argument("-q", "--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
+    i = sub.add_parser("identify", help="identify the table of a system (H1 + coherence, rational fit; Fig. 4)")
+    i.add_argument("spec", help=".ssd with a DFCS controller (e.g. system_specs/uniaxial_identify.ssd)")
+    i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]")
+    i.add_argument("--amplitude", type=float, default=0.5, help="valve excitation RMS [V] [0.5]")
+    i.add_argument("--band", type=float, nargs=2, default=[0.1, 30.0], metavar=("F0", "F1"),
+                   help="excitation and fit band [Hz] [0.1 30]")
+    i.add_argument("--kp", type=float, default=50.0, help="weak stabilizing loop gain [V/m] [50]")
+    i.add_argument("--seed", type=int, default=7, help="excitation seed [7]")
+    i.add_argument("--out", default="results/identify", help="folder for the model JSON and plot")
+    i.add_argument("--save", action="store_true", help="also update the shipped model in the package")
+    i.add_argument("-q", "--quiet", action="store_true")
+    i.set_defaults(func=cmd_identify)
+    g = sub.add_parser("design", help="design ATTC and DFCS from an identified model; write their SSP specs")
+    g.add_argument("model", help="identified model JSON (shakefmu identify)")
+    g.add_argument("--out", help="folder for the .ssd/.ssv (default: system_specs/ of the checkout)")
+    g.add_argument("--fmu-dir", default="../fmus", help="FMU folder as seen from the specs [../fmus]")
+    g.add_argument("--f-lf", type=float, default=100.0, help="ATTC low-pass delay frequency [Hz] [100]")
+    g.add_argument("--f-fb", type=float, default=1.0, help="ATTC displacement-loop crossover [Hz] [1]")
+    g.add_argument("--gm-dfcs", type=float, default=6.0, help="DFCS gain margin [dB] [6]")
+    g.set_defaults(func=cmd_design)
+    c = sub.add_parser("compare", help="ATTC vs DFCS on earthquake records (Nakata Table 1, Figs. 5-6)")
+    c.add_argument("--records", nargs="+", metavar="FILE", help="AT2 files (default: every record shipped)")
+    c.add_argument("--json", help="write the runs and summary as JSON")
+    c.add_argument("--out", default="results/compare", help="folder for plots and series [results/compare]")
+    c.add_argument("--specs", help="folder with uniaxial_attc/dfcs(.ssd) (default: system_specs/)")
+    c.add_argument("--payload", action="store_true", help="the table carrying the 250 kg, 3 Hz, 2 %% specimen")
+    c.add_argument("--seeds", type=int, nargs="+", default=[1], help="sensor-noise seeds (repeatability) [1]")
+    c.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
+    c.add_argument("--stop-time", type=float, help="cut each run at this time [s]")
+    c.add_argument("--no-frf", dest="frf", action="store_false", help="skip the closed-loop FRF runs (Fig. 5)")
+    c.add_argument("-q", "--quiet", action="store_true")
+    c.set_defaults(func=cmd_compare)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)

@@ -98,7 +98,7 @@ def test_jacobi_needs_a_smaller_step(fmu_dir):
 def test_shipped_spec_declares_the_order_that_works():
     from shakefmu.cosim.ssp import read_ssd
     from conftest import ROOT
-    for name in ("uniaxial_dfcs", "uniaxial_dfcs_payload"):
+    for name in ("uniaxial_dfcs", "uniaxial_dfcs_payload", "uniaxial_attc", "uniaxial_attc_payload"):
         s = read_ssd(ROOT / "system_specs" / f"{name}.ssd")
         assert s.algorithm == "gauss-seidel"
         assert s.order.index("platform") < s.order.index("actuator")

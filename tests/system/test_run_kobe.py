@@ -1,4 +1,4 @@
-"""The shipped DFCS system on the full Kobe 1995 record, through the CLI."""
+"""The shipped ATTC system on the full Kobe 1995 record, through the CLI: limits kept, no drift."""
 import json
 import subprocess
 import sys
@@ -12,10 +12,10 @@ from shakefmu.models.uniaxial import UniaxialParams
 from shakefmu.signals.reference import TableLimits
 
 
-def test_run_uniaxial_dfcs_on_kobe(tmp_path):
+def test_run_uniaxial_attc_on_kobe(tmp_path):
     out = tmp_path / "kobe.csv"
     rec = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
-    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_dfcs.ssd"),
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_attc.ssd"),
                         "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q"],
                        capture_output=True, text=True, cwd=tmp_path)
     meta_file = out.with_suffix(".json")
@@ -33,6 +33,8 @@ def test_run_uniaxial_dfcs_on_kobe(tmp_path):
     assert np.max(np.abs(d["platform.F_stop"])) == 0.0
     assert np.max(np.abs(d["platform.va"])) < lim.velocity * 1.1
     assert np.max(np.abs(d["actuator.Fa"])) < act.F_max
-    assert np.max(np.abs(d["dfcs.u"])) < act.u_max                   # command never saturated
+    assert np.max(np.abs(d["ctrl.u"])) < act.u_max                   # command never saturated
+    # drift-free: after 150 s the table is back at its centre (the reference ends at rest)
+    assert abs(d["platform.xa"][-1]) < 1e-3
     m = json.loads((tmp_path / "m.json").read_text())
-    assert 0 < m["nrms_pct"] < 30.0                                   # it tracks the record
+    assert 0 < m["nrms_pct"] < 5.0                                    # ATTC target on the nominal plant

@@ -57,13 +57,13 @@ def test_malformed_and_invalid_xml(tmp_path):
 
 
 @pytest.mark.parametrize("old,new,exc,msg", [
-    ('endElement="dfcs" endConnector="x_ref"', 'endElement="dfcs" endConnector="nope"', SpecError, "no variable 'nope'"),
-    ('startConnector="d_ref"', 'startConnector="v_ref"', ConnectionCheckError, "unit mismatch"),
-    ('startElement="dfcs" startConnector="u"', 'startElement="actuator" startConnector="u"', ConnectionCheckError,
+    ('endElement="ctrl" endConnector="x_ref"', 'endElement="ctrl" endConnector="nope"', SpecError, "no variable 'nope'"),
+    ('startConnector="d_pre"', 'startConnector="v_pre"', ConnectionCheckError, "unit mismatch"),
+    ('startElement="ctrl" startConnector="u"', 'startElement="actuator" startConnector="u"', ConnectionCheckError,
      "must be an output"),
-    ('order="dfcs platform actuator ground"', 'order="dfcs platform actuator"', SpecError, "order must list"),
+    ('order="ctrl platform actuator ground"', 'order="ctrl platform actuator"', SpecError, "order must list"),
     ('step="0.00025"', 'step="-1"', SpecError, "step must be > 0"),
-    ('name="dfcs" source', 'name="ground" source', SpecError, "duplicate component"),
+    ('name="ctrl" source', 'name="ground" source', SpecError, "duplicate component"),
 ])
 def test_bad_connections_name_the_reason(tmp_path, fmu_dir, old, new, exc, msg):
     p = _copy_spec(tmp_path, fmu_dir, lambda s: s.replace(old, new, 1))

@@ -61,7 +61,7 @@ def record_duration(path, pre=1.0, post=2.0):
 
 
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
-               build=True):
+               build=True, columns=None, record_every=1, csv=True):
     """Run ``spec`` (.ssd) with optional record override and parameter overrides.
 
     Parameters
@@ -71,6 +71,10 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     stop_time : [s]; default: the record's duration if a record is given, else the spec's
     out : CSV path (default: ``results/<system>.csv``)
     params : iterable of "comp.name=value" strings or Parameter objects
+    keep_in_memory : also keep the recorded columns in a MemoryRecorder (``RunResult.recorder``)
+    columns : recorded ``component.variable`` names (default: all)
+    record_every : record every n-th step
+    csv : stream the results to ``out`` (else memory only; ``keep_in_memory`` is implied)
     """
     system = read_ssd(spec)
     if build:
@@ -106,13 +110,17 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
             lcm = lcm * c.decimation // math.gcd(lcm, c.decimation)
         k = lcm * system.step
         stop_time = system.start_time + math.floor((float(stop_time) - system.start_time) / k + 1e-9) * k
-    out = Path(out) if out else Path("results") / f"{system.name}.csv"
-    csv = CSVRecorder(out)
-    observers = [csv]
+    observers = []
+    rec_csv = None
+    if csv:
+        out = Path(out) if out else Path("results") / f"{system.name}.csv"
+        rec_csv = CSVRecorder(out, columns=columns)
+        observers.append(rec_csv)
     mem = None
-    if keep_in_memory:
-        mem = MemoryRecorder()
+    if keep_in_memory or not csv:
+        mem = MemoryRecorder(columns)
         observers.append(mem)
-    master = Master(system, overrides=overrides, observers=observers, progress=progress)
+    master = Master(system, overrides=overrides, observers=observers, progress=progress,
+                    record_every=record_every)
     info = master.run(stop_time)
-    return RunResult(info, csv.final, mem, system)
+    return RunResult(info, rec_csv.final if rec_csv else None, mem, system)

@@ -11,6 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SpecError
+
+
+def _indices(want, columns):
+    if want is None:
+        return list(range(len(columns)))
+    missing = [c for c in want if c not in columns]
+    if missing:
+        raise SpecError(f"cannot record {', '.join(missing)}: not an output or unconnected input of the system "
+                        f"(recordable: {', '.join(columns[:12])}{', ...' if len(columns) > 12 else ''})")
+    return [columns.index(c) for c in want]
+
 
 def partial_path(path):
     path = Path(path)
@@ -37,7 +49,7 @@ class CSVRecorder:
         self.info = None
 
     def start(self, columns, t0):
-        self.idx = list(range(len(columns))) if self.want is None else [columns.index(c) for c in self.want]
+        self.idx = _indices(self.want, columns)
         names = ["time"] + [columns[i] for i in self.idx]
         self.tmp = partial_path(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -88,7 +100,7 @@ class MemoryRecorder:
 
     def start(self, columns, t0):
         self.all_columns = list(columns)
-        self.idx = list(range(len(columns))) if self.want is None else [columns.index(c) for c in self.want]
+        self.idx = _indices(self.want, columns)
         self.columns = [columns[i] for i in self.idx]
         self._t, self._rows = [], []
 

@@ -6,8 +6,12 @@ from ..errors import ConfigurationError
 from ..signals.at2 import G
 
 
-def tracking_metrics(reference, measured, fs, nperseg=None):
+def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
     """Compare measured with reference table acceleration.
+
+    Both signals are first low-passed to the table's operational band (zero-phase Butterworth,
+    4th order, ``f_band``): the reference carries nothing above it, and accelerometer noise
+    beyond the band is not tracking error. ``nrms_raw_pct`` is the NRMS without that filter.
 
     Parameters
     ----------
@@ -17,6 +21,8 @@ def tracking_metrics(reference, measured, fs, nperseg=None):
         Sample rate [Hz].
     nperseg : int, optional
         Welch segment length (default: 4 s of data, at most the signal).
+    f_band : float or None
+        Upper edge of the scored band [Hz] (None: no filter).
 
     Returns
     -------
@@ -29,6 +35,13 @@ def tracking_metrics(reference, measured, fs, nperseg=None):
     m = np.asarray(measured, float) / G
     if r.shape != m.shape or r.ndim != 1 or r.size < 8:
         raise ConfigurationError("tracking_metrics: reference and measured need the same length (>= 8)")
+    e_raw = m - r
+    if f_band is not None:
+        if not 0 < f_band < fs / 2:
+            raise ConfigurationError(f"tracking_metrics: f_band must be in (0, {fs / 2}) Hz, got {f_band}")
+        sos = signal.butter(4, f_band, fs=fs, output="sos")
+        r = signal.sosfiltfilt(sos, r)
+        m = signal.sosfiltfilt(sos, m)
     e = m - r
     rms_ref = float(np.sqrt(np.mean(r ** 2)))
     nper = int(nperseg or min(r.size, int(4 * fs)))
@@ -40,4 +53,5 @@ def tracking_metrics(reference, measured, fs, nperseg=None):
         "nrms_pct": float(100 * np.sqrt(np.mean(e ** 2)) / rms_ref) if rms_ref > 0 else float("nan"),
         "peak_err_g": float(np.max(np.abs(e))),
         "pga_ref_g": float(np.max(np.abs(r))),
+        "nrms_raw_pct": float(100 * np.sqrt(np.mean(e_raw ** 2)) / rms_ref) if rms_ref > 0 else float("nan"),
     }

@@ -1,0 +1,79 @@
+"""ATTC through its FMUs: identification, eq. (21) against the co-simulated FRF, and the compare CLI."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import PKG_RECORDS, ROOT
+from shakefmu import compare
+from shakefmu.cosim.ssp import read_ssd
+from shakefmu.design.identify import analytic_frfs, identify
+
+SPECS = ROOT / "system_specs"
+
+
+@pytest.fixture(scope="module")
+def identified():
+    return identify(SPECS / "uniaxial_identify.ssd", duration=60.0)
+
+
+def test_identification_recovers_nakata_eqs_12_13(identified):
+    m = identified.model
+    hx, ha = analytic_frfs(read_ssd(SPECS / "uniaxial_identify.ssd"))
+    f = np.linspace(0.5, 25.0, 50)
+    mx, ma = m.frf(f)
+    hold = np.exp(-1j * np.pi * f * m.dt)     # the sampled loop sees the command hold: half a period
+    for fit, true in ((mx, hx(f) * hold), (ma, ha(f) * hold)):
+        assert np.max(np.abs(20 * np.log10(np.abs(fit / true)))) < 0.3
+        assert np.max(np.abs(np.degrees(np.angle(fit / true)))) < 3.0
+    # sensor noise measured at rest = the platform's noise parameters (2 um, 0.01 m/s2)
+    assert m.noise_xa == pytest.approx(2e-6, rel=0.1)
+    assert m.noise_at == pytest.approx(0.01, rel=0.1)
+    # the oil column is found where the physics puts it, though the band stops at 30 Hz
+    poles = np.roots(m.at_den)
+    f_oil = min(abs(p) / (2 * np.pi) for p in poles if p.imag > 0 and abs(p) / (2 * np.pi) > 20)
+    assert f_oil == pytest.approx(39.78, rel=0.02)
+    assert np.min(identified.coh_xa[(identified.f > 0.5) & (identified.f < 25)]) > 0.95
+
+
+def test_eq21_matches_the_co_simulated_closed_loop():
+    spec = SPECS / "uniaxial_attc.ssd"
+    f, H, coh = compare.closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, segment=4.0)
+    th = compare.theory_frf(read_ssd(spec), f)
+    sel = (f >= 1.0) & (f <= 30.0)
+    assert np.min(coh[sel]) > 0.99
+    r = H[sel] / th[sel]
+    assert np.max(np.abs(20 * np.log10(np.abs(r)))) < 0.5
+    assert np.max(np.abs(np.degrees(np.angle(r)))) < 3.0
+    # and ATTC's closed loop is near unity in the band: the feed-forward does the tracking
+    assert np.max(np.abs(20 * np.log10(np.abs(H[sel])))) < 0.5
+
+
+def test_compare_cli_scores_both_controllers(tmp_path):
+    out = tmp_path / "cmp.json"
+    rec = PKG_RECORDS / "lomaprieta_1989_RSN753_CLS000.AT2"
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "compare", "--records", str(rec), "--stop-time", "20",
+                        "--json", str(out), "--out", str(tmp_path / "cmp"), "--no-frf", "-q"],
+                       capture_output=True, text=True)
+    if r.returncode < 0 and out.is_file():
+        pytest.xfail(f"known pythonfmu teardown crash at process exit (signal {-r.returncode})")
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(out.read_text())
+    runs = {x["controller"]: x for x in doc["runs"]}
+    assert set(runs) == {"ATTC", "DFCS"}
+    for x in runs.values():
+        assert x["record"] == rec.stem
+        for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g"):
+            assert np.isfinite(x[k]) and x[k] > 0
+    assert runs["ATTC"]["rms_time_g"] < runs["DFCS"]["rms_time_g"]
+    assert (tmp_path / "cmp" / f"{rec.stem}.png").is_file()
+    assert "ATTC better on 1/1" in r.stdout
+
+
+def test_identify_refuses_a_system_without_the_weak_loop(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "identify", str(SPECS / "uniaxial_attc.ssd"),
+                        "--duration", "5", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "needs a DFCS component" in r.stderr and "Traceback" not in r.stderr
