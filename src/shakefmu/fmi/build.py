@@ -17,6 +17,7 @@ import logging
 import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -228,6 +229,11 @@ def build_fmu(model_name, dest_dir):
         built = Path(built)
         with zipfile.ZipFile(built) as z:
             md = z.read("modelDescription.xml")
+            if not any(n.startswith("binaries/") for n in z.namelist()):
+                import pythonfmu
+                raise FMUError(f"pythonfmu built {model_name} without binaries: the pythonfmu imported here "
+                               f"({Path(pythonfmu.__file__).parent}) is an FMU's bundled copy, not the installed "
+                               "package; build in a fresh process ('shakefmu build')")
         de = cls.default_experiment
         md = rewrite_model_description(
             md, list(cls.VARIABLES),
@@ -268,5 +274,10 @@ def ensure_built(path):
     if path.is_file() and built_tag(path) == bundle_hash():
         return False
     log.info("building %s (%s)", path.name, "stale" if path.is_file() else "missing")
-    build_fmu(name, path.parent)
+    # in a fresh process: a host that has loaded a pythonfmu FMU may have imported pythonfmu from
+    # that FMU's resources, a copy without the binaries a build needs
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "build", "--out", str(path.parent), name],
+                       capture_output=True, text=True)
+    if r.returncode != 0 or not path.is_file():
+        raise FMUError(f"building {path} failed: {(r.stderr or r.stdout).strip()[-1500:]}")
     return True
