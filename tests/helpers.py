@@ -13,7 +13,9 @@ def plant_pair(fmu_dir, step, algorithm="gauss-seidel", linear=True, ct=None, no
     cons = [Connection(("actuator", "Fa"), ("platform", "Fa")),
             Connection(("platform", "xa"), ("actuator", "xa")),
             Connection(("platform", "va"), ("actuator", "va"))]
-    params = [Parameter("actuator", "linear", bool(linear), "Boolean")]
+    # growing oscillations (a Jacobi joint at too long a step) are the point here: run on at the stops
+    params = [Parameter("actuator", "linear", bool(linear), "Boolean"),
+              Parameter("platform", "halt_on_end_stop", False, "Boolean")]
     if ct is not None:
         params.append(Parameter("platform", "ct", float(ct), "Real"))
     if not noise:

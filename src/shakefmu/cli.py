@@ -88,8 +88,11 @@ def _report(res, plot=None):
 
 def cmd_run(args):
     from .cosim.execution import run_system
+    if args.every < 1:
+        raise ConfigurationError(f"--every must be >= 1, got {args.every}")
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
-                     params=args.param or (), progress=not args.quiet)
+                     params=args.param or (), progress=not args.quiet, columns=args.columns,
+                     record_every=args.every)
     m = _report(res, plot=args.plot)
     if args.json and m is not None:
         Path(args.json).write_text(json.dumps(m, indent=2) + "\n")
@@ -255,6 +258,8 @@ def make_parser():
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
     r.add_argument("--out", help="result CSV (default: results/<system>.csv)")
     r.add_argument("--param", action="append", metavar="COMP.NAME=VALUE", help="parameter override (repeatable)")
+    r.add_argument("--columns", nargs="+", metavar="COMP.VAR", help="record only these (default: all)")
+    r.add_argument("--every", type=int, default=1, help="record every n-th step [1]")
     r.add_argument("--plot", help="write a PNG of reference vs measured acceleration")
     r.add_argument("--json", help="write the metrics as JSON")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -156,9 +156,9 @@ def test_state_get_set_and_serialize_roundtrip(fmu_dir):
 
 def test_bad_parameter_is_reported_not_crashed(fmu_dir):
     from shakefmu.cosim.fmu import FMUInstance
-    from shakefmu.errors import SimulationError
+    from shakefmu.errors import ConfigurationError
     with FMUInstance("act", fmu_dir / "HydraulicActuator.fmu") as a:
-        with pytest.raises(SimulationError, match="beta"):
+        with pytest.raises(ConfigurationError, match="beta"):
             a.initialize(0.0, [("beta", -1.0, "")])
     with FMUInstance("plat", fmu_dir / "UniaxialPlatform.fmu") as p:
         p.initialize(0.0, [])

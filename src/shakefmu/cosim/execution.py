@@ -93,6 +93,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         if md.modelName == "GroundMotion":
             grounds.append(c.name)
     overrides = [_retype(p, types) for p in overrides]
+    user_stop = stop_time is not None
     if record is not None:
         rec = Path(record).resolve()
         read_at2(rec)  # refuse a corrupt record before any FMU starts
@@ -104,12 +105,27 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         if stop_time is None:
             stop_time = record_duration(rec)
     if stop_time is not None:
-        # whole number of steps (and of every decimation)
+        # a whole number of steps of every component: a record's length is rounded down (and said);
+        # a stop time the user asked for is refused rather than silently cut
         lcm = 1
         for c in system.components:
             lcm = lcm * c.decimation // math.gcd(lcm, c.decimation)
         k = lcm * system.step
-        stop_time = system.start_time + math.floor((float(stop_time) - system.start_time) / k + 1e-9) * k
+        n = (float(stop_time) - system.start_time) / k
+        if not math.isfinite(n) or n <= 0:
+            raise SpecError(f"{system.path}: stop time {stop_time} s must be after the start time "
+                            f"{system.start_time} s")
+        whole = math.floor(n + 1e-9)
+        if user_stop and abs(n - round(n)) > 1e-9:
+            raise SpecError(f"{system.path}: stop time {stop_time} s is not a whole number of the slowest "
+                            f"component period ({k:g} s = decimation {lcm} x step {system.step:g} s); use "
+                            f"{system.start_time + whole * k:g} or {system.start_time + (whole + 1) * k:g}")
+        if whole < 1:
+            raise SpecError(f"{system.path}: the run is shorter than one component period ({k:g} s)")
+        if not user_stop and abs(n - whole) > 1e-9:
+            log.info("record length %.6g s rounded down to %.6g s (a whole number of %g s periods)",
+                     float(stop_time), system.start_time + whole * k, k)
+        stop_time = system.start_time + whole * k
     observers = []
     rec_csv = None
     if csv:

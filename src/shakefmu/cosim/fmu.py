@@ -7,7 +7,7 @@ import fmpy.fmi2 as fmi2
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-from ..errors import FMUError, SimulationError, SpecError
+from ..errors import ConfigurationError, FMUError, SimulationError, SpecError
 
 log = logging.getLogger("shakefmu.fmu")
 _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
@@ -143,8 +143,8 @@ class FMUInstance:
             errs = [m for st, m in self.messages[n_before:] if st >= 3]
             if errs:
                 self._initialized = True  # it is in slave-initialized state: terminate on close
-                raise SimulationError(f"component {self.name}: initialization failed: {errs[-1]}",
-                                      self.name, start_time)
+                # what an FMU refuses while initializing is its parameters: a user error
+                raise ConfigurationError(f"component {self.name}: initialization failed: {errs[-1]}")
         except FMICallException as e:
             raise SimulationError(f"component {self.name}: initialization failed ({_STATUS.get(e.status, e.status)}): "
                                   f"{self.last_error() or e}", self.name, start_time) from None

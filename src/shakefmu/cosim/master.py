@@ -17,6 +17,8 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 import logging
 import math
+import signal
+import threading
 import time as _time
 
 from fmpy.fmi1 import FMICallException
@@ -273,6 +275,12 @@ class Master:
             for ob in self.observers:
                 ob.start(self.columns, t0)
                 ob.record(t0, self.values)
+            # Ctrl-C only sets a flag the loop checks between ticks: a KeyboardInterrupt raised inside
+            # an FMU's Python code would cross into pythonfmu as a fatal error
+            self._interrupted = []
+            old_handler = None
+            if threading.current_thread() is threading.main_thread():
+                old_handler = signal.signal(signal.SIGINT, lambda *_: self._interrupted.append(True))
             try:
                 n = self._loop(n_ticks, t0, h, info)
                 info.complete = True
@@ -286,6 +294,9 @@ class Master:
                 info.reason = str(e)
                 self._finish(info, wall0)
                 raise
+            finally:
+                if old_handler is not None:
+                    signal.signal(signal.SIGINT, old_handler)
             self._finish(info, wall0)
         return info
 
@@ -328,6 +339,8 @@ class Master:
             for n in range(n_ticks):
                 t = t0 + n * h
                 info.t_end = t
+                if self._interrupted:
+                    raise KeyboardInterrupt
                 for m in manip:
                     m(n, t, self)
                 if gs:

@@ -183,13 +183,14 @@ class ShakeSlave(Fmi2Slave):
             return False
         try:
             self.step(current_time, step_size)
+            finite = self.is_finite()
         except ShakefmuError as e:
             self.error(f"t={current_time:.6g} s: {e}")
             return False
-        except Exception as e:
+        except Exception as e:  # nothing may cross into pythonfmu (see the module docstring)
             self.error(f"t={current_time:.6g} s: step failed: {type(e).__name__}: {e}")
             return False
-        if not self.is_finite():
+        if not finite:
             self.error(f"state became non-finite at t={current_time + step_size:.6g} s")
             return False
         return True
@@ -235,9 +236,14 @@ class SampledControllerSlave(ShakeSlave):
 
     NAME = "controller"
 
+    #: control period used to check the parameters at initialization [s]; the real one is the
+    #: first step's
+    PROBE_DT = 5e-4
+
     def setup(self):
         self.ctrl = None
         self.dt = None
+        self.make_controller(self.PROBE_DT)  # refuse bad parameters while initializing
 
     def make_controller(self, h):
         """Return the controller for the control period ``h`` [s]."""

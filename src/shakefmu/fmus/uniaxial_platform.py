@@ -3,6 +3,7 @@ from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
 
+from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var
 from shakefmu.models.sensors import Sensor
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
@@ -37,6 +38,8 @@ class UniaxialPlatform(ShakeSlave):
            Var("res_xa", "parameter", "m", "displacement quantization step (0 = none)", 0.0),
            Var("res_at", "parameter", "m/s2", "acceleration quantization step (0 = none)", 0.0),
            Var("seed", "parameter", "", "noise seed", 1, "Integer"),
+           Var("halt_on_end_stop", "parameter", "", "an end-stop hit ends the run with an error (else a warning)",
+               True, "Boolean"),
            Var("Fa", "input", "N", "actuator force on the table", 0.0),
            Var("Fs", "input", "N", "specimen base shear on the table", 0.0),
            Var("xt", "output", "m", "table displacement", attr="o_xt"),
@@ -87,6 +90,11 @@ class UniaxialPlatform(ShakeSlave):
         m = self.model
         hits = m.stop_hits
         m.step(h, self.Fa, self.Fs)
+        if m.stop_hits > hits and self.halt_on_end_stop:
+            # a table on its stops is a failed test, not a result: say where and stop the run
+            raise LimitError(f"end stop hit at t={t + h:.4f} s (actuator displacement {m.xa:.4f} m, stroke "
+                             f"+-{m.stop.half_stroke:.4f} m, contact force {m.stop_force:.4g} N); set "
+                             "halt_on_end_stop=false to run on")
         if m.stop_hits > hits:
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many",
                            f"t={t + h:.4f} s: end stop hit (actuator displacement {m.xa:.4f} m, "

@@ -113,4 +113,7 @@ def read_at2(path):
         text = raw.decode("ascii")
     except UnicodeDecodeError:
         text = raw.decode("latin-1")
-    return parse_at2(text, name=name)
+    try:
+        return parse_at2(text, name=name)
+    except RecordError as e:  # name the file, not just the record
+        raise RecordError(f"{path}: {str(e).split(': ', 1)[-1]}") from None

@@ -1,0 +1,233 @@
+"""Bad input and faults through the CLI: one clear message naming the culprit, a non-zero exit, no
+traceback, and nothing passed off as complete."""
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
+
+SPEC = "uniaxial_attc"
+KOBE = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
+HEAD = "PEER NGA STRONG MOTION DATABASE RECORD\nEv, 1/1/2000, St, 0\nACCELERATION TIME SERIES IN UNITS OF G\n"
+
+
+def cli(args, cwd, timeout=600):
+    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args] + ["-q"],
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+@pytest.fixture()
+def spec(tmp_path, fmu_dir):
+    """A copy of the shipped ATTC system pointing at the session's FMUs; edit(ssd=..., ssv=...)."""
+    ssd = (ROOT / "system_specs" / f"{SPEC}.ssd").read_text().replace("../fmus/", f"{fmu_dir}/")
+    ssv = (ROOT / "system_specs" / f"{SPEC}.ssv").read_text()
+
+    def make(ssd_edit=None, ssv_edit=None):
+        (tmp_path / f"{SPEC}.ssd").write_text(ssd_edit(ssd) if ssd_edit else ssd)
+        (tmp_path / f"{SPEC}.ssv").write_text(ssv_edit(ssv) if ssv_edit else ssv)
+        return tmp_path / f"{SPEC}.ssd"
+    return make
+
+
+def rep(old, new):
+    def f(text):
+        assert old in text, old
+        return text.replace(old, new)
+    return f
+
+
+SSD_CASES = [  # (id, edit of the .ssd, words the message must contain)
+    ("malformed XML", lambda s: s[: len(s) // 2], ["malformed XML", SPEC]),
+    ("fails the XSD", rep("ssd:Elements>", "ssd:Elementz>"), ["not a valid SSP 1.0 file"]),
+    ("missing FMU", rep("ATTC.fmu", "Nowhere.fmu"), ["ctrl", "FMU not found"]),
+    ("unknown variable", rep('endElement="ctrl" endConnector="v_ref"', 'endElement="ctrl" endConnector="nope"'),
+     ["nope"]),
+    ("unknown component", rep('endElement="ctrl" endConnector="v_ref"', 'endElement="ghost" endConnector="v_ref"'),
+     ["ghost"]),
+    ("type mismatch", rep('<ssd:Connector name="d_pre" kind="output">\n            <ssc:Real unit="m"/>',
+                          '<ssd:Connector name="d_pre" kind="output">\n            <ssc:Integer/>'),
+     ["ground.d_pre", "Integer"]),
+    ("causality mismatch", rep('startElement="ctrl" startConnector="u"', 'startElement="actuator" startConnector="u"'),
+     ["actuator.u", "causality"]),
+    ("unit mismatch", rep('startConnector="d_pre"', 'startConnector="v_pre"'), ["unit mismatch", "m/s"]),
+    ("duplicate component", rep('name="ctrl" source', 'name="ground" source'), ["duplicate", "ground"]),
+    ("step <= 0", rep('step="0.00025"', 'step="0"'), ["step must be > 0"]),
+    ("bad decimation", rep('<sfm:Rate component="ctrl" decimation="2"/>', '<sfm:Rate component="ctrl" decimation="0"/>'),
+     ["decimation", "ctrl"]),
+]
+
+
+@pytest.mark.parametrize("case,edit,words", SSD_CASES, ids=[c[0] for c in SSD_CASES])
+def test_bad_system_spec(spec, tmp_path, case, edit, words):
+    p = spec(ssd_edit=edit)
+    r = cli(["run", p, "--stop-time", "0.01"], tmp_path)
+    exited_by_signal_after_finishing(r, all(w in r.stderr for w in words))
+    assert r.returncode == 2, (case, r.stderr)
+    for w in words:
+        assert w in r.stderr, (case, r.stderr)
+    assert "Traceback" not in r.stderr
+
+
+PARAM_CASES = [  # (--param or other args, words)
+    (["--param", "platform.mt=0"], ["mt", "> 0"]),
+    (["--param", "actuator.beta=-1"], ["beta"]),
+    (["--param", "actuator.tau=-0.01"], ["tau"]),
+    (["--param", "platform.cb=-5"], ["cb", ">= 0"]),
+    (["--param", "ctrl.kp=-1"], ["kp"]),
+    (["--param", "ctrl.tau=-1e-3"], ["tau"]),
+    (["--param", "platform.mt=nan"], ["must be finite"]),
+    (["--param", "actuator.A=inf"], ["must be finite"]),
+    (["--param", "platform.mass=300"], ["mass"]),
+    (["--param", "ghost.mt=300"], ["ghost"]),
+]
+
+
+@pytest.mark.parametrize("args,words", PARAM_CASES, ids=[a[1] for a, _ in PARAM_CASES])
+def test_non_physical_and_unknown_parameters(spec, tmp_path, args, words):
+    r = cli(["run", spec(), "--stop-time", "0.01"] + args, tmp_path)
+    exited_by_signal_after_finishing(r, all(w in r.stderr for w in words))
+    assert r.returncode == 2, r.stderr
+    for w in words:
+        assert w in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_unknown_parameter_in_the_ssv_and_bad_stop_times(spec, tmp_path):
+    p = spec(ssv_edit=rep('name="platform.mt"', 'name="platform.mass"'))
+    r = cli(["run", p, "--stop-time", "0.01"], tmp_path)
+    assert r.returncode == 2 and "mass" in r.stderr and f"{SPEC}.ssv" in r.stderr, r.stderr
+    p = spec()
+    for stop, words in (("-1", ["stop time", "after the start"]),
+                        ("0.00075", ["not a whole number", "decimation 2", "0.0005 or 0.001"])):
+        r = cli(["run", p, "--stop-time", stop], tmp_path)
+        assert r.returncode == 2, r.stderr
+        for w in words:
+            assert w in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+
+
+RECORD_CASES = [  # (AT2 body after the three header lines, words)
+    ("NPTS=5, DT=.01 SEC\n1 2 3\n", ["NPTS=5", "3 values"]),
+    ("NPTS=3\n1 2 3\n", ["no DT"]),
+    ("NPTS=3, DT=.01\n1 x 3\n", ["non-numeric"]),
+    ("NPTS=3, DT=.01\n", ["no data"]),
+]
+
+
+@pytest.mark.parametrize("body,words", RECORD_CASES, ids=["wrong NPTS", "missing DT", "non-numeric", "empty body"])
+def test_corrupt_records(spec, tmp_path, body, words):
+    rec = tmp_path / "corrupt.AT2"
+    rec.write_text(HEAD + body)
+    r = cli(["run", spec(), "--record", rec], tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "corrupt.AT2" in r.stderr, r.stderr
+    for w in words:
+        assert w in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_record_beyond_the_limits_is_refused_or_scaled_with_the_factor_said(spec, tmp_path):
+    r = cli(["run", spec(), "--record", KOBE, "--param", "ground.auto_scale=false", "--param", "ground.scale=1"],
+            tmp_path)
+    assert r.returncode == 2 and "stroke" in r.stderr and "scale by" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "-v", "run", str(spec()), "--record", str(KOBE),
+                        "--stop-time", "0.01", "-q"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "scaled by 0.3" in r.stderr and "stroke limit" in r.stderr, r.stderr
+
+
+def _partial(out):
+    meta = json.loads(out.with_suffix(".json").read_text())
+    part = out.with_name(out.stem + ".partial.csv")
+    assert meta["complete"] is False and not out.exists() and part.is_file()
+    return meta, read_csv(part)
+
+
+def test_end_stop_hit_stops_the_run_and_keeps_a_partial_result(spec, tmp_path):
+    out = tmp_path / "stop.csv"
+    # a reference three times the stroke: the table must run into its stops
+    r = cli(["run", spec(), "--record", KOBE, "--param", "ground.stroke_limit=0.3", "--param", "ground.scale=1",
+             "--out", out], tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert "platform" in r.stderr and "end stop hit at t=" in r.stderr and "Traceback" not in r.stderr
+    meta, d = _partial(out)
+    assert "end stop" in meta["reason"]
+    assert d["time"][-1] == pytest.approx(meta["t_end"], abs=1e-9)
+    assert np.max(np.abs(d["platform.xa"])) > 0.075
+
+
+def test_state_turning_non_finite_is_named(spec, tmp_path):
+    out = tmp_path / "nan.csv"
+    # an explicit integrator asked to step a 16 kHz base mode at 4 kHz: it blows up
+    r = cli(["run", spec(), "--stop-time", "1", "--param", "platform.kb=1e13", "--param", "platform.h_max=1",
+             "--param", "platform.halt_on_end_stop=false", "--out", out], tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert re.search(r"component (actuator|platform) failed at t=[0-9.]+ s", r.stderr), r.stderr
+    assert "non-finite" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    meta, d = _partial(out)
+    assert meta["t_end"] < 1.0 and "non-finite" in meta["reason"]
+
+
+def test_ctrl_c_leaves_a_partial_result(spec, tmp_path):
+    out = tmp_path / "int.csv"
+    p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(spec()), "--record", str(KOBE),
+                          "--out", str(out), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=tmp_path)
+    part = out.with_name(out.stem + ".partial.csv")
+    t0 = time.time()
+    while not (part.is_file() and part.stat().st_size > 100_000) and time.time() - t0 < 120:
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    exited_by_signal_after_finishing(subprocess.CompletedProcess(p.args, p.returncode, "", err),
+                                     "interrupted" in err and out.with_suffix(".json").is_file())
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    meta, d = _partial(out)
+    assert 0 < meta["t_end"] < 150 and d.size > 100
+
+
+def test_same_run_twice_is_byte_identical(spec, tmp_path):
+    p = spec()
+    outs = []
+    for k in (1, 2):
+        out = tmp_path / f"det{k}.csv"
+        r = cli(["run", p, "--record", KOBE, "--stop-time", "3", "--out", out], tmp_path)
+        assert r.returncode == 0, r.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1] and len(outs[0]) > 100_000
+
+
+def test_step_exception_inside_an_fmu_is_logged_and_refused_not_raised():
+    """The runtime every FMU shares: an exception in the model's step becomes an error message with the
+    time and an fmi2Discard, never an exception into pythonfmu."""
+    from shakefmu.fmi.runtime import ShakeSlave, Var
+    msgs = []
+
+    class Boom(ShakeSlave):
+        VARIABLES = [Var("x", "output", "m", "x", attr="o_x")]
+        o_x = 0.0
+
+        def setup(self):
+            pass
+
+        def step(self, t, h):
+            raise ZeroDivisionError("model blew up")
+
+        def is_finite(self):
+            return True
+
+        def log(self, msg, status=None, category=None, debug=False):
+            msgs.append(msg)
+
+    b = Boom(instance_name="boom", resources=None, visible=False)
+    b.exit_initialization_mode()
+    assert b.do_step(0.5, 1e-3) is False
+    assert any("t=0.5 s" in m and "ZeroDivisionError" in m and "model blew up" in m for m in msgs), msgs
