@@ -2,6 +2,7 @@
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -308,10 +309,7 @@ def make_parser():
     return p
 
 
-def main(argv=None):
-    args = make_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+def _run(args):
     try:
         return args.func(args)
     except SimulationError as e:
@@ -325,6 +323,23 @@ def main(argv=None):
     except KeyboardInterrupt:
         log.error("interrupted")
         return 130
+
+
+def main(argv=None):
+    args = make_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    rc = _run(args)
+    from .cosim import fmu
+    if fmu.LOADED and argv is None:
+        # pythonfmu 0.7's wrapper library tears down after the interpreter and corrupts the heap
+        # ("corrupted double-linked list") in some exits. Everything is written and every FMU freed
+        # by now, so leave without the C-level exit handlers.
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    return rc
 
 
 if __name__ == "__main__":

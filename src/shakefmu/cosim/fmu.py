@@ -13,6 +13,10 @@ log = logging.getLogger("shakefmu.fmu")
 _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 
+#: set once this process has loaded an FMU's binary (see shakefmu.cli.main on process exit)
+LOADED = False
+
+
 class FMUInstance:
     """Context manager around :class:`fmpy.fmi2.FMU2Slave`.
 
@@ -42,6 +46,8 @@ class FMUInstance:
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def __enter__(self):
+        global LOADED
+        LOADED = True
         self._unzip = extract(str(self.path))
         self.fmu = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
