@@ -282,7 +282,7 @@ class Master:
             if threading.current_thread() is threading.main_thread():
                 old_handler = signal.signal(signal.SIGINT, lambda *_: self._interrupted.append(True))
             try:
-                n = self._loop(n_ticks, t0, h, info)
+                self._loop(n_ticks, t0, h, info)
                 info.complete = True
                 info.t_end = t0 + n_ticks * h
                 info.steps = n_ticks

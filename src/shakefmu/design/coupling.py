@@ -5,7 +5,6 @@ for the Jacobi scheme (both read the outputs of the previous step) and for Gauss
 platform first (the actuator reads the platform's new velocity). Its eigenvalues ``z`` map to
 ``s = log(z) / h``, from which the oil-column frequency and damping follow.
 """
-import math
 
 import numpy as np
 from scipy.linalg import expm

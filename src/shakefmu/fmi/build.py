@@ -124,7 +124,6 @@ def rewrite_model_description(xml_bytes, table, default_experiment=None, descrip
         exps = base_unit(u)
         ET.SubElement(ue, "BaseUnit", {k: str(e) for k, e in exps.items()})
     children = list(root)
-    pos = children.index(mv)
     # schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment,
     # VendorAnnotations, ModelVariables, ModelStructure
     cs_pos = [i for i, c in enumerate(children) if c.tag == "CoSimulation"][0]

@@ -11,7 +11,7 @@ from pythonfmu import DefaultExperiment
 from shakefmu.errors import ConfigurationError
 from shakefmu.fmi.runtime import ShakeSlave, Var
 from shakefmu.signals import test_signals
-from shakefmu.signals.at2 import G, read_at2
+from shakefmu.signals.at2 import read_at2
 from shakefmu.signals.reference import TableLimits, make_reference
 
 _L = TableLimits()
@@ -92,31 +92,32 @@ class GroundMotion(ShakeSlave):
                      f"{self.ref.limited_by} limit (total factor {self.ref.factor:.4f})")
         if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
             raise ConfigurationError(f"GroundMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
-        self.t = 0.0
+        self._seek(0.0)
 
-    def _val(self, i):
-        return self.ref.at(self.t)[i] if self._ready else 0.0
+    def _seek(self, t):
+        # interpolate once per step; the six outputs are read from these
+        self.t = t
+        self._now = self.ref.at(t)
+        self._ahead = self.ref.at(t + self.preview)
 
-    def _pre(self, i):
-        return self.ref.at(self.t + self.preview)[i] if self._ready else 0.0
-
-    o_a = property(lambda self: self._val(0))
-    o_v = property(lambda self: self._val(1))
-    o_d = property(lambda self: self._val(2))
-    o_ap = property(lambda self: self._pre(0))
-    o_vp = property(lambda self: self._pre(1))
-    o_dp = property(lambda self: self._pre(2))
+    _ZERO = (0.0, 0.0, 0.0)
+    o_a = property(lambda self: (self._now if self._ready else self._ZERO)[0])
+    o_v = property(lambda self: (self._now if self._ready else self._ZERO)[1])
+    o_d = property(lambda self: (self._now if self._ready else self._ZERO)[2])
+    o_ap = property(lambda self: (self._ahead if self._ready else self._ZERO)[0])
+    o_vp = property(lambda self: (self._ahead if self._ready else self._ZERO)[1])
+    o_dp = property(lambda self: (self._ahead if self._ready else self._ZERO)[2])
     o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
 
     def step(self, t, h):
-        self.t = t + h
+        self._seek(t + h)
 
     def get_model_state(self):
         return {"t": self.t}
 
     def set_model_state(self, s):
-        self.t = float(s["t"])
+        self._seek(float(s["t"]))
 
     def is_finite(self):
         return True  # no continuous state: outputs are table look-ups / a sampled controller
