@@ -141,7 +141,6 @@ class ATTC:
                                      f"covariances ({e})") from None
         M = P @ C.T / (C @ P @ C.T + self.r_kf).item()
         self.kA, self.kB, self.kC, self.kM = A, B.ravel(), C.ravel(), M.ravel()
-        self.P = P
         wd = 2 * math.pi * self.fd
         self._a = (2 - wd * dt) / (2 + wd * dt)
         self._b = 2 * wd / (2 + wd * dt)

@@ -157,23 +157,20 @@ def design_attc(model, dt=5e-4, f_lf=100.0, f_fb=1.0, target_noise_gain=0.1, fd=
     return design
 
 
-def _lti_frf(blk, z):
-    """Frequency response of a DiscreteLTI at the points ``z`` on the unit circle."""
-    if blk.n == 0:
-        return np.full(z.shape, blk.D, complex)
-    out = np.empty(z.shape, complex)
-    eye = np.eye(blk.n)
-    for i, zi in enumerate(z):
-        out[i] = blk.C @ np.linalg.solve(zi * eye - blk.A, blk.B) + blk.D
-    return out
-
-
 def _ss_frf(A, B, C, D, z):
+    """Frequency responses C (zI - A)^-1 B + D at the points ``z``: array (len(z), outputs, inputs)."""
     out = np.empty((z.size, C.shape[0], B.shape[1]), complex)
     eye = np.eye(A.shape[0])
     for i, zi in enumerate(z):
         out[i] = C @ np.linalg.solve(zi * eye - A, B) + D
     return out
+
+
+def _lti_frf(blk, z):
+    """Frequency response of a SISO DiscreteLTI at the points ``z`` on the unit circle."""
+    if blk.n == 0:
+        return np.full(z.shape, blk.D, complex)
+    return _ss_frf(blk.A, blk.B.reshape(-1, 1), blk.C.reshape(1, -1), np.array([[blk.D]]), z)[:, 0, 0]
 
 
 def controller_frfs(ctrl, f):
