@@ -14,7 +14,8 @@ import numpy as np
 from scipy import signal
 
 from .errors import ConfigurationError, ShakefmuError
-from .metrics.tracking import tracking_metrics
+from .metrics.tracking import band_limit, tracking_metrics
+from .signals.at2 import G
 
 log = logging.getLogger(__name__)
 
@@ -186,17 +187,16 @@ def plot_records(cmp, out_dir=None):
             continue
         s = {c: np.load(p[c]["series"]) for c in ("ATTC", "DFCS")}
         t = s["ATTC"]["t"]
-        ref = s["ATTC"]["a_ref"] / 9.80665
+        ref = s["ATTC"]["a_ref"] / G
         fs = 1.0 / float(np.median(np.diff(t)))
         k = int(np.argmax(np.abs(ref)))
         zoom = (t >= t[k] - 1.0) & (t <= t[k] + 1.0)
         fig, ax = plt.subplots(4, 1, figsize=(10, 11))
         ax[0].plot(t, ref, "k", lw=0.8, label="reference")
-        sos = signal.butter(4, 50.0, fs=fs, output="sos")  # the scored band, as in the metrics
         for c, col in (("ATTC", "tab:blue"), ("DFCS", "tab:red")):
-            m = s[c]["at_m"] / 9.80665
+            m = s[c]["at_m"] / G
             ax[0].plot(s[c]["t"], m, color=col, lw=0.5, alpha=0.6, label=c)
-            err = signal.sosfiltfilt(sos, m) - signal.sosfiltfilt(sos, ref)
+            err = band_limit(m, fs) - band_limit(ref, fs)  # the scored band, as in the metrics
             ax[1].plot(s[c]["t"], err, color=col, lw=0.5, alpha=0.8,
                        label=f"{c}: RMS {p[c]['rms_time_g']:.4f} g, NRMS {p[c]['nrms_pct']:.2f} %")
             ax[2].plot(s[c]["t"][zoom], m[zoom], color=col, lw=1.0, label=c)

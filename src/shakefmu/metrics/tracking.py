@@ -6,6 +6,13 @@ from ..errors import ConfigurationError
 from ..signals.at2 import G
 
 
+def band_limit(x, fs, f_band=50.0):
+    """``x`` low-passed zero-phase to the scored band (Butterworth, 4th order, ``f_band`` [Hz])."""
+    if not 0 < f_band < fs / 2:
+        raise ConfigurationError(f"tracking_metrics: f_band must be in (0, {fs / 2}) Hz, got {f_band}")
+    return signal.sosfiltfilt(signal.butter(4, f_band, fs=fs, output="sos"), x)
+
+
 def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
     """Compare measured with reference table acceleration.
 
@@ -37,11 +44,8 @@ def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
         raise ConfigurationError("tracking_metrics: reference and measured need the same length (>= 8)")
     e_raw = m - r
     if f_band is not None:
-        if not 0 < f_band < fs / 2:
-            raise ConfigurationError(f"tracking_metrics: f_band must be in (0, {fs / 2}) Hz, got {f_band}")
-        sos = signal.butter(4, f_band, fs=fs, output="sos")
-        r = signal.sosfiltfilt(sos, r)
-        m = signal.sosfiltfilt(sos, m)
+        r = band_limit(r, fs, f_band)
+        m = band_limit(m, fs, f_band)
     e = m - r
     rms_ref = float(np.sqrt(np.mean(r ** 2)))
     nper = int(nperseg or min(r.size, int(4 * fs)))
