@@ -22,6 +22,7 @@ _PARAMS = [
     ("f_v", "Hz", "second-order valve natural frequency (ADC eq. 5)"),
     ("zeta_v", "1", "second-order valve damping ratio"),
     ("h_max", "s", "largest internal integration step"),
+    ("pL0", "Pa", "load pressure at the start (preloaded by a static load)"),
 ]
 
 

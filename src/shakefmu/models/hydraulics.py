@@ -55,6 +55,7 @@ class ActuatorParams:
     valve_order : 1 (time constant tau [s]) or 2 (f_v [Hz], zeta_v [1])
     linear : linear flow and constant volumes (Nakata's model) instead of the nonlinear model
     h_max : largest internal integration step [s]
+    pL0 : load pressure at the start [Pa] (a preloaded actuator holding a static load)
     """
 
     A: float = 1.31e-3
@@ -73,13 +74,17 @@ class ActuatorParams:
     zeta_v: float = 0.7
     linear: bool = False
     h_max: float = 1.0e-4
+    pL0: float = 0.0
 
     def validate(self):
         """Raise :class:`ConfigurationError` naming the first non-physical parameter."""
         check_all(self, "HydraulicActuator",
                   positives=("A", "stroke", "dead_length", "beta", "Ps", "Q_rated", "dp_rated",
                              "u_max", "tau", "f_v", "h_max"),
-                  nonnegatives=("Pr", "Cl", "zeta_v"))
+                  nonnegatives=("Pr", "Cl", "zeta_v"), finites=("pL0",))
+        if abs(self.pL0) >= self.Ps - self.Pr:
+            raise ConfigurationError(f"HydraulicActuator: initial load pressure pL0={self.pL0} Pa must be within "
+                                     f"+-(Ps - Pr) = +-{self.Ps - self.Pr} Pa")
         if self.Pr >= self.Ps:
             raise ConfigurationError(
                 f"HydraulicActuator: return pressure Pr={self.Pr} Pa must be below supply Ps={self.Ps} Pa")
@@ -171,13 +176,13 @@ class HydraulicActuator:
 
     # -- state -----------------------------------------------------------------------------------
     def reset(self):
-        """Rest at the centre: spool closed, both chambers at (Ps + Pr) / 2 (pL = 0)."""
+        """Rest at the centre: spool closed, chambers at (Ps + Pr) / 2 -+ pL0 / 2 (pL = pL0)."""
         self.xv = 0.0
         self.xvd = 0.0
         pm = 0.5 * (self.p.Ps + self.p.Pr)
-        self.p1 = pm
-        self.p2 = pm
-        self.pL = 0.0
+        self.p1 = pm + 0.5 * self.p.pL0
+        self.p2 = pm - 0.5 * self.p.pL0
+        self.pL = self.p.pL0
 
     def get_state(self):
         """Internal state as a list of floats (exact round trip with :meth:`set_state`)."""
