@@ -85,3 +85,95 @@ class DiscreteLTI:
 
     def set_state(self, s):
         self.x = np.asarray(s, float).reshape(self.n).copy()
+
+
+def _matched(num, den, dt, name):
+    """Pole-zero matched discretization of num/den (descending powers of s), DC gain kept; zeros at
+    infinity go to z = -1."""
+    if num.size == 0 or num[-1] == 0.0 or den[-1] == 0.0:
+        raise ConfigurationError(f"{name}: a matched discretization needs a finite, non-zero DC gain")
+    zd = np.exp(np.roots(num) * dt)
+    pd = np.exp(np.roots(den) * dt)
+    zd = np.concatenate([zd, -np.ones(pd.size - zd.size)])
+    bd = np.real(np.poly(zd))
+    ad = np.real(np.poly(pd))
+    bd = bd * (num[-1] / den[-1]) * np.sum(ad) / np.sum(bd)
+    return np.concatenate([np.zeros(ad.size - bd.size), bd]), ad
+
+
+class BiquadBank:
+    """Parallel bank of SISO continuous filters of order <= 2, Tustin-discretized and stepped together.
+
+    One channel per actuator or per mode: a vectorized transposed direct form II, so a control
+    sample costs a few array operations however many channels there are.
+
+    Parameters
+    ----------
+    nums, dens : sequence of sequences of float
+        Per channel, continuous-time coefficients in descending powers of s (proper, order <= 2).
+    dt : float
+        Sample time [s].
+    name : str
+        For messages.
+    matched : bool
+        Discretize by pole-zero matching (z = exp(s dt), DC gain kept) instead of Tustin. The sampled
+        poles of a plant under zero-order hold are exactly exp(p dt), so a matched inverse cancels them
+        exactly, where Tustin leaves an error that grows with p dt.
+    """
+
+    def __init__(self, nums, dens, dt, name="filter bank", matched=False):
+        if dt <= 0:
+            raise ConfigurationError(f"{name}: sample time must be > 0, got {dt}")
+        b, a = [], []
+        for num, den in zip(nums, dens):
+            num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+            den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+            if den.size == 0 or den.size > 3 or num.size > den.size:
+                raise ConfigurationError(f"{name}: each channel must be a proper filter of order <= 2")
+            if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+                raise ConfigurationError(f"{name}: filter coefficients must be finite")
+            if matched:
+                bd, ad = _matched(num, den, dt, name)
+            else:
+                bd, ad = signal.bilinear(num if num.size else [0.0], den, fs=1.0 / dt)
+            if np.max(np.abs(np.roots(ad)), initial=0.0) >= 1.0:
+                raise ConfigurationError(f"{name}: a channel is unstable")
+            # scipy returns b and a of equal length (order + 1): pad to b0 + b1 z^-1 + b2 z^-2
+            bd = np.concatenate([bd, np.zeros(3 - bd.size)])
+            ad = np.concatenate([ad, np.zeros(3 - ad.size)])
+            b.append(bd / ad[0])
+            a.append(ad / ad[0])
+        self.b = np.array(b)
+        self.a = np.array(a)
+        self.s1 = np.zeros(len(b))
+        self.s2 = np.zeros(len(b))
+
+    def step(self, x):
+        """Outputs for the inputs ``x`` (one per channel) at this sample, then advance."""
+        b, a = self.b, self.a
+        y = b[:, 0] * x + self.s1
+        self.s1 = b[:, 1] * x - a[:, 1] * y + self.s2
+        self.s2 = b[:, 2] * x - a[:, 2] * y
+        return y
+
+    def prime(self, x):
+        """Set the state to the steady state for the constant inputs ``x`` (no start-up transient)."""
+        b, a = self.b, self.a
+        x = np.asarray(x, float)
+        y = b.sum(axis=1) / a.sum(axis=1) * x
+        self.s2 = b[:, 2] * x - a[:, 2] * y
+        self.s1 = b[:, 1] * x - a[:, 1] * y + self.s2
+
+    def freqresp(self, f, dt):
+        """Discrete frequency responses (channels x frequencies) at ``f`` [Hz]."""
+        z = np.exp(-2j * np.pi * np.asarray(f, float) * dt)
+        num = self.b[:, :1] + self.b[:, 1:2] * z + self.b[:, 2:3] * z * z
+        den = self.a[:, :1] + self.a[:, 1:2] * z + self.a[:, 2:3] * z * z
+        return num / den
+
+    def get_state(self):
+        return [self.s1.tolist(), self.s2.tolist()]
+
+    def set_state(self, s):
+        self.s1 = np.array(s[0], float)
+        self.s2 = np.array(s[1], float)

@@ -19,3 +19,22 @@ def frd_margins(L, f):
 def grid(f_max, f_min=1e-2, n=4000):
     """Log-spaced frequencies [Hz] for margin evaluation."""
     return np.logspace(math.log10(f_min), math.log10(f_max), n)
+
+
+def fast_margins(L, f):
+    """Gain margin [dB] and phase margin [deg] of a loop response ``L`` on a dense grid ``f`` [Hz].
+
+    The same quantities as :func:`frd_margins` from the crossings on the grid (no interpolation);
+    used inside design searches that evaluate thousands of candidate loops, where the FRD
+    machinery costs a hundred times more. Infinite when there is no crossing.
+    """
+    L = np.asarray(L)
+    mag = np.abs(L)
+    ph = np.unwrap(np.angle(L))
+    # phase crossings of -180 deg (mod 360) and gain crossings of 0 dB
+    k = np.floor((ph + np.pi) / (2 * np.pi))
+    pc = np.nonzero(np.diff(k) != 0)[0]
+    gc = np.nonzero(np.diff(np.sign(mag - 1.0)) != 0)[0]
+    gm = min((-20 * math.log10(mag[i]) for i in pc), default=math.inf)
+    pm = min((math.degrees((ph[i] + np.pi) % (2 * np.pi)) for i in gc), default=math.inf)
+    return float(gm), float(pm)

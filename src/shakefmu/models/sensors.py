@@ -45,3 +45,39 @@ class Sensor:
     def set_state(self, s):
         self.noise = float(s["noise"])
         self.rng.bit_generator.state = s["rng"]
+
+
+class SensorBank:
+    """``n`` like transducers drawn together: seeded white noise and optional quantization per channel.
+
+    Parameters
+    ----------
+    n : number of channels
+    noise_rms, resolution, seed, name : as :class:`Sensor` (one value for all channels)
+    """
+
+    def __init__(self, n, noise_rms=0.0, resolution=0.0, seed=0, name="sensors"):
+        self.n = int(n)
+        self.noise_rms = nonnegative(name, "noise_rms", noise_rms)
+        self.resolution = nonnegative(name, "resolution", resolution)
+        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
+        self.noise = np.zeros(self.n)
+
+    def sample(self):
+        """Draw the noise of the next sampling instant for every channel."""
+        if self.noise_rms > 0.0:
+            self.noise = self.noise_rms * self.rng.standard_normal(self.n)
+        return self.noise
+
+    def read(self, values):
+        """Measured values for the true ``values`` with the current noise samples."""
+        y = np.asarray(values, float) + self.noise
+        r = self.resolution
+        return r * np.round(y / r) if r > 0.0 else y
+
+    def get_state(self):
+        return {"noise": self.noise.tolist(), "rng": self.rng.bit_generator.state}
+
+    def set_state(self, s):
+        self.noise = np.array(s["noise"], float)
+        self.rng.bit_generator.state = s["rng"]
