@@ -271,6 +271,7 @@ class Master:
             self._load(stack)
             self._wire()
             self._read_all()
+            self._refresh_feedthrough()
             info.columns = list(self.columns)
             for ob in self.observers:
                 ob.start(self.columns, t0)
@@ -316,6 +317,22 @@ class Master:
                 f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], p["out_buf"])
                 for j, sl in enumerate(p["out_slots"]):
                     vals[sl] = p["out_buf"][j]
+
+    def _refresh_feedthrough(self):
+        """Give the FMUs with direct feedthrough their current inputs and re-read those outputs, so
+        every value in the list belongs to the same instant (at the start and at each tick end)."""
+        vals = self.values
+        for p in self.ft_plan:
+            f = p["fmu"].fmu
+            c = f.component
+            buf = p["in_buf"]
+            for j, sl in enumerate(p["src"]):
+                buf[j] = vals[sl]
+            f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
+            fb = p["ft_buf"]
+            f.fmi2GetReal(c, p["ft_vr"], p["n_ft"], fb)
+            for j, sl in enumerate(p["ft_slots"]):
+                vals[sl] = fb[j]
 
     def _loop(self, n_ticks, t0, h, info):
         vals = self.values
@@ -381,17 +398,7 @@ class Master:
                             f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], ob)
                             for j, sl in enumerate(p["out_slots"]):
                                 vals[sl] = ob[j]
-                for p in self.ft_plan:
-                    f = p["fmu"].fmu
-                    c = f.component
-                    buf = p["in_buf"]
-                    for j, sl in enumerate(p["src"]):
-                        buf[j] = vals[sl]
-                    f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
-                    fb = p["ft_buf"]
-                    f.fmi2GetReal(c, p["ft_vr"], p["n_ft"], fb)
-                    for j, sl in enumerate(p["ft_slots"]):
-                        vals[sl] = fb[j]
+                self._refresh_feedthrough()
                 if not isfinite(sum(vals)):
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
