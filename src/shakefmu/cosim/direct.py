@@ -72,3 +72,73 @@ def simulate_uniaxial(controller, ref, t_end, act=None, plat=None, specimen=None
             out["u"][k] = u
             k += 1
     return out
+
+
+def simulate_sixdof(controller, refs, t_end, plat=None, act=None, step=2.5e-4, decimation=2,
+                    noise_xa=2.0e-6, noise_aa=0.01, seed=1, record_every=1):
+    """Run the 6-DOF table (platform + eight actuators) under ``controller`` without FMI.
+
+    Parameters
+    ----------
+    controller : object with ``step(a_ref, v_ref, d_ref, xa_m, aa_m, pL) -> u`` (arrays; 6, 6, 6, 8, 8, 8
+        -> 8) [task units, m, m/s2, Pa -> V], called every ``decimation`` steps
+    refs : sequence of six :class:`~shakefmu.signals.reference.Reference` or None (DOF at rest)
+    t_end : run length [s]
+    plat, act : SixDofParams and ActuatorParams (defaults: the ADC paper's table); the actuators start
+        preloaded with the static forces
+    step : plant exchange step [s]; ``decimation`` : control period in steps
+    noise_xa, noise_aa : actuator displacement and acceleration sensor noise RMS [m], [m/s2]
+    record_every : keep every n-th control sample
+
+    Returns
+    -------
+    dict of arrays: ``t`` (n), ``a_ref``, ``q``, ``qdd`` (n x 6), ``xa``, ``u``, ``pL`` (n x 8)
+    """
+    from dataclasses import replace
+
+    from ..models.sensors import SensorBank
+    from ..models.sixdof import SixDofParams, SixDofPlatform, actuator_params
+
+    p = SixDofPlatform(plat or SixDofParams())
+    base = act or actuator_params()
+    acts = [HydraulicActuator(replace(base, pL0=float(f / base.A))) for f in p.static_forces()]
+    s_xa = SensorBank(8, noise_xa, 0.0, seed)
+    s_aa = SensorBank(8, noise_aa, 0.0, int(seed) + 7919)
+    s_xa.sample()
+    s_aa.sample()
+    n_ticks = int(round(t_end / step))
+    n_rec = n_ticks // (decimation * record_every)
+    out = {"t": np.zeros(n_rec)}
+    out.update({k: np.zeros((n_rec, 6)) for k in ("a_ref", "q", "qdd")})
+    out.update({k: np.zeros((n_rec, 8)) for k in ("xa", "u", "pL")})
+    zero = (0.0, 0.0, 0.0)
+    u = np.zeros(8)
+    F = np.array([a.force for a in acts])
+    k = 0
+    for n in range(n_ticks):
+        t = n * step
+        if n % decimation == 0:
+            trip = [r.at(t) if r is not None else zero for r in refs]
+            ra, rv, rd = (np.array([x[i] for x in trip]) for i in range(3))
+            o = p.outputs(F)
+            pL = np.array([a.load_pressure for a in acts])
+            u = controller.step(ra, rv, rd, s_xa.read(o["xa"]), s_aa.read(o["aa"]), pL)
+        p.step(step, F)
+        s_xa.sample()
+        s_aa.sample()
+        o = p.outputs(F)
+        for i, a in enumerate(acts):
+            a.step(step, u[i], o["xa"][i], o["va"][i])
+        F = np.array([a.force for a in acts])
+        if (n + 1) % (decimation * record_every) == 0 and k < n_rec:
+            tn = (n + 1) * step
+            o = p.outputs(F)
+            out["t"][k] = tn
+            out["a_ref"][k] = [r.at(tn)[0] if r is not None else 0.0 for r in refs]
+            out["q"][k] = o["q"]
+            out["qdd"][k] = o["qdd"]
+            out["xa"][k] = o["xa"]
+            out["u"][k] = u
+            out["pL"][k] = [a.load_pressure for a in acts]
+            k += 1
+    return out
