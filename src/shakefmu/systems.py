@@ -149,12 +149,99 @@ def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None):
     return s
 
 
+#: exchange step of the 6-DOF plant joints [s]: Gauss-Seidel, platform first, as for the uniaxial table
+SIXDOF_STEP = 2.5e-4
+SIXDOF_X, SIXDOF_Y = "kobe_1995_RSN1106_KJM000.AT2", "kobe_1995_RSN1106_KJM090.AT2"
+#: the shared records are horizontal only; Z plays 2/3 of the X component, the vertical-to-horizontal
+#: ratio the design codes assume, as a stand-in for a vertical record
+SIXDOF_VERTICAL_RATIO = 2.0 / 3.0
+
+
+def _flat(params, names):
+    """name -> value, arrays as name[1..n]."""
+    out = {}
+    for n in names:
+        v = getattr(params, n)
+        if isinstance(v, (list, tuple)):
+            out.update({f"{n}[{k + 1}]": float(x) for k, x in enumerate(v)})
+        else:
+            out[n] = v
+    return out
+
+
+def sixdof_plant():
+    """(SixDofParams, ActuatorParams) of the shipped 6-DOF table (ADC paper Table 1)."""
+    from .models.sixdof import SixDofParams, actuator_params
+    return SixDofParams(), actuator_params()
+
+
+def _sixdof(name, controller, fmu_dir, description):
+    from dataclasses import replace
+
+    from .fmus.sixdof_common import ACTUATOR_MODEL, DOFS, PLATFORM_ARRAYS, PLATFORM_SCALARS
+    from .models.sixdof import SixDofPlatform
+    plat, act = sixdof_plant()
+    s = System(name=name, step=SIXDOF_STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=20.0,
+               description=description)
+    acts = [f"act{i + 1}" for i in range(8)]
+    s.components = ([_component("ref", "SixDofMotion", fmu_dir), _component("ctrl", controller, fmu_dir),
+                     _component("platform", "SixDofPlatform", fmu_dir)]
+                    + [_component(a, "HydraulicActuator", fmu_dir) for a in acts])
+    for sig in ("a_ref", "v_ref", "d_ref"):
+        s.connections += [Connection(("ref", f"{sig}_{d}"), ("ctrl", f"{sig}_{d}")) for d in DOFS]
+    for i, a in enumerate(acts):
+        k = f"[{i + 1}]"
+        s.connections += [Connection(("platform", "xa_m" + k), ("ctrl", "xa_m" + k)),
+                          Connection(("platform", "aa_m" + k), ("ctrl", "aa_m" + k)),
+                          Connection((a, "pL"), ("ctrl", "pL" + k)),
+                          Connection(("ctrl", "u" + k), (a, "u")),
+                          Connection(("platform", "xa" + k), (a, "xa")),
+                          Connection(("platform", "va" + k), (a, "va")),
+                          Connection((a, "Fa"), ("platform", "F" + k))]
+    # the controller samples first, then the plant joints platform-first (DESIGN.md section 4)
+    s.order = ["ctrl", "platform"] + acts + ["ref"]
+    for c in s.components:
+        if c.name in ("ctrl", "ref"):
+            c.decimation = CONTROL_DECIMATION
+    plat_vals = _flat(plat, [n for n, *_ in PLATFORM_SCALARS] + [n for n, *_ in PLATFORM_ARRAYS])
+    s.parameters = _params("platform", "SixDofPlatform", plat_vals)
+    # the actuators start preloaded with the forces that hold the table at rest
+    for a, f in zip(acts, SixDofPlatform(plat).static_forces()):
+        s.parameters += _params(a, "HydraulicActuator", _dataclass_values(replace(act, pL0=float(f / act.A))))
+    s.parameters += _params("ctrl", controller, {**plat_vals, **{n: getattr(act, n) for n, *_ in ACTUATOR_MODEL}})
+    s.parameters += _params("ref", "SixDofMotion", {"record_x": SIXDOF_X, "record_y": SIXDOF_Y,
+                                                    "vertical_ratio": SIXDOF_VERTICAL_RATIO})
+    return s
+
+
+def sixdof_adc(fmu_dir="../fmus"):
+    """The 6-DOF table under ADC, gains derived from the plant's parameter sets (design_adc)."""
+    from .control.sixdof import SixDofModel
+    from .design.sixdof import design_adc
+    s = _sixdof("sixdof_adc", "ADC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under acceleration decoupling control")
+    d = design_adc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
+    s.parameters += _params("ctrl", "ADC", d.parameters())
+    return s
+
+
+def sixdof_tvc(fmu_dir="../fmus"):
+    """The 6-DOF table under TVC, tuned per DOF by design_tvc's documented procedure."""
+    from .control.sixdof import SixDofModel
+    from .design.sixdof import design_tvc
+    s = _sixdof("sixdof_tvc", "TVC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under three-variable control")
+    d = design_tvc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
+    s.parameters += _params("ctrl", "TVC", d.parameters())
+    return s
+
+
 SYSTEMS = {"uniaxial_identify": lambda d: uniaxial_identify(d),
            "uniaxial_identify_payload": lambda d: uniaxial_identify(d, payload=True),
            "uniaxial_dfcs": lambda d: uniaxial_dfcs(d),
            "uniaxial_dfcs_payload": lambda d: uniaxial_dfcs(d, payload=True),
            "uniaxial_attc": lambda d: uniaxial_attc(d),
-           "uniaxial_attc_payload": lambda d: uniaxial_attc(d, payload=True)}
+           "uniaxial_attc_payload": lambda d: uniaxial_attc(d, payload=True),
+           "sixdof_adc": lambda d: sixdof_adc(d),
+           "sixdof_tvc": lambda d: sixdof_tvc(d)}
 
 
 def write_specs(out_dir, fmu_dir="../fmus", names=None, systems=None):

@@ -141,6 +141,8 @@ class _SixDofController:
     """Common part: forward kinematics, reference, delta-p compensation, saturation and outputs."""
 
     NAME = "6-DOF controller"
+    #: roll-off of the pressure lead of the delta-p compensation [Hz]
+    DP_LEAD_FC = 250.0
 
     def __init__(self, dt, model, f0, zeta0, u_max, dp_comp):
         self.dt = positive(self.NAME, "dt", dt, "s")
@@ -148,6 +150,16 @@ class _SixDofController:
         self.ref = InputFilter(dt, f0, zeta0)
         self.u_max = positive(self.NAME, "u_max", u_max, "V")
         self.dp = DeltaPCompensation(model.act.Ps, model.act.Pr) if dp_comp else None
+        if self.dp is not None:
+            # the load pressure the flow will meet once the spool has followed the command: the
+            # measured one through the inverse valve dynamics (rolled off at DP_LEAD_FC). Without it
+            # the valve's lag leaves the pressure-dependent flow of the loaded actuators (the holding
+            # opening of the verticals) uncompensated near the oil-column modes -- a per-actuator
+            # damping the modal model cannot represent, seen as X -> Ry coupling
+            w, wc = model.wv, 2.0 * math.pi * self.DP_LEAD_FC
+            self.p_lead = BiquadBank([[1.0 / w ** 2, 2.0 * model.zv / w, 1.0]] * 8,
+                                     [[1.0 / wc ** 2, 2.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead")
+            self._p_primed = False
         self.q = np.zeros(6)
         self.u = np.zeros(8)
 
@@ -157,17 +169,27 @@ class _SixDofController:
 
     def _finish(self, u, pL):
         if self.dp is not None:
-            u = np.array([self.dp(ui, pi) for ui, pi in zip(u, pL)])
+            if not self._p_primed:
+                self.p_lead.prime(pL)
+                self._p_primed = True
+            r = np.clip(self.p_lead.step(pL) / self.dp.dp, -self.dp.r_max, self.dp.r_max)
+            u = u / np.sqrt(1.0 - np.where(u >= 0.0, r, -r))
         self.u = np.clip(u, -self.u_max, self.u_max)
         return self.u
 
     def _state(self):
-        return {"q": self.q.tolist(), "u": self.u.tolist(), "ref": self.ref.get_state()}
+        s = {"q": self.q.tolist(), "u": self.u.tolist(), "ref": self.ref.get_state()}
+        if self.dp is not None:
+            s.update(p_lead=self.p_lead.get_state(), p_primed=self._p_primed)
+        return s
 
     def _set(self, s):
         self.q = np.array(s["q"], float)
         self.u = np.array(s["u"], float)
         self.ref.set_state(s["ref"])
+        if self.dp is not None:
+            self.p_lead.set_state(s["p_lead"])
+            self._p_primed = bool(s["p_primed"])
 
 
 class ADC(_SixDofController):

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 
 PKG = Path(__file__).resolve().parents[1]
 #: the parts of shakefmu an FMU carries (numpy/scipy only)
-BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py"]
+BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py", "fmus/sixdof_common.py"]
 RECORDS = PKG / "data" / "records"
 
 
@@ -209,7 +209,7 @@ def build_fmu(model_name, dest_dir):
         script.write_text(_STALE_GUARD.format(bundle=bundle) + src)
         _write_bundle(td / bundle)
         project = [td / bundle]
-        if model_name == "GroundMotion":
+        if model_name in ("GroundMotion", "SixDofMotion"):
             rec = td / "records"
             rec.mkdir()
             for f in RECORDS.iterdir():

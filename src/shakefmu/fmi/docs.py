@@ -13,6 +13,10 @@ MODEL_MODULES = {
     "GroundMotion": "shakefmu.signals.reference",
     "DFCS": "shakefmu.control.dfcs",
     "ATTC": "shakefmu.control.attc",
+    "SixDofPlatform": "shakefmu.models.sixdof",
+    "SixDofMotion": "shakefmu.fmus.sixdof_motion",
+    "ADC": "shakefmu.control.sixdof",
+    "TVC": "shakefmu.control.sixdof",
 }
 
 VALIDATED = {
@@ -44,6 +48,27 @@ VALIDATED = {
         "eq. (21) evaluated from the discretized blocks equals the co-simulated closed-loop acceleration FRF "
         "(`tests/system/test_attc.py`)",
         "beats DFCS on every shipped record, bare and with the 250 kg specimen (`shakefmu compare`)"],
+    "SixDofPlatform": [
+        "forward kinematics inverts the inverse kinematics; the Jacobian equals finite differences of the "
+        "lengths; the static forces hold the table at rest; free fall at g; a torque-free body keeps its "
+        "angular momentum and energy; M_t^-1 J^T is its response to a force change "
+        "(`tests/unit/test_sixdof.py`)",
+        "with eight linear actuators, a finite-difference linearization equals the ADC paper's eq. 13 "
+        "(`tests/unit/test_sixdof.py`)"],
+    "SixDofMotion": [
+        "one factor scales every component into the tightest limit, so a record keeps its proportions "
+        "(`tests/system/test_sixdof.py`)"],
+    "ADC": [
+        "P diagonalizes M_t^-1 J^T J; a kp beyond eq. 19 is refused (also by the CLI); the linear closed "
+        "loop is decoupled; the matched G_c makes every sampled modal loop alike; no sag at start "
+        "(`tests/unit/test_sixdof.py`)",
+        "co-simulated FRF (`shakefmu frf`) against the linear model of shakefmu.design.sixdof; far less "
+        "X -> Ry coupling than TVC, in the FRF and in a three-component earthquake "
+        "(`tests/system/test_sixdof.py`)"],
+    "TVC": [
+        "per-DOF design keeps 6 dB gain and 45 deg phase margin (`tests/unit/test_sixdof.py`)",
+        "co-simulated FRF (`shakefmu frf`) against the linear model of shakefmu.design.sixdof, incl. "
+        "its X -> Ry coupling (`tests/system/test_sixdof.py`)"],
 }
 
 

@@ -11,4 +11,8 @@ ADAPTERS = {
     "GroundMotion": "ground_motion",
     "DFCS": "dfcs",
     "ATTC": "attc",
+    "SixDofPlatform": "sixdof_platform",
+    "SixDofMotion": "sixdof_motion",
+    "ADC": "adc",
+    "TVC": "tvc",
 }

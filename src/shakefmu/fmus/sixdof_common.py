@@ -1,0 +1,117 @@
+"""Variable rows shared by the 6-DOF adapters: the platform's and the actuators' parameter sets
+(the controllers carry the same names, so one parameter set serves plant and model) and task-space
+signal arrays with per-DOF units.
+
+Bundled into the 6-DOF FMUs, so it imports relatively (the bundle is not named shakefmu)."""
+import numpy as np
+
+from ..fmi.runtime import SampledControllerSlave, Var, array
+from ..models.sixdof import SixDofParams, actuator_params
+
+DOFS = ("x", "y", "z", "rx", "ry", "rz")
+_P = SixDofParams()
+_A = actuator_params()
+
+#: (name, unit, description) of the scalar platform parameters
+PLATFORM_SCALARS = [
+    ("m_table", "kg", "table mass"),
+    ("m_load", "kg", "load (payload) mass"),
+    ("stroke", "m", "total actuator stroke; end stops at +-stroke/2 from the work-ready length"),
+]
+#: (name, n, unit, description) of the platform's array parameters
+PLATFORM_ARRAYS = [
+    ("I_table", 3, "kg.m2", "table principal moment of inertia about its centre of gravity"),
+    ("c_table", 3, "m", "table centre of gravity from the control point, platform frame"),
+    ("I_load", 3, "kg.m2", "load principal moment of inertia about its centre of gravity"),
+    ("c_load", 3, "m", "load centre of gravity from the control point, platform frame"),
+    ("ux", 8, "m", "upper gimbal x, platform frame"), ("uy", 8, "m", "upper gimbal y, platform frame"),
+    ("uz", 8, "m", "upper gimbal z, platform frame"), ("bx", 8, "m", "lower gimbal x, world frame"),
+    ("by", 8, "m", "lower gimbal y, world frame"), ("bz", 8, "m", "lower gimbal z, world frame"),
+]
+#: the actuator parameters a model-based controller needs (HydraulicActuator's names)
+ACTUATOR_MODEL = [
+    ("A", "m2", "piston area"), ("dead_length", "m", "oil column left at the end of stroke"),
+    ("beta", "Pa", "effective bulk modulus"), ("Ps", "Pa", "supply pressure"), ("Pr", "Pa", "return pressure"),
+    ("Cl", "m3/(s.Pa)", "leakage (flow-pressure) coefficient k_ce"),
+    ("Q_rated", "m3/s", "rated valve flow at dp_rated and u_max"), ("dp_rated", "Pa", "valve drop at rated flow"),
+    ("u_max", "V", "valve command limit"), ("f_v", "Hz", "valve natural frequency"),
+    ("zeta_v", "1", "valve damping ratio"),
+]
+
+
+def platform_rows(extra_scalars=()):
+    rows = [Var(n, "parameter", u, d, getattr(_P, n)) for n, u, d in list(PLATFORM_SCALARS) + list(extra_scalars)]
+    for n, k, u, d in PLATFORM_ARRAYS:
+        rows += array(n, k, "parameter", u, d, list(getattr(_P, n)))
+    return rows
+
+
+def actuator_rows():
+    return [Var(n, "parameter", u, d, getattr(_A, n)) for n, u, d in ACTUATOR_MODEL]
+
+
+def platform_params(slave):
+    """SixDofParams from a slave's parameter attributes."""
+    vals = {n: getattr(slave, n) for n, *_ in PLATFORM_SCALARS}
+    vals.update({n: list(getattr(slave, n)) for n, *_ in PLATFORM_ARRAYS})
+    for f in ("k_stop", "c_stop", "g", "h_max"):
+        if hasattr(slave, f):
+            vals[f] = getattr(slave, f)
+    return SixDofParams(**vals)
+
+
+def actuator_model_params(slave):
+    """The controller's actuator model (ActuatorParams) from its parameter attributes."""
+    vals = {n: getattr(slave, n) for n, *_ in ACTUATOR_MODEL}
+    return actuator_params(**vals, stroke=slave.stroke)
+
+
+def task_rows(prefix, causality, units, description, attr, depends=()):
+    """Rows ``<prefix>_x .. <prefix>_rz`` (translations, then rotations): inputs backed by the list
+    ``attr``, outputs by the properties ``<attr>0..5`` (see :func:`element_properties`)."""
+    if causality == "input":
+        return [Var(f"{prefix}_{d}", causality, units[0] if k < 3 else units[1], f"{description} ({d})", 0.0,
+                    attr=f"{attr}[{k}]") for k, d in enumerate(DOFS)]
+    return [Var(f"{prefix}_{d}", causality, units[0] if k < 3 else units[1], f"{description} ({d})",
+                depends=depends, attr=f"{attr}{k}") for k, d in enumerate(DOFS)]
+
+
+def output_rows(name, n, unit, description, attr, depends=()):
+    """Output rows ``name[1]..name[n]`` read through the properties ``<attr>0..n-1``."""
+    return [Var(f"{name}[{k + 1}]", "output", unit, f"{description} ({k + 1})", depends=depends,
+                attr=f"{attr}{k}") for k in range(n)]
+
+
+def element_properties(cls, attr, n, source):
+    """Give ``cls`` the properties ``<attr>0..n-1`` returning ``source(self)[k]`` (0 before setup)."""
+    for k in range(n):
+        setattr(cls, f"{attr}{k}", property(lambda self, k=k: float(source(self)[k]) if self._ready else 0.0))
+
+
+class SixDofControllerSlave(SampledControllerSlave):
+    """Base of the 6-DOF controller adapters: the reference triple and the measurements in, eight
+    valve commands out, the plant model from the platform's and actuators' parameter names."""
+
+    ROWS = (platform_rows() + actuator_rows()
+            + [Var("f0", "parameter", "Hz", "TVC input filter frequency (0: use the reference triple as given)", 0.0),
+               Var("zeta0", "parameter", "1", "TVC input filter damping", 0.7),
+               Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", True, "Boolean")]
+            + task_rows("a_ref", "input", ("m/s2", "rad/s2"), "reference acceleration", "a_ref")
+            + task_rows("v_ref", "input", ("m/s", "rad/s"), "reference velocity", "v_ref")
+            + task_rows("d_ref", "input", ("m", "rad"), "reference displacement / angle", "d_ref")
+            + array("xa_m", 8, "input", "m", "measured actuator displacement", 0.0)
+            + array("aa_m", 8, "input", "m/s2", "measured actuator acceleration", 0.0)
+            + array("pL", 8, "input", "Pa", "actuator load pressure", 0.0)
+            + output_rows("u", 8, "V", "valve command", "o_u"))
+
+    def setup(self):
+        from ..control.sixdof import SixDofModel
+        self.plant = SixDofModel(platform_params(self), actuator_model_params(self))
+        super().setup()
+
+    def sample(self):
+        self.ctrl.step(np.asarray(self.a_ref, float), np.asarray(self.v_ref, float), np.asarray(self.d_ref, float),
+                       np.asarray(self.xa_m, float), np.asarray(self.aa_m, float), np.asarray(self.pL, float))
+
+    def _u(self):
+        return self.ctrl.u if self.ctrl is not None else np.zeros(8)

@@ -1,0 +1,161 @@
+"""SixDofMotion FMU: the 6-DOF table's reference -- a three-component record or a test signal on one DOF.
+
+Each component is processed like GroundMotion's (baseline correction, band limit, drift-free
+acceleration / velocity / displacement triple), then one common factor scales all of them to the
+table's limits, so a multi-component record keeps its proportions.
+"""
+import math
+import os
+
+import numpy as np
+from pythonfmu import DefaultExperiment
+
+from shakefmu.errors import ConfigurationError, LimitError
+from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.fmus.sixdof_common import DOFS, element_properties, task_rows
+from shakefmu.signals import test_signals
+from shakefmu.signals.at2 import G, read_at2
+from shakefmu.signals.reference import make_reference
+
+SIGNALS = {0: "records", 1: "band-limited random", 2: "sine"}
+
+
+class SixDofMotion(ShakeSlave):
+    """Reference triple for the six task-space DOFs of the 6-DOF table."""
+
+    author = "shakefmu"
+    description = "6-DOF reference: three-component record (X, Y, Z) or a test signal on one DOF"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=5e-4)
+
+    VARIABLES = (
+        [Var("record_x", "parameter", "", "AT2 record for X (path or bundled name; empty: none)",
+             "kobe_1995_RSN1106_KJM000.AT2", "String"),
+         Var("record_y", "parameter", "", "AT2 record for Y", "kobe_1995_RSN1106_KJM090.AT2", "String"),
+         Var("record_z", "parameter", "", "AT2 record for Z (empty: vertical_ratio x the X record)", "", "String"),
+         Var("vertical_ratio", "parameter", "1", "Z as this fraction of the X record when record_z is empty "
+             "(a stand-in for a vertical component; 0 = no Z motion)", 0.0),
+         Var("signal", "parameter", "", "0 records, 1 band-limited random, 2 sine", 0, "Integer"),
+         Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz)", 1, "Integer"),
+         Var("amplitude", "parameter", "", "test-signal amplitude [m/s2 | rad/s2] (RMS for random)", 1.0),
+         Var("freq", "parameter", "Hz", "sine frequency", 5.0),
+         Var("f0", "parameter", "Hz", "random lower frequency", 1.0),
+         Var("f1", "parameter", "Hz", "random upper frequency", 60.0),
+         Var("length", "parameter", "s", "test-signal length", 10.0),
+         Var("seed", "parameter", "", "random-signal seed", 1, "Integer"),
+         Var("scale", "parameter", "1", "amplitude factor applied to the records", 1.0),
+         Var("auto_scale", "parameter", "", "scale down to the table limits (else refuse)", True, "Boolean"),
+         Var("f_hp", "parameter", "Hz", "baseline-correction high-pass corner", 0.1),
+         Var("f_lp", "parameter", "Hz", "band-limit low-pass corner", 50.0),
+         Var("fs", "parameter", "Hz", "internal sample rate of the reference", 2000.0),
+         Var("pre", "parameter", "s", "rest before the motion", 1.0),
+         Var("post", "parameter", "s", "rest after the motion", 2.0),
+         Var("stroke_limit", "parameter", "m", "peak translation allowed", 0.05),
+         Var("vel_limit", "parameter", "m/s", "peak translational velocity allowed", 0.15),
+         Var("acc_limit", "parameter", "m/s2", "peak translational acceleration allowed", 2.0 * G),
+         Var("rot_limit", "parameter", "rad", "peak rotation allowed", 0.04),
+         Var("rot_vel_limit", "parameter", "rad/s", "peak angular velocity allowed", 0.15),
+         Var("rot_acc_limit", "parameter", "rad/s2", "peak angular acceleration allowed", 20.0)]
+        + task_rows("a_ref", "output", ("m/s2", "rad/s2"), "reference acceleration", "o_a")
+        + task_rows("v_ref", "output", ("m/s", "rad/s"), "reference velocity", "o_v")
+        + task_rows("d_ref", "output", ("m", "rad"), "reference displacement / angle", "o_d")
+        + [Var("factor", "calculatedParameter", "1", "total amplitude factor applied", attr="o_factor"),
+           Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur")]
+    )
+
+    def _record_path(self, rec):
+        if os.path.isfile(rec):
+            return rec
+        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
+        if os.path.isfile(bundled):
+            return bundled
+        raise ConfigurationError(f"SixDofMotion: record file not found: {rec!r} (neither a path nor a record "
+                                 "bundled in the FMU)")
+
+    def _limits(self, k):
+        names = ("stroke_limit", "vel_limit", "acc_limit") if k < 3 else ("rot_limit", "rot_vel_limit", "rot_acc_limit")
+        vals = [float(getattr(self, n)) for n in names]
+        for n, v in zip(names, vals):
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"SixDofMotion: parameter '{n}' must be > 0, got {v}")
+        return names, vals
+
+    def setup(self):
+        sig = int(self.signal)
+        if sig not in SIGNALS:
+            raise ConfigurationError(f"SixDofMotion: parameter 'signal' must be one of {sorted(SIGNALS)}, got {sig}")
+        common = dict(fs=self.fs, f_hp=self.f_hp, f_lp=self.f_lp, pre=self.pre, post=self.post, limits=None)
+        refs = [None] * 6
+        if sig == 0:
+            recs = {}
+            for k, attr in enumerate(("record_x", "record_y", "record_z")):
+                name = str(getattr(self, attr)).strip()
+                if name:
+                    recs[k] = (read_at2(self._record_path(name)), 1.0)
+            ratio = float(self.vertical_ratio)
+            if not (math.isfinite(ratio) and ratio >= 0):
+                raise ConfigurationError(f"SixDofMotion: parameter 'vertical_ratio' must be >= 0, got {ratio}")
+            if 2 not in recs and ratio > 0 and 0 in recs:
+                recs[2] = (recs[0][0], ratio)
+            if not recs:
+                raise ConfigurationError("SixDofMotion: no record given (record_x, record_y and record_z are empty)")
+            for k, (rec, r) in recs.items():
+                refs[k] = make_reference(rec.acc, rec.dt, name=rec.name, scale=self.scale * r, **common)
+        else:
+            dof = int(self.dof)
+            if not 1 <= dof <= 6:
+                raise ConfigurationError(f"SixDofMotion: parameter 'dof' must be 1..6, got {dof}")
+            fs = float(self.fs)
+            if sig == 1:
+                acc = test_signals.band_limited_random(self.length, fs, self.f0, self.f1, self.amplitude, self.seed)
+            else:
+                acc = test_signals.sine(self.length, fs, self.freq, self.amplitude)
+            refs[dof - 1] = make_reference(acc, 1.0 / fs, name=SIGNALS[sig], **common)
+        # one factor for every component, from the tightest limit
+        factor, which = 1.0, ""
+        for k, ref in enumerate(refs):
+            if ref is None:
+                continue
+            names, lims = self._limits(k)
+            for n, lim, sig_ in zip(names, lims, (ref.disp, ref.vel, ref.acc)):
+                peak = float(np.max(np.abs(sig_)))
+                if peak > 0 and lim / peak < factor:
+                    factor, which = lim / peak, f"{DOFS[k]} {n}"
+        if factor < 1.0:
+            if not self.auto_scale:
+                raise LimitError(f"SixDofMotion: the motion exceeds the table's {which}; scale by {factor:.4f} or "
+                                 "less, or enable auto_scale")
+            for ref in refs:
+                if ref is not None:
+                    ref.acc *= factor
+                    ref.vel *= factor
+                    ref.disp *= factor
+                    ref.factor *= factor
+            self.log(f"{self.instance_name}: reference scaled by {factor:.4f} to fit the table's {which}")
+        self.refs = refs
+        self.factor_applied = factor * (float(self.scale) if sig == 0 else 1.0)
+        self._seek(0.0)
+
+    def _seek(self, t):
+        self.t = t
+        trip = [r.at(t) if r is not None else (0.0, 0.0, 0.0) for r in self.refs]
+        self._now = [[x[i] for x in trip] for i in range(3)]
+
+    o_factor = property(lambda self: self.factor_applied if self._ready else 1.0)
+    o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
+
+    def step(self, t, h):
+        self._seek(t + h)
+
+    def get_model_state(self):
+        return {"t": self.t}
+
+    def set_model_state(self, s):
+        self._seek(float(s["t"]))
+
+    def is_finite(self):
+        return True  # table look-ups
+
+
+element_properties(SixDofMotion, "o_a", 6, lambda s: s._now[0])
+element_properties(SixDofMotion, "o_v", 6, lambda s: s._now[1])
+element_properties(SixDofMotion, "o_d", 6, lambda s: s._now[2])

@@ -1,0 +1,102 @@
+"""SixDofPlatform FMU: rigid 6-DOF table on eight actuators, kinematics, end stops, sensors."""
+import numpy as np
+from pythonfmu import DefaultExperiment
+
+from shakefmu.errors import LimitError
+from shakefmu.fmi.runtime import ShakeSlave, Var, array
+from shakefmu.fmus.sixdof_common import element_properties, output_rows, platform_params, platform_rows, task_rows
+from shakefmu.models.sensors import SensorBank
+from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model
+
+_D = SixDofParams()
+#: the inputs start at the forces that hold the default table at rest, so that the FMU run alone
+#: (fmpy simulate, no input file) stays put instead of falling onto its end stops
+_F0 = [float(f) for f in Model(_D).static_forces()]
+_F = tuple(f"F[{i + 1}]" for i in range(8))
+
+
+class SixDofPlatform(ShakeSlave):
+    """Rigid platform (table + load with offset centre of gravity) on eight actuators (ADC paper Table 1)."""
+
+    author = "shakefmu"
+    description = ("6-DOF table: Newton-Euler rigid body on eight actuators; actuator forces in, pose, "
+                   "task-space motion and actuator kinematics out")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=2.5e-4)
+
+    VARIABLES = (
+        platform_rows(extra_scalars=[("k_stop", "N/m", "end-stop contact stiffness"),
+                                     ("c_stop", "N.s/m", "end-stop contact damping"),
+                                     ("g", "m/s2", "gravitational acceleration (along -z)"),
+                                     ("h_max", "s", "largest internal integration step")])
+        + [Var("noise_xa", "parameter", "m", "actuator displacement sensor noise (RMS)", 2.0e-6),
+           Var("noise_aa", "parameter", "m/s2", "actuator accelerometer noise (RMS)", 0.01),
+           Var("seed", "parameter", "", "noise seed", 1, "Integer"),
+           Var("halt_on_end_stop", "parameter", "", "an end-stop hit ends the run with an error (else a warning)",
+               True, "Boolean")]
+        + array("F", 8, "input", "N", "actuator force (positive extends the actuator)", _F0)
+        + task_rows("q", "output", ("m", "rad"), "control point position / platform angle", "o_q")
+        + task_rows("v", "output", ("m/s", "rad/s"), "control point velocity / angular velocity", "o_v")
+        + task_rows("a", "output", ("m/s2", "rad/s2"), "control point acceleration / angular acceleration",
+                    "o_a", depends=_F)
+        + output_rows("xa", 8, "m", "actuator displacement from the work-ready length", "o_xa")
+        + output_rows("va", 8, "m/s", "actuator velocity", "o_va")
+        + output_rows("aa", 8, "m/s2", "actuator acceleration", "o_aa", depends=_F)
+        + output_rows("xa_m", 8, "m", "measured actuator displacement", "o_xam")
+        + output_rows("aa_m", 8, "m/s2", "measured actuator acceleration", "o_aam", depends=_F)
+        + [Var("F_stop", "output", "N", "largest end-stop contact force", attr="o_fstop"),
+           Var("F_static", "calculatedParameter", "N", "largest actuator force holding the table at rest",
+               attr="o_fstatic")]
+    )
+
+    def setup(self):
+        self.model = Model(platform_params(self))
+        self.s_xa = SensorBank(8, self.noise_xa, 0.0, self.seed, "SixDofPlatform displacement sensors")
+        self.s_aa = SensorBank(8, self.noise_aa, 0.0, int(self.seed) + 7919, "SixDofPlatform accelerometers")
+        self.s_xa.sample()
+        self.s_aa.sample()
+
+    def _o(self):
+        return self.model.outputs(self.F)
+
+    def _xam(self):
+        return self.s_xa.read(self._o()["xa"])
+
+    def _aam(self):
+        return self.s_aa.read(self._o()["aa"])
+
+    o_fstop = property(lambda self: self.model.stop_force if self._ready else 0.0)
+    o_fstatic = property(lambda self: float(np.max(np.abs(self.model.static_forces()))) if self._ready else 0.0)
+
+    def step(self, t, h):
+        m = self.model
+        hits = m.stop_hits
+        m.step(h, self.F)
+        if m.stop_hits > hits:
+            o = m.outputs(self.F)
+            i = int(np.argmax(np.abs(o["xa"])))
+            msg = (f"end stop hit at t={t + h:.4f} s (actuator {i + 1} displacement {o['xa'][i]:.4f} m, stroke "
+                   f"+-{m.stop.half_stroke:.4f} m)")
+            if self.halt_on_end_stop:
+                raise LimitError(msg + "; set halt_on_end_stop=false to run on")
+            self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many", msg)
+        self.s_xa.sample()
+        self.s_aa.sample()
+
+    def get_model_state(self):
+        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "aa": self.s_aa.get_state()}
+
+    def set_model_state(self, s):
+        self.model.set_state(s["plant"])
+        self.s_xa.set_state(s["xa"])
+        self.s_aa.set_state(s["aa"])
+
+
+element_properties(SixDofPlatform, "o_q", 6, lambda s: s._o()["q"])
+element_properties(SixDofPlatform, "o_v", 6, lambda s: s._o()["qd"])
+element_properties(SixDofPlatform, "o_a", 6, lambda s: s._o()["qdd"])
+element_properties(SixDofPlatform, "o_xa", 8, lambda s: s._o()["xa"])
+element_properties(SixDofPlatform, "o_va", 8, lambda s: s._o()["va"])
+element_properties(SixDofPlatform, "o_aa", 8, lambda s: s._o()["aa"])
+element_properties(SixDofPlatform, "o_xam", 8, lambda s: s._xam())
+element_properties(SixDofPlatform, "o_aam", 8, lambda s: s._aam())
+
