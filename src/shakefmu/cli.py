@@ -1,4 +1,4 @@
-"""Command-line interface: ``shakefmu build | validate | run | demo | specs``."""
+"""Command-line interface: ``shakefmu build | validate | run | demo | identify | design | compare | frf | compare-6dof | specs``."""
 import argparse
 import json
 import logging
@@ -231,6 +231,83 @@ def cmd_compare(args):
     return 4 if s["failed"] else 0
 
 
+def cmd_frf(args):
+    from . import frf
+    from .cosim.ssp import read_ssd
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    dofs = [frf.LABELS.index(d) if d in frf.LABELS else -1 for d in args.dofs]
+    if -1 in dofs:
+        raise ConfigurationError(f"--dofs: each must be one of {', '.join(frf.LABELS)}, got {args.dofs}")
+    meas, lin = [], []
+    for spec in args.spec:
+        print(f"{Path(spec).stem}: random excitation of {', '.join(args.dofs)} in turn, {args.duration:g} s each, "
+              f"{args.band[0]:g}-{args.band[1]:g} Hz, {args.amplitude:g} m/s2 / {args.rot_amplitude:g} rad/s2 RMS")
+        m = frf.measure(spec, duration=args.duration, band=tuple(args.band), amplitude=args.amplitude,
+                        rot_amplitude=args.rot_amplitude, dofs=dofs, seed=args.seed, segment=args.segment,
+                        jobs=args.jobs, progress=not args.quiet)
+        meas.append(m)
+        lin.append(frf.linear_frf(read_ssd(spec), m.f[m.f > 0]))
+        print(frf.report(m))
+    summ = frf.summary(meas) if len(meas) > 1 else None
+    if summ:
+        print(frf.report_summary(summ))
+    if args.json:
+        doc = meas[0].to_json() if len(meas) == 1 else {"frf": [m.to_json() for m in meas], "summary": summ}
+        Path(args.json).write_text(json.dumps(doc) + "\n")
+        print(f"json: {args.json}")
+    if args.plot:
+        name = "_".join(m.controller for m in meas)
+        pngs = [frf.plot(out / f"frf_{name}.png", meas, linear=lin), frf.plot_matrix(out / f"coupling_{name}.png", meas)]
+        print(f"plots: {', '.join(str(p) for p in pngs)}")
+    return 0
+
+
+def cmd_compare6(args):
+    from . import compare6
+    root = _repo_dir()
+    specs_dir = Path(args.specs) if args.specs else (root / "system_specs" if root else None)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if specs_dir is None:
+        from .fmi.build import build_all
+        from .systems import write_specs
+        build_all(out / "fmus")
+        specs_dir = write_specs(out / "system_specs", fmu_dir="../fmus", names=["sixdof_adc", "sixdof_tvc"])[0].parent
+    specs = {}
+    for c in compare6.CONTROLLERS:
+        p = specs_dir / f"sixdof_{c.lower()}.ssd"
+        if not p.is_file():
+            raise ConfigurationError(f"system spec {p} not found (run 'shakefmu specs' or pass --specs)")
+        specs[c] = p
+    if args.records:
+        if len(args.records) > 2:
+            raise ConfigurationError("--records takes one or two AT2 files (X and Y components)")
+        for r in args.records:
+            if not Path(r).is_file():
+                raise ConfigurationError(f"record file not found: {r}")
+        pairs = [(Path(args.records[0]), Path(args.records[1]) if len(args.records) > 1 else None)]
+    else:
+        pairs = compare6.shipped_pairs() if args.all else [p for p in compare6.shipped_pairs()
+                                                            if p[0].name.startswith("kobe_1995")]
+    print(f"6-DOF table: {len(pairs)} record pair(s) under ADC and TVC, {args.jobs} process(es)")
+    runs = compare6.compare(pairs, specs, stop_time=args.stop_time, jobs=args.jobs, progress=not args.quiet)
+    print(compare6.table(runs))
+    s = compare6.summary(runs)
+    print("ADC/TVC RMS error, median over records: " + ", ".join(
+        f"{lab} {s[f'adc_over_tvc_{d}_median']:.3f}" for lab, d in zip(compare6.LABELS, compare6.DOFS)
+        if s[f"adc_over_tvc_{d}_median"] is not None))
+    png = compare6.plot(out / "sixdof_earthquakes.png", runs)
+    if args.json:
+        compare6.write_json(args.json, runs)
+        print(f"json: {args.json}")
+    if png:
+        print(f"plot: {png}")
+    for f in s["failed"]:
+        log.error("%s", f)
+    return 4 if s["failed"] else 0
+
+
 def cmd_specs(args):
     from .fmi.docs import write_readmes
     from .systems import write_specs
@@ -303,6 +380,36 @@ def make_parser():
     c.add_argument("--no-frf", dest="frf", action="store_false", help="skip the closed-loop FRF runs (Fig. 5)")
     c.add_argument("-q", "--quiet", action="store_true")
     c.set_defaults(func=cmd_compare)
+    fr = sub.add_parser("frf", help="6-DOF closed-loop acceleration FRF matrix, bandwidth and coupling (ADC paper "
+                                    "Figs. 8-9)")
+    fr.add_argument("spec", nargs="+", help="6-DOF .ssd file(s), e.g. system_specs/sixdof_adc.ssd "
+                                           "system_specs/sixdof_tvc.ssd (the first is compared with the others)")
+    fr.add_argument("--json", help="write the FRF matrix, bandwidths and coupling as JSON")
+    fr.add_argument("--out", default="results/frf", help="folder for the plots [results/frf]")
+    fr.add_argument("--duration", type=float, default=16.0, help="excitation length per DOF [s] [16]")
+    fr.add_argument("--band", type=float, nargs=2, default=[1.0, 120.0], metavar=("F0", "F1"),
+                    help="excitation band [Hz] [1 120]")
+    fr.add_argument("--amplitude", type=float, default=2.0, help="translational excitation RMS [m/s2] [2]")
+    fr.add_argument("--rot-amplitude", type=float, default=2.0, help="rotational excitation RMS [rad/s2] [2]")
+    fr.add_argument("--dofs", nargs="+", default=list(("X", "Y", "Z", "Rx", "Ry", "Rz")),
+                    help="DOFs to excite [X Y Z Rx Ry Rz]")
+    fr.add_argument("--segment", type=float, default=2.0, help="Welch segment [s] [2]")
+    fr.add_argument("--seed", type=int, default=11, help="excitation seed [11]")
+    fr.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
+    fr.add_argument("--no-plot", dest="plot", action="store_false", help="skip the PNG plots")
+    fr.add_argument("-q", "--quiet", action="store_true")
+    fr.set_defaults(func=cmd_frf)
+    c6 = sub.add_parser("compare-6dof", help="ADC vs TVC on three-component earthquakes on the 6-DOF table: "
+                                             "RMS error per DOF")
+    c6.add_argument("--records", nargs="+", metavar="AT2", help="X (and Y) component (default: Kobe 1995 KJMA)")
+    c6.add_argument("--all", action="store_true", help="every shipped record pair")
+    c6.add_argument("--specs", help="folder with sixdof_adc/tvc.ssd (default: system_specs/)")
+    c6.add_argument("--stop-time", type=float, help="cut each run at this time [s]")
+    c6.add_argument("--json", help="write the runs and summary as JSON")
+    c6.add_argument("--out", default="results/compare6", help="folder for the plot [results/compare6]")
+    c6.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
+    c6.add_argument("-q", "--quiet", action="store_true")
+    c6.set_defaults(func=cmd_compare6)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)

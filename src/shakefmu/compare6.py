@@ -1,0 +1,158 @@
+"""ADC vs TVC on three-component earthquakes on the 6-DOF table: time-domain tracking error per DOF.
+
+Each shipped record pair (two horizontal components of one station) drives X and Y; Z is the
+systems' stand-in, ``vertical_ratio`` x the X component (no vertical records are shipped). The
+rotations have a zero reference, so their error is the parasitic rotation the translations cause --
+the coupling seen in an earthquake test.
+"""
+from concurrent.futures import ProcessPoolExecutor
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigurationError, ShakefmuError
+from .frf import DOFS, LABELS
+from .metrics.tracking import tracking_metrics
+from .signals.at2 import G
+
+log = logging.getLogger(__name__)
+
+CONTROLLERS = ("ADC", "TVC")
+
+
+def shipped_pairs():
+    """[(x, y or None)] of the shipped records, grouped by event and station (first sorted file -> X)."""
+    d = Path(__file__).parent / "data" / "records"
+    groups = {}
+    for p in sorted(d.glob("*.AT2")):
+        groups.setdefault("_".join(p.stem.split("_")[:3]), []).append(p)
+    if not groups:
+        raise ConfigurationError(f"no records shipped in {d}")
+    return [(g[0], g[1] if len(g) > 1 else None) for g in groups.values()]
+
+
+def _run_one(job):
+    from .cosim.execution import run_system
+    spec, controller, x, y, stop_time = job
+    name = Path(x).stem + (f"+{Path(y).stem.split('_')[-1]}" if y else "")
+    cols = [f"ref.a_ref_{d}" for d in DOFS] + [f"platform.a_{d}" for d in DOFS] + [f"platform.xa[{i + 1}]"
+                                                                                   for i in range(8)]
+    params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0"]
+    try:
+        res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
+                         record_every=2, build=False)
+    except ShakefmuError as e:
+        return {"record": name, "controller": controller, "error": str(e)}
+    r = res.recorder
+    fs = 1.0 / float(np.median(np.diff(r.time)))
+    out = {"record": name, "controller": controller, "duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}
+    for k, d in enumerate(DOFS):
+        ref, meas = r[f"ref.a_ref_{d}"], r[f"platform.a_{d}"]
+        # tracking_metrics scores in g; a rotation is scored in rad/s2
+        u = 1.0 if k < 3 else G
+        m = tracking_metrics(ref * u, meas * u, fs)
+        out[f"rms_{d}"] = m["rms_time_g"]
+        out[f"peak_ref_{d}"] = m["pga_ref_g"]
+        out[f"nrms_{d}_pct"] = m["nrms_pct"] if k < 3 and m["pga_ref_g"] > 0 else None
+    out["peak_xa_m"] = float(max(np.max(np.abs(r[f"platform.xa[{i + 1}]"])) for i in range(8)))
+    return out
+
+
+def compare(pairs, specs, stop_time=None, jobs=1, progress=True):
+    """Run every record pair under each system of ``specs`` ({controller: .ssd}); return the runs."""
+    from .cosim.ssp import read_ssd
+    from .fmi.build import ensure_built
+    for sp in specs.values():
+        for comp in read_ssd(sp).components:
+            ensure_built(comp.path)
+    jobs_ = [(str(sp), c, str(x), str(y) if y else None, stop_time) for x, y in pairs for c, sp in specs.items()]
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+            bar = tqdm(total=len(jobs_), unit="run", disable=None)
+        except ImportError:
+            pass
+    runs = []
+
+    def done(r):
+        runs.append(r)
+        if "error" in r:
+            log.error("%s / %s failed: %s", r["record"], r["controller"], r["error"])
+        if bar is not None:
+            bar.update(1)
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=int(jobs)) as ex:
+            for r in ex.map(_run_one, jobs_):
+                done(r)
+    else:
+        for j in jobs_:
+            done(_run_one(j))
+    if bar is not None:
+        bar.close()
+    return runs
+
+
+def summary(runs):
+    """Per DOF, the median over records of the ADC/TVC RMS error ratio, and the failures."""
+    by = {}
+    for r in runs:
+        if "error" not in r:
+            by.setdefault(r["record"], {})[r["controller"]] = r
+    s = {"records": len(by), "failed": [f"{r['record']}/{r['controller']}: {r['error']}" for r in runs if "error" in r]}
+    for d in DOFS:
+        ratios = [p["ADC"][f"rms_{d}"] / p["TVC"][f"rms_{d}"] for p in by.values()
+                  if "ADC" in p and "TVC" in p and p["TVC"][f"rms_{d}"] > 0]
+        s[f"adc_over_tvc_{d}_median"] = float(np.median(ratios)) if ratios else None
+        s[f"adc_better_{d}"] = int(sum(x < 1 for x in ratios))
+    return s
+
+
+def table(runs):
+    lines = [f"{'record':<44} {'ctrl':<4} " + " ".join(f"{lab:>8}" for lab in LABELS) + "   peak xa",
+             f"{'':<44} {'':<4} " + " ".join(f"{u:>8}" for u in ("[g]",) * 3 + ("[rad/s2]",) * 3)]
+    for r in sorted((r for r in runs if "error" not in r), key=lambda r: (r["record"], r["controller"])):
+        lines.append(f"{r['record']:<44} {r['controller']:<4} " + " ".join(f"{r[f'rms_{d}']:8.5f}" for d in DOFS)
+                     + f"   {1e3 * r['peak_xa_m']:.1f} mm")
+    return "\n".join(lines)
+
+
+def plot(path, runs):
+    """RMS error per DOF, ADC vs TVC, one group per record."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    by = {}
+    for r in runs:
+        if "error" not in r:
+            by.setdefault(r["record"], {})[r["controller"]] = r
+    recs = sorted(p for p in by if all(c in by[p] for c in CONTROLLERS))
+    if not recs:
+        return None
+    fig, ax = plt.subplots(2, 3, figsize=(15, 7), sharex=True)
+    x = np.arange(len(recs))
+    for k, (a, d) in enumerate(zip(ax.flat, DOFS)):
+        for off, c in ((-0.2, "ADC"), (0.2, "TVC")):
+            a.bar(x + off, [by[p][c][f"rms_{d}"] for p in recs], 0.4, label=c)
+        a.set_title(f"{LABELS[k]}: RMS error [{'g' if k < 3 else 'rad/s2'}]", fontsize=9)
+        a.set_yscale("log")
+        a.grid(axis="y", alpha=0.3)
+    for a in ax[1]:
+        a.set_xticks(x)
+        a.set_xticklabels([p[:28] for p in recs], rotation=70, ha="right", fontsize=7)
+    ax[0, 0].legend()
+    fig.suptitle("6-DOF table, three-component earthquakes: tracking error per DOF (rotations: parasitic motion)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_json(path, runs):
+    Path(path).write_text(json.dumps({"runs": runs, "summary": summary(runs)}, indent=1) + "\n")
+    return path
+
+
+__all__ = ["shipped_pairs", "compare", "summary", "table", "plot", "write_json"]

@@ -1,0 +1,417 @@
+"""The 6-DOF table's closed-loop acceleration FRF matrix (ADC paper eq. 20, Figs. 8-9).
+
+Each DOF is excited in turn with band-limited random acceleration by the system's SixDofMotion
+component (``ref``), through the full co-simulation; column ``j`` of the matrix is the H1 estimate
+(Welch cross- over auto-spectrum) from the reference acceleration of DOF ``j`` to the six
+control-point accelerations of the platform, with its coherence. Units as in the paper: translations
+in g, rotations in rad/s2, so the diagonal is dimensionless and the off-diagonal terms are 1,
+g/(rad/s2) or (rad/s2)/g.
+"""
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+import json
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+
+from .errors import ConfigurationError
+from .signals.at2 import G
+
+log = logging.getLogger(__name__)
+
+DOFS = ("x", "y", "z", "rx", "ry", "rz")
+LABELS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
+#: band of the coupling figure of merit [Hz] (the issue's and the paper's 1-50 Hz)
+COUPLING_BAND = (1.0, 50.0)
+
+
+def _unit_scale(k):
+    """Factor from SI to the paper's units for DOF k (translations in g)."""
+    return 1.0 / G if k < 3 else 1.0
+
+
+@dataclass
+class FrfMatrix:
+    """A measured (or modelled) 6x6 acceleration FRF matrix.
+
+    Attributes
+    ----------
+    controller : name of the controller ("ADC", "TVC", ...)
+    f : frequencies [Hz]
+    H : (len(f), 6, 6) complex, ``H[:, i, j]`` = output DOF i / input DOF j [paper units]
+    coh : (len(f), 6, 6) coherence [1] (NaN for a model)
+    excited : input DOFs measured (columns; the others are NaN)
+    band : excitation band [Hz]
+    meta : how it was measured
+    """
+
+    controller: str
+    f: np.ndarray
+    H: np.ndarray
+    coh: np.ndarray
+    excited: list
+    band: tuple
+    meta: dict = field(default_factory=dict)
+
+    def bandwidth(self, f_lo=None):
+        """-3 dB bandwidth of each diagonal term [Hz]: the first frequency above ``f_lo`` (default the
+        excitation's lower edge) where |h_jj| falls below -3 dB; None for a DOF not excited, the band's
+        upper edge if the response stays above -3 dB throughout (see :meth:`bandwidth_censored`)."""
+        f_lo = self.band[0] if f_lo is None else f_lo
+        out = []
+        for j in range(6):
+            if j not in self.excited:
+                out.append(None)
+                continue
+            sel = (self.f >= f_lo) & (self.f <= self.band[1])
+            mag = 20 * np.log10(np.abs(self.H[sel, j, j]))
+            below = np.nonzero(mag < -3.0)[0]
+            out.append(float(self.f[sel][below[0]]) if below.size else float(self.f[sel][-1]))
+        return out
+
+    def bandwidth_censored(self):
+        """Per DOF: True where the -3 dB point lies beyond the excitation band."""
+        bw = self.bandwidth()
+        top = float(self.f[self.f <= self.band[1]][-1])
+        return [b is not None and b >= top for b in bw]
+
+    def coupling_max_db(self, band=COUPLING_BAND):
+        """6x6 nested list: max over ``band`` of 20 log10 |h_ij| [dB], diagonal and unexcited columns None."""
+        sel = (self.f >= band[0]) & (self.f <= band[1])
+        out = [[None] * 6 for _ in range(6)]
+        for i in range(6):
+            for j in self.excited:
+                if i != j:
+                    out[i][j] = float(np.max(20 * np.log10(np.abs(self.H[sel, i, j]))))
+        return out
+
+    def diagonal_deviation_db(self, band=COUPLING_BAND):
+        """Per excited DOF, the largest |20 log10 |h_jj|| over ``band`` [dB] (flatness of tracking)."""
+        sel = (self.f >= band[0]) & (self.f <= band[1])
+        return [float(np.max(np.abs(20 * np.log10(np.abs(self.H[sel, j, j]))))) if j in self.excited else None
+                for j in range(6)]
+
+    def to_json(self):
+        coh_band = (self.f >= COUPLING_BAND[0]) & (self.f <= COUPLING_BAND[1])
+        return {"controller": self.controller,
+                "units": "translations in g, rotations in rad/s2 (ADC paper eq. 20)",
+                "freq_hz": self.f.tolist(),
+                "bandwidth_hz": self.bandwidth(),
+                "bandwidth_beyond_band": self.bandwidth_censored(),
+                "coupling_max_db": self.coupling_max_db(),
+                "coupling_band_hz": list(COUPLING_BAND),
+                "diagonal_max_deviation_db": self.diagonal_deviation_db(),
+                "diagonal_coherence_min": [float(np.min(self.coh[coh_band, j, j])) if j in self.excited else None
+                                           for j in range(6)],
+                "excitation": {"band_hz": list(self.band), **self.meta},
+                "h_db": [[(20 * np.log10(np.abs(self.H[:, i, j]))).tolist() if j in self.excited else None
+                          for j in range(6)] for i in range(6)],
+                "coherence": [[self.coh[:, i, j].tolist() if j in self.excited else None for j in range(6)]
+                              for i in range(6)]}
+
+
+def _excite(job):
+    """One co-simulation with random excitation of one DOF (in a worker process, or here)."""
+    from .cosim.execution import run_system
+    spec, j, params, stop, segment, trim = job
+    cols = [f"ref.a_ref_{DOFS[j]}"] + [f"platform.a_{d}" for d in DOFS]
+    res = run_system(spec, stop_time=stop, params=params, progress=False, csv=False, columns=cols,
+                     record_every=2, build=False)
+    r = res.recorder
+    t = r.time
+    keep = (t >= trim[0]) & (t <= trim[1])
+    fs = 1.0 / float(np.median(np.diff(t)))
+    a_in = r[cols[0]][keep] * _unit_scale(j)
+    nper = int(round(segment * fs))
+    kw = dict(fs=fs, nperseg=nper, noverlap=nper // 2, window="hann", detrend="constant")
+    f, Pxx = signal.welch(a_in, **kw)
+    H = np.zeros((f.size, 6), complex)
+    coh = np.zeros((f.size, 6))
+    for i, d in enumerate(DOFS):
+        y = r[f"platform.a_{d}"][keep] * _unit_scale(i)
+        _, Pxy = signal.csd(a_in, y, **kw)
+        _, Pyy = signal.welch(y, **kw)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            H[:, i] = Pxy / Pxx
+            coh[:, i] = np.abs(Pxy) ** 2 / (Pxx * Pyy)
+    return j, f, H, coh, float(res.info.wall_s), float(t[-1])
+
+
+def controller_name(system):
+    c = next((c for c in system.components if c.name == "ctrl"), None)
+    if c is None:
+        raise ConfigurationError(f"{system.path}: no 'ctrl' component")
+    return Path(c.source).stem
+
+
+def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
+            segment=2.0, jobs=1, progress=True):
+    """Measure the closed-loop acceleration FRF matrix of a 6-DOF system by co-simulation.
+
+    Parameters
+    ----------
+    spec : .ssd of a 6-DOF system (components ``ref`` SixDofMotion, ``ctrl``, ``platform``)
+    duration : excitation length per DOF [s]
+    band : excitation band [Hz]
+    amplitude, rot_amplitude : excitation RMS of translations [m/s2] and rotations [rad/s2]
+    dofs : the DOFs to excite, 0..5 (X, Y, Z, Rx, Ry, Rz)
+    seed : random seed of the first DOF's excitation (DOF j uses seed + j)
+    segment : Welch segment [s] (frequency resolution 1/segment)
+    jobs : worker processes (each loads its own FMUs)
+    progress : show a bar over the runs
+
+    Returns
+    -------
+    FrfMatrix
+    """
+    from .cosim.ssp import read_ssd
+    from .fmi.build import ensure_built
+    system = read_ssd(spec)
+    names = {c.name for c in system.components}
+    if not {"ref", "ctrl", "platform"} <= names:
+        raise ConfigurationError(f"{system.path}: a 6-DOF system needs the components ref, ctrl and platform, "
+                                 f"has {sorted(names)}")
+    dofs = sorted({int(j) for j in dofs})
+    if not dofs or not all(0 <= j < 6 for j in dofs):
+        raise ConfigurationError(f"frf: DOFs must be within 0..5, got {dofs}")
+    if not 0 < band[0] < band[1]:
+        raise ConfigurationError(f"frf: the band must be 0 < f0 < f1, got {band}")
+    for n, v in (("duration", duration), ("segment", segment), ("amplitude", amplitude),
+                 ("rot_amplitude", rot_amplitude)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigurationError(f"frf: {n} must be > 0, got {v}")
+    taper, pre = 0.5, 0.5
+    if duration < 2 * taper + 2 * segment:
+        raise ConfigurationError(f"frf: duration {duration} s is too short for two {segment} s segments")
+    for comp in system.components:
+        ensure_built(comp.path)
+    stop = pre + duration
+    # the whole band must reach the table: the reference's own low-pass sits well above it
+    jobs_ = []
+    for j in dofs:
+        params = ["ref.signal=1", f"ref.dof={j + 1}", f"ref.f0={band[0]}", f"ref.f1={band[1]}",
+                  f"ref.amplitude={amplitude if j < 3 else rot_amplitude}", f"ref.length={duration}",
+                  f"ref.seed={int(seed) + j}", f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}",
+                  f"ref.f_hp={min(0.1, 0.5 * band[0])}"]
+        jobs_.append((str(spec), j, params, stop, segment, (pre + taper, pre + duration - taper)))
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+            bar = tqdm(total=len(jobs_), unit="DOF", desc=f"FRF {Path(spec).stem}", disable=None)
+        except ImportError:
+            pass
+    results = []
+    if jobs > 1 and len(jobs_) > 1:
+        with ProcessPoolExecutor(max_workers=int(jobs)) as ex:
+            for r in ex.map(_excite, jobs_):
+                results.append(r)
+                log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[r[0]], r[4])
+                if bar is not None:
+                    bar.update(1)
+    else:
+        for jb in jobs_:
+            results.append(_excite(jb))
+            log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[results[-1][0]], results[-1][4])
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    f = results[0][1]
+    H = np.full((f.size, 6, 6), np.nan, complex)
+    coh = np.full((f.size, 6, 6), np.nan)
+    for j, _, Hj, cj, _, _ in results:
+        H[:, :, j] = Hj
+        coh[:, :, j] = cj
+    wall = sum(r[4] for r in results)
+    sim = sum(r[5] for r in results)
+    meta = {"duration_s": duration, "amplitude_m_s2": amplitude, "rot_amplitude_rad_s2": rot_amplitude,
+            "segment_s": segment, "seed": int(seed), "wall_s": wall, "real_time_factor": sim / max(wall, 1e-9)}
+    return FrfMatrix(controller_name(system), f, H, coh, dofs, tuple(band), meta)
+
+
+def _system_params(system, component):
+    return {p.name: p.value for p in system.parameters if p.component == component}
+
+
+def model_of(system):
+    """(SixDofModel, controller parameters) rebuilt from a 6-DOF system's ``ctrl`` parameters."""
+    from .control.sixdof import SixDofModel
+    from .fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
+    from .models.sixdof import SixDofParams, actuator_params
+    par = _system_params(system, "ctrl")
+    try:
+        plat = {n: float(par[n]) for n, *_ in PLATFORM_SCALARS}
+        plat.update({n: [float(par[f"{n}[{i + 1}]"]) for i in range(k)] for n, k, *_ in PLATFORM_ARRAYS})
+        act = {n: float(par[n]) for n, *_ in ACTUATOR_MODEL}
+    except KeyError as e:
+        raise ConfigurationError(f"{system.path}: the ctrl component lacks the model parameter {e}") from None
+    return SixDofModel(SixDofParams(**plat), actuator_params(**act, stroke=plat["stroke"])), par
+
+
+def linear_frf(system, f):
+    """The linear model's FRF matrix (:func:`shakefmu.design.sixdof.closed_loop_frf`) for a system's
+    controller and parameters, in the paper's units."""
+    from .control.sixdof import TVCGains
+    from .design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
+    kind = controller_name(system)
+    model, par = model_of(system)
+    c = next(c for c in system.components if c.name == "ctrl")
+    dt = system.step * c.decimation
+    nan = float("nan")
+    if kind == "ADC":
+        d = ADCDesign(kp=float(par["kp"]), kfa=float(par["kfa"]), kfv=float(par["kfv"]), kfd=float(par["kfd"]),
+                      f_c=float(par["f_c"]), gm_db=nan, pm_deg=nan, bound=nan, flat_hz=nan)
+        H = closed_loop_frf(model, f, dt, adc=d)
+    elif kind == "TVC":
+        g = TVCGains(*([float(par[f"{n}[{j + 1}]"]) for j in range(6)] for n in TVCGains.NAMES))
+        H = closed_loop_frf(model, f, dt, tvc=TVCDesign(gains=g, gm_db=[], pm_deg=[], flat_hz=[]))
+    else:
+        raise ConfigurationError(f"{system.path}: controller {kind} is not ADC or TVC")
+    sc = np.array([_unit_scale(k) for k in range(6)])
+    H = H * sc[None, :, None] / sc[None, None, :]
+    return FrfMatrix(kind + " (linear model)", np.asarray(f, float), H, np.full(H.shape, np.nan), list(range(6)),
+                     (float(f[0]), float(f[-1])))
+
+
+def summary(frfs):
+    """Comparison of two or more FrfMatrix (the first is the reference, e.g. ADC vs TVC): per pair of the
+    30 off-diagonal terms measured in both, how much lower the first's coupling is [dB]."""
+    a, *others = frfs
+    ca = a.coupling_max_db()
+    out = {"controllers": [m.controller for m in frfs]}
+    for b in others:
+        cb = b.coupling_max_db()
+        diff = [cb[i][j] - ca[i][j] for i in range(6) for j in range(6)
+                if i != j and ca[i][j] is not None and cb[i][j] is not None]
+        if diff:
+            out[f"{a.controller}_vs_{b.controller}"] = {
+                "terms": len(diff), "lower_in": int(sum(d > 0 for d in diff)),
+                "lower_fraction": sum(d > 0 for d in diff) / len(diff),
+                "improvement_median_db": float(np.median(diff)), "improvement_min_db": float(min(diff)),
+                "improvement_max_db": float(max(diff))}
+    for m in frfs:
+        vals = [v for row in m.coupling_max_db() for v in row if v is not None]
+        out[m.controller] = {"coupling_worst_db": max(vals) if vals else None,
+                             "coupling_median_db": float(np.median(vals)) if vals else None,
+                             "bandwidth_hz": m.bandwidth()}
+    return out
+
+
+def _fmt(v, spec="{:6.1f}"):
+    return "     -" if v is None else spec.format(v)
+
+
+def report(m):
+    """The bandwidths and the coupling matrix as text."""
+    bw, cens = m.bandwidth(), m.bandwidth_censored()
+    dev = m.diagonal_deviation_db()
+    lines = [f"{m.controller}: -3 dB bandwidth [Hz] and largest deviation from 0 dB over 1-50 Hz [dB]"]
+    for j in m.excited:
+        lines.append(f"  {LABELS[j]:<3} {'>' if cens[j] else ' '}{bw[j]:6.1f} Hz   {dev[j]:5.2f} dB   "
+                     f"coherence >= {np.nanmin(m.coh[(m.f >= 1) & (m.f <= 50), j, j]):.3f}")
+    c = m.coupling_max_db()
+    lines.append(f"{m.controller}: coupling, max over 1-50 Hz of 20 log10 |h_ij| [dB] (row: out, column: in)")
+    lines.append("       " + "".join(f"{lab + ' in':>7}" for lab in LABELS))
+    for i in range(6):
+        lines.append(f"  {LABELS[i] + ' out':<6}" + "".join(f" {_fmt(c[i][j])}" for j in range(6)))
+    return "\n".join(lines)
+
+
+def report_summary(s):
+    lines = []
+    for k, v in s.items():
+        if isinstance(v, dict) and "terms" in v:
+            a, b = k.split("_vs_")
+            lines.append(f"{a} below {b} on {v['lower_in']}/{v['terms']} off-diagonal terms; improvement median "
+                         f"{v['improvement_median_db']:.1f} dB (range {v['improvement_min_db']:.1f} to "
+                         f"{v['improvement_max_db']:.1f} dB)")
+    for c in s["controllers"]:
+        lines.append(f"{c}: worst coupling {s[c]['coupling_worst_db']:.1f} dB, median {s[c]['coupling_median_db']:.1f} dB")
+    return "\n".join(lines)
+
+
+def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
+    """Figs. 8-9: the diagonal terms (left block) and the Ry-related off-diagonal terms (right block) of
+    each FrfMatrix; ``linear`` optional modelled matrices drawn dashed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ry = 4
+    pairs = pairs or [(i, ry) for i in range(6) if i != ry] + [(ry, j) for j in range(6) if j != ry]
+    fig, ax = plt.subplots(4, 4, figsize=(16, 12), sharex=True)
+    cells = [(j, j) for j in range(6)] + list(pairs)
+    colors = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+    for k, (i, j) in enumerate(cells[:16]):
+        a = ax.flat[k]
+        for m, col in zip(frfs, colors):
+            if j not in m.excited:
+                continue
+            sel = (m.f > 0) & (m.f <= f_max)
+            a.semilogx(m.f[sel], 20 * np.log10(np.abs(m.H[sel, i, j])), color=col, lw=0.9, label=m.controller)
+        for m, col in zip(linear or [], colors):
+            sel = (m.f > 0) & (m.f <= f_max)
+            a.semilogx(m.f[sel], 20 * np.log10(np.abs(m.H[sel, i, j])), "--", color=col, lw=0.8, alpha=0.7,
+                       label=m.controller)
+        a.set_title(f"h{i + 1}{j + 1}: {LABELS[j]} in -> {LABELS[i]} out", fontsize=9)
+        a.axvspan(*COUPLING_BAND, color="0.9", zorder=0)
+        if i == j:
+            a.set_ylim(-12, 6)
+            a.axhline(-3, color="k", lw=0.5, ls=":")
+        else:
+            a.set_ylim(-80, 10)
+            a.axhline(-20, color="k", lw=0.5, ls=":")
+        a.grid(True, which="both", alpha=0.3)
+        a.tick_params(labelsize=8)
+    for a in ax.flat[len(cells):]:
+        a.axis("off")
+    ax.flat[0].legend(fontsize=7)
+    for a in ax[-1]:
+        a.set_xlabel("frequency [Hz]")
+    for a in ax[:, 0]:
+        a.set_ylabel("|h| [dB]")
+    fig.suptitle("6-DOF closed-loop acceleration FRF: diagonal (Fig. 8) and Ry-related terms (Fig. 9); "
+                 "translations in g, rotations in rad/s2; shaded: 1-50 Hz", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_matrix(path, frfs):
+    """Heat maps of the coupling figure (max over 1-50 Hz of |h_ij| in dB) for each FrfMatrix."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, len(frfs), figsize=(5.2 * len(frfs), 4.6), squeeze=False)
+    for a, m in zip(ax[0], frfs):
+        c = np.array([[np.nan if v is None else v for v in row] for row in m.coupling_max_db()])
+        im = a.imshow(c, vmin=-60, vmax=0, cmap="viridis")
+        for i in range(6):
+            for j in range(6):
+                if np.isfinite(c[i, j]):
+                    a.text(j, i, f"{c[i, j]:.0f}", ha="center", va="center", fontsize=8,
+                           color="w" if c[i, j] < -30 else "k")
+        a.set_xticks(range(6), [f"{lab} in" for lab in LABELS], fontsize=8)
+        a.set_yticks(range(6), [f"{lab} out" for lab in LABELS], fontsize=8)
+        a.set_title(f"{m.controller}: max |h_ij| over 1-50 Hz [dB]", fontsize=9)
+        fig.colorbar(im, ax=a, shrink=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_json(path, frf, extra=None):
+    doc = frf.to_json()
+    if extra:
+        doc.update(extra)
+    Path(path).write_text(json.dumps(doc) + "\n")
+    return path
+
+
+__all__ = ["FrfMatrix", "measure", "linear_frf", "model_of", "summary", "report", "report_summary", "plot",
+           "plot_matrix", "write_json"]
