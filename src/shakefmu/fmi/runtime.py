@@ -73,6 +73,26 @@ def array(name, n, causality, unit, description, start, attr=None, type="Real"):
                 attr=f"{attr}[{i}]") for i in range(n)]
 
 
+def reference_rows(f0, f1, amplitude_unit, amplitude_description):
+    """The parameters both reference sources (GroundMotion, SixDofMotion) share: record scaling and
+    processing (shakefmu.signals.reference) and the test-signal settings."""
+    return [
+        Var("scale", "parameter", "1", "amplitude factor applied to the record(s)", 1.0),
+        Var("auto_scale", "parameter", "", "scale down to the table limits (else refuse)", True, "Boolean"),
+        Var("f_hp", "parameter", "Hz", "baseline-correction high-pass corner", 0.1),
+        Var("f_lp", "parameter", "Hz", "band-limit low-pass corner", 50.0),
+        Var("fs", "parameter", "Hz", "internal sample rate of the reference", 2000.0),
+        Var("pre", "parameter", "s", "rest before the motion", 1.0),
+        Var("post", "parameter", "s", "rest after the motion", 2.0),
+        Var("amplitude", "parameter", amplitude_unit, amplitude_description, 1.0),
+        Var("freq", "parameter", "Hz", "sine frequency", 5.0),
+        Var("f0", "parameter", "Hz", "random/sweep lower frequency", f0),
+        Var("f1", "parameter", "Hz", "random/sweep upper frequency", f1),
+        Var("length", "parameter", "s", "test-signal length", 10.0),
+        Var("seed", "parameter", "", "random-signal seed", 1, "Integer"),
+    ]
+
+
 class ShakeSlave(Fmi2Slave):
     """Base class of the shakefmu adapters.
 

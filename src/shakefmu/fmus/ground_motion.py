@@ -9,7 +9,7 @@ import os
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.fmi.runtime import ShakeSlave, Var, reference_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
 from shakefmu.signals.reference import TableLimits, make_reference
@@ -29,19 +29,7 @@ class GroundMotion(ShakeSlave):
         Var("record", "parameter", "", "AT2 file path, or the name of a record bundled in the FMU",
             "kobe_1995_RSN1106_KJM000.AT2", "String"),
         Var("signal", "parameter", "", "0 record, 1 band-limited random, 2 sine, 3 sweep", 0, "Integer"),
-        Var("scale", "parameter", "1", "amplitude factor applied to the record", 1.0),
-        Var("auto_scale", "parameter", "", "scale down to the table limits (else refuse)", True, "Boolean"),
-        Var("f_hp", "parameter", "Hz", "baseline-correction high-pass corner", 0.1),
-        Var("f_lp", "parameter", "Hz", "band-limit low-pass corner", 50.0),
-        Var("fs", "parameter", "Hz", "internal sample rate of the reference", 2000.0),
-        Var("pre", "parameter", "s", "rest before the motion", 1.0),
-        Var("post", "parameter", "s", "rest after the motion", 2.0),
-        Var("amplitude", "parameter", "m/s2", "test-signal amplitude (RMS for random)", 1.0),
-        Var("freq", "parameter", "Hz", "sine frequency", 5.0),
-        Var("f0", "parameter", "Hz", "random/sweep lower frequency", 0.5),
-        Var("f1", "parameter", "Hz", "random/sweep upper frequency", 30.0),
-        Var("length", "parameter", "s", "test-signal length", 10.0),
-        Var("seed", "parameter", "", "random-signal seed", 1, "Integer"),
+    ] + reference_rows(0.5, 30.0, "m/s2", "test-signal amplitude (RMS for random)") + [
         Var("stroke_limit", "parameter", "m", "peak displacement allowed", _L.stroke),
         Var("vel_limit", "parameter", "m/s", "peak velocity allowed", _L.velocity),
         Var("acc_limit", "parameter", "m/s2", "peak acceleration allowed", _L.acceleration),

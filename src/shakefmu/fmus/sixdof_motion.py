@@ -11,7 +11,7 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError, LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.fmi.runtime import ShakeSlave, Var, reference_rows
 from shakefmu.fmus.sixdof_common import DOFS, element_properties, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2
@@ -35,26 +35,14 @@ class SixDofMotion(ShakeSlave):
          Var("vertical_ratio", "parameter", "1", "Z as this fraction of the X record when record_z is empty "
              "(a stand-in for a vertical component; 0 = no Z motion)", 0.0),
          Var("signal", "parameter", "", "0 records, 1 band-limited random, 2 sine", 0, "Integer"),
-         Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz)", 1, "Integer"),
-         Var("amplitude", "parameter", "", "test-signal amplitude [m/s2 | rad/s2] (RMS for random)", 1.0),
-         Var("freq", "parameter", "Hz", "sine frequency", 5.0),
-         Var("f0", "parameter", "Hz", "random lower frequency", 1.0),
-         Var("f1", "parameter", "Hz", "random upper frequency", 60.0),
-         Var("length", "parameter", "s", "test-signal length", 10.0),
-         Var("seed", "parameter", "", "random-signal seed", 1, "Integer"),
-         Var("scale", "parameter", "1", "amplitude factor applied to the records", 1.0),
-         Var("auto_scale", "parameter", "", "scale down to the table limits (else refuse)", True, "Boolean"),
-         Var("f_hp", "parameter", "Hz", "baseline-correction high-pass corner", 0.1),
-         Var("f_lp", "parameter", "Hz", "band-limit low-pass corner", 50.0),
-         Var("fs", "parameter", "Hz", "internal sample rate of the reference", 2000.0),
-         Var("pre", "parameter", "s", "rest before the motion", 1.0),
-         Var("post", "parameter", "s", "rest after the motion", 2.0),
-         Var("stroke_limit", "parameter", "m", "peak translation allowed", 0.05),
-         Var("vel_limit", "parameter", "m/s", "peak translational velocity allowed", 0.15),
-         Var("acc_limit", "parameter", "m/s2", "peak translational acceleration allowed", 2.0 * G),
-         Var("rot_limit", "parameter", "rad", "peak rotation allowed", 0.04),
-         Var("rot_vel_limit", "parameter", "rad/s", "peak angular velocity allowed", 0.15),
-         Var("rot_acc_limit", "parameter", "rad/s2", "peak angular acceleration allowed", 20.0)]
+         Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz)", 1, "Integer")]
+        + reference_rows(1.0, 60.0, "", "test-signal amplitude [m/s2 | rad/s2] (RMS for random)")
+        + [Var("stroke_limit", "parameter", "m", "peak translation allowed", 0.05),
+           Var("vel_limit", "parameter", "m/s", "peak translational velocity allowed", 0.15),
+           Var("acc_limit", "parameter", "m/s2", "peak translational acceleration allowed", 2.0 * G),
+           Var("rot_limit", "parameter", "rad", "peak rotation allowed", 0.04),
+           Var("rot_vel_limit", "parameter", "rad/s", "peak angular velocity allowed", 0.15),
+           Var("rot_acc_limit", "parameter", "rad/s2", "peak angular acceleration allowed", 20.0)]
         + task_rows("a_ref", "output", ("m/s2", "rad/s2"), "reference acceleration", "o_a")
         + task_rows("v_ref", "output", ("m/s", "rad/s"), "reference velocity", "o_v")
         + task_rows("d_ref", "output", ("m", "rad"), "reference displacement / angle", "o_d")
