@@ -389,8 +389,8 @@ def make_parser():
     fr.add_argument("--duration", type=float, default=16.0, help="excitation length per DOF [s] [16]")
     fr.add_argument("--band", type=float, nargs=2, default=[1.0, 120.0], metavar=("F0", "F1"),
                     help="excitation band [Hz] [1 120]")
-    fr.add_argument("--amplitude", type=float, default=2.0, help="translational excitation RMS [m/s2] [2]")
-    fr.add_argument("--rot-amplitude", type=float, default=2.0, help="rotational excitation RMS [rad/s2] [2]")
+    fr.add_argument("--amplitude", type=float, default=1.0, help="translational excitation RMS [m/s2] [1]")
+    fr.add_argument("--rot-amplitude", type=float, default=1.0, help="rotational excitation RMS [rad/s2] [1]")
     fr.add_argument("--dofs", nargs="+", default=list(("X", "Y", "Z", "Rx", "Ry", "Rz")),
                     help="DOFs to excite [X Y Z Rx Ry Rz]")
     fr.add_argument("--segment", type=float, default=2.0, help="Welch segment [s] [2]")

@@ -195,7 +195,7 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
         params = ["ref.signal=1", f"ref.dof={j + 1}", f"ref.f0={band[0]}", f"ref.f1={band[1]}",
                   f"ref.amplitude={amplitude if j < 3 else rot_amplitude}", f"ref.length={duration}",
                   f"ref.seed={int(seed) + j}", f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}",
-                  f"ref.f_hp={min(0.1, 0.5 * band[0])}"]
+                  f"ref.f_hp={band[0]}"]
         jobs_.append((str(spec), j, params, stop, segment, (pre + taper, pre + duration - taper)))
     bar = None
     if progress:

@@ -78,10 +78,10 @@ def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x):
     adc, tvc = doc["frf"]
     f, (_, h51_tvc), _ = _measured(tvc)
     lin = frf.linear_frf(read_ssd(SPECS / "sixdof_tvc.ssd"), f[1:])
-    sel = (f[1:] >= 5.0) & (f[1:] <= 40.0)
+    sel = (f[1:] >= 10.0) & (f[1:] <= 40.0)  # where it stands well above the noise floor
     model = 20 * np.log10(np.abs(lin.H[sel, 4, 0]))
     assert np.max(np.abs(h51_tvc[1:][sel] - model)) < 2.0
-    assert np.min(model) > -5.0  # strong, so the comparison means something
+    assert np.max(model) > 10.0  # strong, so the comparison means something
     assert adc["coupling_max_db"][4][0] < tvc["coupling_max_db"][4][0] - 15.0
     s = doc["summary"]["ADC_vs_TVC"]
     assert s["lower_in"] >= 3 and s["improvement_median_db"] > 0

@@ -142,7 +142,7 @@ class _SixDofController:
 
     NAME = "6-DOF controller"
     #: roll-off of the pressure lead of the delta-p compensation [Hz]
-    DP_LEAD_FC = 250.0
+    DP_LEAD_FC = 500.0
 
     def __init__(self, dt, model, f0, zeta0, u_max, dp_comp):
         self.dt = positive(self.NAME, "dt", dt, "s")

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from ..control.sixdof import SixDofModel, TVCGains
+from ..control.sixdof import TVCGains
 from .margins import fast_margins, frd_margins
 
 DOFS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
