@@ -123,7 +123,7 @@ def _excite(job):
     r = res.recorder
     t = r.time
     keep = (t >= trim[0]) & (t <= trim[1])
-    fs = 1.0 / float(np.median(np.diff(t)))
+    fs = round(1.0 / float(np.median(np.diff(t))), 6)  # exact bins: the time grid carries rounding
     a_in = r[cols[0]][keep] * _unit_scale(j)
     nper = int(round(segment * fs))
     kw = dict(fs=fs, nperseg=nper, noverlap=nper // 2, window="hann", detrend="constant")
