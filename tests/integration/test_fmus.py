@@ -86,7 +86,8 @@ res = {}
 for path in sys.argv[1:]:
     d = extract(path, unzipdir=tempfile.mkdtemp())
     FMU_DIRS.append(str(d))
-    r = simulate_fmu(d, stop_time=0.05, output_interval=0.01, debug_logging=True,
+    # 0.5 ms: the control rate the controllers are made for (ADC refuses a roll-off above Nyquist)
+    r = simulate_fmu(d, stop_time=0.05, output_interval=5e-4, debug_logging=True,
                      logger=lambda *a: print(a, file=sys.stderr))
     res[path] = float(r["time"][-1])
 mods = sorted(m for m in sys.modules if m.split(".")[0] in BLOCK)
