@@ -4,7 +4,6 @@ Every run is a full co-simulation of the shipped SSP systems (``uniaxial_attc`` 
 ``uniaxial_dfcs``, or their ``_payload`` variants) under shakefmu's master, on the same plant and
 the same record; runs may go to several worker processes (each loads its own FMUs).
 """
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import json
 import logging
@@ -15,6 +14,7 @@ from scipy import signal
 
 from .errors import ConfigurationError, ShakefmuError
 from .metrics.tracking import band_limit, tracking_metrics
+from .parallel import map_jobs
 from .signals.at2 import G
 
 log = logging.getLogger(__name__)
@@ -110,49 +110,29 @@ def compare(records, specs_dir, out_dir, payload=False, seeds=(1,), jobs=1, stop
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = {c: spec_for(specs_dir, c, payload) for c in controllers}
-    # build stale FMUs once, here: workers building the same file at once would race
     from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_built
+    from .fmi.build import ensure_system_built
     for sp in specs.values():
-        for comp in read_ssd(sp).components:
-            ensure_built(comp.path)
+        ensure_system_built(read_ssd(sp))
     jobs_ = []
     for rec in records:
         for c in controllers:
             for sd in seeds:
                 sp = out_dir / f"{Path(rec).stem}_{c}_s{sd}.npz" if series else None
                 jobs_.append((str(specs[c]), str(rec), c, int(sd), stop_time, sp))
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(jobs_), unit="run", disable=None)
-        except ImportError:
-            bar = None
     runs = []
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=int(jobs)) as ex:
-            for r in ex.map(_run_one, jobs_):
-                runs.append(r)
-                _progress(bar, r)
-    else:
-        for j in jobs_:
-            r = _run_one(j)
-            runs.append(r)
-            _progress(bar, r)
-    if bar is not None:
-        bar.close()
+    for r in map_jobs(_run_one, jobs_, jobs, progress):
+        runs.append(r)
+        _log_run(r)
     return Comparison(runs, out_dir)
 
 
-def _progress(bar, r):
+def _log_run(r):
     if "error" in r:
         log.error("%s / %s failed: %s", r["record"], r["controller"], r["error"])
     else:
         log.info("%s / %s: RMS error %.4f g, NRMS %.2f %%", r["record"], r["controller"], r["rms_time_g"],
                  r["nrms_pct"])
-    if bar is not None:
-        bar.update(1)
 
 
 def write_json(cmp, path):

@@ -5,7 +5,6 @@ systems' stand-in, ``vertical_ratio`` x the X component (no vertical records are
 rotations have a zero reference, so their error is the parasitic rotation the translations cause --
 the coupling seen in an earthquake test.
 """
-from concurrent.futures import ProcessPoolExecutor
 import json
 import logging
 from pathlib import Path
@@ -15,6 +14,7 @@ import numpy as np
 from .errors import ConfigurationError, ShakefmuError
 from .frf import DOFS, LABELS
 from .metrics.tracking import tracking_metrics
+from .parallel import map_jobs
 from .signals.at2 import G
 
 log = logging.getLogger(__name__)
@@ -63,35 +63,15 @@ def _run_one(job):
 def compare(pairs, specs, stop_time=None, jobs=1, progress=True):
     """Run every record pair under each system of ``specs`` ({controller: .ssd}); return the runs."""
     from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_built
+    from .fmi.build import ensure_system_built
     for sp in specs.values():
-        for comp in read_ssd(sp).components:
-            ensure_built(comp.path)
+        ensure_system_built(read_ssd(sp))
     jobs_ = [(str(sp), c, str(x), str(y) if y else None, stop_time) for x, y in pairs for c, sp in specs.items()]
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(jobs_), unit="run", disable=None)
-        except ImportError:
-            pass
     runs = []
-
-    def done(r):
+    for r in map_jobs(_run_one, jobs_, jobs, progress):
         runs.append(r)
         if "error" in r:
             log.error("%s / %s failed: %s", r["record"], r["controller"], r["error"])
-        if bar is not None:
-            bar.update(1)
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=int(jobs)) as ex:
-            for r in ex.map(_run_one, jobs_):
-                done(r)
-    else:
-        for j in jobs_:
-            done(_run_one(j))
-    if bar is not None:
-        bar.close()
     return runs
 
 

@@ -7,7 +7,6 @@ control-point accelerations of the platform, with its coherence. Units as in the
 in g, rotations in rad/s2, so the diagonal is dimensionless and the off-diagonal terms are 1,
 g/(rad/s2) or (rad/s2)/g.
 """
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 import json
 import logging
@@ -18,6 +17,7 @@ import numpy as np
 from scipy import signal
 
 from .errors import ConfigurationError
+from .parallel import map_jobs
 from .signals.at2 import G
 
 log = logging.getLogger(__name__)
@@ -168,7 +168,7 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     FrfMatrix
     """
     from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_built
+    from .fmi.build import ensure_system_built
     system = read_ssd(spec)
     names = {c.name for c in system.components}
     if not {"ref", "ctrl", "platform"} <= names:
@@ -186,10 +186,11 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     taper, pre = 0.5, 0.5
     if duration < 2 * taper + 2 * segment:
         raise ConfigurationError(f"frf: duration {duration} s is too short for two {segment} s segments")
-    for comp in system.components:
-        ensure_built(comp.path)
+    ensure_system_built(system)
     stop = pre + duration
-    # the whole band must reach the table: the reference's own low-pass sits well above it
+    # the whole band must reach the table: the reference's own low-pass sits well above it, its
+    # baseline high-pass at the band's lower edge (lower, a random record drifts centimetres below
+    # the band, and the table's kinematic nonlinearities then colour the coupling)
     jobs_ = []
     for j in dofs:
         params = ["ref.signal=1", f"ref.dof={j + 1}", f"ref.f0={band[0]}", f"ref.f1={band[1]}",
@@ -197,35 +198,17 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
                   f"ref.seed={int(seed) + j}", f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}",
                   f"ref.f_hp={band[0]}"]
         jobs_.append((str(spec), j, params, stop, segment, (pre + taper, pre + duration - taper)))
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=len(jobs_), unit="DOF", desc=f"FRF {Path(spec).stem}", disable=None)
-        except ImportError:
-            pass
     results = []
-    if jobs > 1 and len(jobs_) > 1:
-        with ProcessPoolExecutor(max_workers=int(jobs)) as ex:
-            for r in ex.map(_excite, jobs_):
-                results.append(r)
-                log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[r[0]], r[4])
-                if bar is not None:
-                    bar.update(1)
-    else:
-        for jb in jobs_:
-            results.append(_excite(jb))
-            log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[results[-1][0]], results[-1][4])
-            if bar is not None:
-                bar.update(1)
-    if bar is not None:
-        bar.close()
-    f = results[0][1]
+    for r in map_jobs(_excite, jobs_, jobs, progress, unit="DOF", desc=f"FRF {Path(spec).stem}"):
+        results.append(r)
+        log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[r[0]], r[4])
+    keep = results[0][1] <= 1.5 * band[1]  # beyond, nothing was excited
+    f = results[0][1][keep]
     H = np.full((f.size, 6, 6), np.nan, complex)
     coh = np.full((f.size, 6, 6), np.nan)
     for j, _, Hj, cj, _, _ in results:
-        H[:, :, j] = Hj
-        coh[:, :, j] = cj
+        H[:, :, j] = Hj[keep]
+        coh[:, :, j] = cj[keep]
     wall = sum(r[4] for r in results)
     sim = sum(r[5] for r in results)
     meta = {"duration_s": duration, "amplitude_m_s2": amplitude, "rot_amplitude_rad_s2": rot_amplitude,

@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from ..errors import SpecError
-from ..fmi.build import ensure_built
+from ..fmi.build import ensure_system_built
 from ..signals.at2 import read_at2
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder
@@ -78,8 +78,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     """
     system = read_ssd(spec)
     if build:
-        for c in system.components:
-            ensure_built(c.path)
+        ensure_system_built(system)
     overrides = [parse_param(p) if isinstance(p, str) else p for p in params]
     from fmpy import read_model_description
     types = {}

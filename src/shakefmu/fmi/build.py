@@ -280,3 +280,10 @@ def ensure_built(path):
     if r.returncode != 0 or not path.is_file():
         raise FMUError(f"building {path} failed: {(r.stderr or r.stdout).strip()[-1500:]}")
     return True
+
+
+def ensure_system_built(system):
+    """Build the missing or stale shakefmu FMUs of a :class:`~shakefmu.cosim.ssp.System`. Batches call
+    it once before their workers start: workers building the same file at once would race."""
+    for c in system.components:
+        ensure_built(c.path)
