@@ -14,6 +14,7 @@ stops there) or from the first refused step.
 """
 from dataclasses import dataclass
 import math
+import os
 
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
@@ -247,6 +248,34 @@ DELTA_P_VARIABLES = [
     Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", 0.35e6),
     Var("pL", "input", "Pa", "measured actuator load pressure (for dp_comp)", 0.0),
 ]
+
+
+class ReferenceSlave(ShakeSlave):
+    """Base of the reference sources (GroundMotion, SixDofMotion): outputs looked up at the current time
+    by the subclass's ``_seek(t)``, so the time is the whole state; records found by path or bundled."""
+
+    def record_path(self, rec):
+        """``rec`` as given if it is a file, else the record of that name bundled in the FMU."""
+        rec = str(rec)
+        if os.path.isfile(rec):
+            return rec
+        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
+        if os.path.isfile(bundled):
+            return bundled
+        raise ConfigurationError(f"{type(self).__name__}: record file not found: {rec!r} (neither a path nor "
+                                 "a record bundled in the FMU)")
+
+    def step(self, t, h):
+        self._seek(t + h)
+
+    def get_model_state(self):
+        return {"t": self.t}
+
+    def set_model_state(self, s):
+        self._seek(float(s["t"]))
+
+    def is_finite(self):
+        return True  # no continuous state: the outputs are table look-ups
 
 
 class SampledControllerSlave(ShakeSlave):

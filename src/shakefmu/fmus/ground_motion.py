@@ -4,12 +4,11 @@ The reference is known in advance, so it is also offered ``preview`` s ahead: a 
 feed-forward filters are (nearly) a pure delay in the band takes that delay back exactly.
 """
 import math
-import os
 
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import ShakeSlave, Var, reference_rows
+from shakefmu.fmi.runtime import ReferenceSlave, Var, reference_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
 from shakefmu.signals.reference import TableLimits, make_reference
@@ -18,7 +17,7 @@ _L = TableLimits()
 SIGNALS = {0: "record", 1: "band-limited random", 2: "sine", 3: "sweep"}
 
 
-class GroundMotion(ShakeSlave):
+class GroundMotion(ReferenceSlave):
     """Reference source: AT2 record or test signal, baseline-corrected and scaled to the table."""
 
     author = "shakefmu"
@@ -44,16 +43,6 @@ class GroundMotion(ShakeSlave):
         Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur"),
     ]
 
-    def _record_path(self):
-        rec = str(self.record)
-        if os.path.isfile(rec):
-            return rec
-        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
-        if os.path.isfile(bundled):
-            return bundled
-        raise ConfigurationError(f"GroundMotion: record file not found: {rec!r} (neither a path nor a "
-                                 "record bundled in the FMU)")
-
     def setup(self):
         sig = int(self.signal)
         if sig not in SIGNALS:
@@ -62,7 +51,7 @@ class GroundMotion(ShakeSlave):
         common = dict(fs=self.fs, f_hp=self.f_hp, f_lp=self.f_lp, pre=self.pre, post=self.post,
                       scale=self.scale, limits=lim, auto_scale=bool(self.auto_scale))
         if sig == 0:
-            rec = read_at2(self._record_path())
+            rec = read_at2(self.record_path(self.record))
             self.ref = make_reference(rec.acc, rec.dt, name=rec.name, **common)
             src = rec.name
         else:
@@ -97,15 +86,3 @@ class GroundMotion(ShakeSlave):
     o_dp = property(lambda self: (self._ahead if self._ready else self._ZERO)[2])
     o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
-
-    def step(self, t, h):
-        self._seek(t + h)
-
-    def get_model_state(self):
-        return {"t": self.t}
-
-    def set_model_state(self, s):
-        self._seek(float(s["t"]))
-
-    def is_finite(self):
-        return True  # no continuous state: outputs are table look-ups / a sampled controller

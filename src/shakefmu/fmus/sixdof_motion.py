@@ -5,13 +5,12 @@ acceleration / velocity / displacement triple), then one common factor scales al
 table's limits, so a multi-component record keeps its proportions.
 """
 import math
-import os
 
 import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError, LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var, reference_rows
+from shakefmu.fmi.runtime import ReferenceSlave, Var, reference_rows
 from shakefmu.fmus.sixdof_common import DOFS, element_properties, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2
@@ -20,7 +19,7 @@ from shakefmu.signals.reference import make_reference
 SIGNALS = {0: "records", 1: "band-limited random", 2: "sine"}
 
 
-class SixDofMotion(ShakeSlave):
+class SixDofMotion(ReferenceSlave):
     """Reference triple for the six task-space DOFs of the 6-DOF table."""
 
     author = "shakefmu"
@@ -50,15 +49,6 @@ class SixDofMotion(ShakeSlave):
            Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur")]
     )
 
-    def _record_path(self, rec):
-        if os.path.isfile(rec):
-            return rec
-        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
-        if os.path.isfile(bundled):
-            return bundled
-        raise ConfigurationError(f"SixDofMotion: record file not found: {rec!r} (neither a path nor a record "
-                                 "bundled in the FMU)")
-
     def _limits(self, k):
         names = ("stroke_limit", "vel_limit", "acc_limit") if k < 3 else ("rot_limit", "rot_vel_limit", "rot_acc_limit")
         vals = [float(getattr(self, n)) for n in names]
@@ -78,7 +68,7 @@ class SixDofMotion(ShakeSlave):
             for k, attr in enumerate(("record_x", "record_y", "record_z")):
                 name = str(getattr(self, attr)).strip()
                 if name:
-                    recs[k] = (read_at2(self._record_path(name)), 1.0)
+                    recs[k] = (read_at2(self.record_path(name)), 1.0)
             ratio = float(self.vertical_ratio)
             if not (math.isfinite(ratio) and ratio >= 0):
                 raise ConfigurationError(f"SixDofMotion: parameter 'vertical_ratio' must be >= 0, got {ratio}")
@@ -130,18 +120,6 @@ class SixDofMotion(ShakeSlave):
 
     o_factor = property(lambda self: self.factor_applied if self._ready else 1.0)
     o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
-
-    def step(self, t, h):
-        self._seek(t + h)
-
-    def get_model_state(self):
-        return {"t": self.t}
-
-    def set_model_state(self, s):
-        self._seek(float(s["t"]))
-
-    def is_finite(self):
-        return True  # table look-ups
 
 
 element_properties(SixDofMotion, "o_a", 6, lambda s: s._now[0])
