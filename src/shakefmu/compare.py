@@ -284,10 +284,6 @@ def default_records():
 
 
 
-def _params_of(system, component):
-    return {p.name: p.value for p in system.parameters if p.component == component}
-
-
 def _coeffs(par, name):
     n = int(par[f"n_{name}"])
     return [float(par[f"{name}[{i + 1}]"]) for i in range(n)]
@@ -298,12 +294,10 @@ def controller_of(system):
     from .control.attc import ATTC
     from .control.dfcs import DFCS
     from .control.valve import DeltaPCompensation
-    c = next((c for c in system.components if c.name == "ctrl"), None)
-    if c is None:
-        raise ConfigurationError(f"{system.path}: no 'ctrl' component")
+    c = system.component("ctrl")
     dt = system.step * c.decimation
-    par = _params_of(system, "ctrl")
-    pre = float(_params_of(system, "ground").get("preview", 0.0))
+    par = system.parameter_values("ctrl")
+    pre = float(system.parameter_values("ground").get("preview", 0.0))
     kind = Path(c.source).stem
     dp = DeltaPCompensation(par["Ps"], par["Pr"]) if par.get("dp_comp") else None
     if kind == "ATTC":

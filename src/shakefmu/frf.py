@@ -141,10 +141,7 @@ def _excite(job):
 
 
 def controller_name(system):
-    c = next((c for c in system.components if c.name == "ctrl"), None)
-    if c is None:
-        raise ConfigurationError(f"{system.path}: no 'ctrl' component")
-    return Path(c.source).stem
+    return Path(system.component("ctrl").source).stem
 
 
 def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
@@ -216,16 +213,12 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     return FrfMatrix(controller_name(system), f, H, coh, dofs, tuple(band), meta)
 
 
-def _system_params(system, component):
-    return {p.name: p.value for p in system.parameters if p.component == component}
-
-
 def model_of(system):
     """(SixDofModel, controller parameters) rebuilt from a 6-DOF system's ``ctrl`` parameters."""
     from .control.sixdof import SixDofModel
     from .fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
     from .models.sixdof import SixDofParams, actuator_params
-    par = _system_params(system, "ctrl")
+    par = system.parameter_values("ctrl")
     try:
         plat = {n: float(par[n]) for n, *_ in PLATFORM_SCALARS}
         plat.update({n: [float(par[f"{n}[{i + 1}]"]) for i in range(k)] for n, k, *_ in PLATFORM_ARRAYS})
@@ -242,8 +235,7 @@ def linear_frf(system, f):
     from .design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
     kind = controller_name(system)
     model, par = model_of(system)
-    c = next(c for c in system.components if c.name == "ctrl")
-    dt = system.step * c.decimation
+    dt = system.step * system.component("ctrl").decimation
     nan = float("nan")
     if kind == "ADC":
         d = ADCDesign(kp=float(par["kp"]), kfa=float(par["kfa"]), kfv=float(par["kfv"]), kfd=float(par["kfd"]),

@@ -99,7 +99,7 @@ def _suffix(payload):
 def _delta_p(s, controller):
     """Load-pressure compensation of the valve command, with the actuator's pressures as the system
     sets them (both controllers alike; shakefmu.control.valve)."""
-    act = {p.name: p.value for p in s.parameters if p.component == "actuator"}
+    act = s.parameter_values("actuator")
     s.connections.append(Connection(("actuator", "pL"), ("ctrl", "pL")))
     s.parameters += _params("ctrl", controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"]})
 

@@ -94,6 +94,10 @@ class System:
                 return c
         raise SpecError(f"{self.path or self.name}: no component named {name!r}")
 
+    def parameter_values(self, component):
+        """{name: value} of the parameter bindings of one component."""
+        return {p.name: p.value for p in self.parameters if p.component == component}
+
     def check(self):
         """Structural checks that need no FMU (names, order, step, decimation)."""
         where = self.path or self.name
