@@ -143,6 +143,69 @@ def test_record_beyond_the_limits_is_refused_or_scaled_with_the_factor_said(spec
     assert "scaled by 0.3" in r.stderr and "stroke limit" in r.stderr, r.stderr
 
 
+@pytest.fixture(scope="module")
+def faulty_fmu(tmp_path_factory):
+    """A plain pythonfmu export (no shakefmu runtime, no units, no declared dependencies), as a
+    third-party FMU would come: y = gain * u, raising in do_step from ``fail_at`` on."""
+    d = tmp_path_factory.mktemp("faulty")
+    r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(ROOT / "tests" / "data" / "Faulty.py"),
+                        "-d", str(d)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return d / "Faulty.fmu"
+
+
+def with_probe(fmu, *connections):
+    """An edit adding a Faulty component named probe with these (start, end) connections."""
+    comp = (f'      <ssd:Component name="probe" source="{fmu}" type="application/x-fmu-sharedlibrary">\n'
+            '        <ssd:Connectors>\n'
+            '          <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>\n'
+            '          <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>\n'
+            '        </ssd:Connectors>\n      </ssd:Component>\n    </ssd:Elements>')
+    cons = "".join(f'      <ssd:Connection startElement="{a.split(".")[0]}" startConnector="{a.split(".")[1]}" '
+                   f'endElement="{b.split(".")[0]}" endConnector="{b.split(".")[1]}"/>\n'
+                   for a, b in connections) + "    </ssd:Connections>"
+
+    def edit(text):
+        for old, new in (("    </ssd:Elements>", comp), ("    </ssd:Connections>", cons),
+                         ('order="ctrl platform actuator ground"', 'order="ctrl platform actuator ground probe"')):
+            assert old in text, old
+            text = text.replace(old, new, 1)
+        return text
+    return edit
+
+
+def test_a_cycle_the_declared_order_cannot_resolve_is_refused(spec, tmp_path, faulty_fmu):
+    # probe declares no dependencies, so its y counts as fed through from u: at -> u -> y -> Fs -> at
+    p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.at", "probe.u"), ("probe.y", "platform.Fs")))
+    r = cli(["run", p, "--stop-time", "0.01"], tmp_path)
+    exited_by_signal_after_finishing(r, "algebraic loop" in r.stderr)
+    assert r.returncode == 2, r.stderr
+    assert "algebraic loop platform.at -> probe.u -> probe.y -> platform.Fs" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    # the same component outside any cycle runs (its missing units are said, not refused)
+    p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.at", "probe.u")))
+    r = cli(["run", p, "--stop-time", "0.01"], tmp_path)
+    exited_by_signal_after_finishing(r, True)
+    assert r.returncode == 0 and "unit not checked" in r.stderr, r.stderr
+
+
+def test_a_third_party_fmu_raising_in_do_step_stops_the_run_cleanly(spec, tmp_path, faulty_fmu):
+    out = tmp_path / "raise.csv"
+    p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.xa", "probe.u")))
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "-v", "run", str(p), "--stop-time", "0.2",
+                        "--param", "probe.fail_at=0.05", "--out", str(out), "-q"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    exited_by_signal_after_finishing(r, "failed at" in r.stderr and out.with_suffix(".json").is_file())
+    assert r.returncode == 3, r.stderr
+    assert "component probe failed at t=0.05 s" in r.stderr and "sensor cable cut" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    for name in ("ground", "ctrl", "platform", "actuator", "probe"):  # every instance freed
+        assert f"[{name}] freed" in r.stderr, (name, r.stderr)
+    meta, d = _partial(out)
+    assert meta["t_end"] == pytest.approx(0.05) and meta["steps"] == 200 and "sensor cable cut" in meta["reason"]
+    assert d["time"][-1] == pytest.approx(0.05) and d.size == meta["rows"]
+
+
 def _partial(out):
     meta = json.loads(out.with_suffix(".json").read_text())
     part = out.with_name(out.stem + ".partial.csv")

@@ -68,6 +68,22 @@ def test_limits_refuse_when_not_auto():
         make_reference(r, 0.01, limits=TableLimits(), auto_scale=False)
 
 
+@pytest.mark.parametrize("f_hz,amp,limit", [(4.0, 25.0, "velocity"), (20.0, 50.0, "acceleration")])
+def test_velocity_and_force_limits_refuse_or_scale(f_hz, amp, limit):
+    """A 4 Hz sine of 1 m/s peak stays inside the stroke but not the 0.6 m/s velocity limit; a 20 Hz
+    one of 50 m/s2 exceeds only the force limit (3.8 g of table acceleration)."""
+    t = np.arange(8000) * 0.001
+    r = amp * np.sin(2 * np.pi * f_hz * t)
+    lim = TableLimits()
+    with pytest.raises(LimitError, match=limit):
+        make_reference(r, 0.001, limits=lim, auto_scale=False)
+    ref = make_reference(r, 0.001, limits=lim)
+    assert ref.limited_by == limit and 0 < ref.limit_factor < 1
+    peak = {"velocity": np.max(np.abs(ref.vel)), "acceleration": np.max(np.abs(ref.acc))}[limit]
+    assert peak <= getattr(lim, limit) * (1 + 1e-9) and peak >= 0.98 * getattr(lim, limit)
+    assert np.max(np.abs(ref.disp)) < lim.stroke
+
+
 def test_reference_starts_and_ends_at_rest_in_acceleration_too():
     """The rest pads are rest: the displacement window is C2-smooth, so no acceleration step at t = 0
     (a feed-forward controller would turn one into a valve kick)."""

@@ -80,8 +80,9 @@ class FMUInstance:
                     pass
             try:
                 self.fmu.freeInstance()
-            except Exception:
-                pass
+                log.info("[%s] freed", self.name)
+            except Exception as e:
+                log.warning("[%s] freeInstance failed: %s", self.name, e)
             self._instantiated = False
         # the shared library stays loaded: unloading pythonfmu's wrapper while this interpreter runs
         # is not safe (it holds interpreter state); a process loads each extracted FMU once
@@ -89,6 +90,10 @@ class FMUInstance:
         if self._unzip:
             shutil.rmtree(self._unzip, ignore_errors=True)
             self._unzip = None
+
+    def mark_fatal(self):
+        """The instance returned fmi2Fatal: it may still be freed, but never terminated."""
+        self._initialized = False
 
     def _on_log(self, env, instance, status, category, message):
         msg = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)

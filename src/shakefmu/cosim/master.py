@@ -57,7 +57,13 @@ def _check_connection(con, fa, fb, where):
     if a.type != "Real":
         raise ConnectionCheckError(f"{where}connection {con}: only Real connections are supported")
     ua, ub = a.unit or "", b.unit or ""
-    if ua != ub:
+    if not (ua and ub):
+        # an FMU that declares no unit (common for third-party exports) cannot be checked; both
+        # declared and different is the error
+        if ua or ub:
+            log.warning("%sconnection %s: unit not checked (%r -> %r: one side declares none)",
+                        where, con, ua or "-", ub or "-")
+    elif ua != ub:
         raise ConnectionCheckError(f"{where}connection {con}: unit mismatch ('{ua or '-'}' -> '{ub or '-'}')")
 
 
@@ -303,6 +309,8 @@ class Master:
 
     def _finish(self, info, wall0):
         info.wall_s = _time.perf_counter() - wall0
+        if not info.complete:  # the ticks done before the stop
+            info.steps = int(round((info.t_end - self.system.start_time) / self.system.step))
         for ob in self.observers:
             try:
                 ob.finish(info)
@@ -414,6 +422,8 @@ class Master:
             name = p["name"] if p else "?"
             status = {2: "discard", 3: "error", 4: "fatal"}.get(e.status, str(e.status))
             msg = self.fmus[name].last_error() if name in self.fmus else ""
+            if e.status == 4 and name in self.fmus:
+                self.fmus[name].mark_fatal()
             raise SimulationError(f"component {name} failed at t={t:.6g} s ({status}): {msg or e}", name, t) from None
         finally:
             if bar is not None:
