@@ -231,6 +231,16 @@ def cmd_compare(args):
     return 4 if s["failed"] else 0
 
 
+def cmd_bench(args):
+    from .bench import run_bench, table
+    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    rep = run_bench(args.duration, args.common_duration, args.sixdof_duration, progress=say)
+    print(table(rep))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rep, indent=2) + "\n")
+    return 0
+
+
 def cmd_frf(args):
     from . import frf
     from .cosim.ssp import read_ssd
@@ -410,6 +420,15 @@ def make_parser():
     c6.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
     c6.add_argument("-q", "--quiet", action="store_true")
     c6.set_defaults(func=cmd_compare6)
+    bn = sub.add_parser("bench", help="co-simulation speed: shakefmu's master vs fmpy.ssp, libcosimpy and the "
+                                      "no-FMI floor, on the uniaxial ATTC and 6-DOF ADC systems")
+    bn.add_argument("--json", help="write the report as JSON")
+    bn.add_argument("--duration", type=float, default=40.0, help="shipped uniaxial runs [s] [40]")
+    bn.add_argument("--common-duration", type=float, default=5.0,
+                    help="common 0.1 ms Jacobi step runs under the three masters [s] [5]")
+    bn.add_argument("--sixdof-duration", type=float, default=4.0, help="6-DOF runs [s] [4]")
+    bn.add_argument("-q", "--quiet", action="store_true")
+    bn.set_defaults(func=cmd_bench)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)

@@ -39,6 +39,7 @@ class RunInfo:
     wall_s: float
     reason: str = ""
     columns: list = field(default_factory=list)
+    load_s: float = 0.0  #: wall time to instantiate and initialize the FMUs [s]
 
 
 def _check_connection(con, fa, fb, where):
@@ -128,9 +129,13 @@ class Master:
         Observers see every ``record_every``-th tick [1].
     progress : bool
         Show a progress bar (tqdm, only on a terminal).
+    in_process : bool
+        Run shakefmu's own FMUs as their Python adapter classes in this process, without the FMI
+        binary (:mod:`shakefmu.cosim.inprocess`; the no-FMI floor of ``shakefmu bench``).
     """
 
-    def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False):
+    def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False,
+                 in_process=False):
         self.system = system.check()
         self.overrides = list(overrides)
         self.observers = list(observers)
@@ -139,6 +144,7 @@ class Master:
         if self.record_every < 1:
             raise SpecError(f"record_every must be >= 1, got {record_every}")
         self.progress = progress
+        self.in_process = bool(in_process)
         self.fmus = {}
 
     # -- setup -------------------------------------------------------------------------------------
@@ -148,8 +154,12 @@ class Master:
             if c.path is None or not c.path.is_file():
                 raise SpecError(f"{sysname}: component {c.name}: FMU not found at {c.path} "
                                 "(run 'shakefmu build')")
+        if self.in_process:
+            from .inprocess import InProcessInstance as instance
+        else:
+            instance = FMUInstance
         for c in self.system.components:
-            self.fmus[c.name] = FMUInstance(c.name, c.path)
+            self.fmus[c.name] = instance(c.name, c.path)
         where = f"{sysname}: "
         for c in self.system.components:
             f = self.fmus[c.name]
@@ -275,6 +285,7 @@ class Master:
         wall0 = _time.perf_counter()
         with ExitStack() as stack:
             self._load(stack)
+            info.load_s = _time.perf_counter() - wall0
             self._wire()
             self._read_all()
             self._refresh_feedthrough()

@@ -310,14 +310,15 @@ def _units_el(parent_prefix, units):
     return el
 
 
-def write_ssv(path, name, parameters):
-    """Write ``parameters`` (list of Parameter, system-level names) as an ``.ssv`` file."""
+def write_ssv(path, name, parameters, component_level=False):
+    """Write ``parameters`` (list of Parameter) as an ``.ssv`` file, with system-level names
+    (``component.variable``) or, for a component's own binding, bare variable names."""
     root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
                          version="1.0", name=name)
     ps = etree.SubElement(root, _q("ssv", "Parameters"))
     units = set()
     for p in parameters:
-        pe = etree.SubElement(ps, _q("ssv", "Parameter"), name=f"{p.component}.{p.name}")
+        pe = etree.SubElement(ps, _q("ssv", "Parameter"), name=p.name if component_level else f"{p.component}.{p.name}")
         attrs = {"value": _fmt(p.value, p.type)}
         if p.type == "Real" and p.unit:
             attrs["unit"] = p.unit
@@ -379,3 +380,107 @@ def _write(root, path, schema_name):
     etree.indent(tree, space="  ")
     data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
     Path(path).write_bytes(data)
+
+
+# -- archives --------------------------------------------------------------------------------------
+def pack_ssp(ssd_path, dest_dir, common_step=None):
+    """Pack a system into an SSP 1.0 archive that other masters read as shakefmu does.
+
+    ``SystemStructure.ssd`` sits at the root, the FMUs under ``resources/``. Every parameter of the
+    system (its system-level and component-level bindings, as shakefmu applies them) moves into one
+    component-level binding per component, ``resources/<system>.<component>.ssv`` with bare
+    variable names: libcosim reads only component-level bindings. The co-simulation annotation is
+    kept and its rates are also written as libcosim's (``com.opensimulationplatform``: base step,
+    and a step-size hint per component). Inputs that no connection drives are left undeclared, to
+    their FMU's start value: fmpy.ssp (0.3.x) wires a declared but unconnected input to the
+    previous connection's source.
+
+    Parameters
+    ----------
+    ssd_path : path of the ``.ssd`` (its FMUs must be built)
+    dest_dir : folder the archive is written to, as ``<system>.ssp``
+    common_step : optional one step for every component [s]: the archive then declares Jacobi at
+        that step (what the benchmarks and the cross-master tests compare), not the system's rates
+
+    Returns
+    -------
+    Path of the archive (validated against the SSP 1.0 XSDs before it is written).
+    """
+    import tempfile
+    import zipfile
+    system = read_ssd(ssd_path)
+    root = etree.parse(str(system.path)).getroot()
+    if common_step is not None:
+        if not (common_step > 0 and math.isfinite(common_step)):
+            raise SpecError(f"common step must be > 0 s, got {common_step}")
+        system.step, system.algorithm = float(common_step), "jacobi"
+        for c in system.components:
+            c.decimation = 1
+        for cs in root.iterfind("ssd:Annotations/ssc:Annotation/sfm:CoSimulation", NS):
+            cs.set("step", repr(system.step))
+            cs.set("algorithm", "jacobi")
+            for r in cs.findall("sfm:Rate", NS):
+                cs.remove(r)
+    files = {}  # archive name -> file on disk
+    for c in system.components:
+        if not c.path.is_file():
+            raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path} (run 'shakefmu build')")
+        name = f"resources/{c.path.name}"
+        if files.get(name, c.path) != c.path:
+            raise SpecError(f"{system.path}: two different FMUs are both named {c.path.name}")
+        files[name] = c.path
+    for b in list(root.iter(_q("ssd", "ParameterBindings"))):
+        b.getparent().remove(b)
+    ends = {con.end for con in system.connections}
+    by_comp = {c.name: c for c in system.components}
+    params = {c.name: {} for c in system.components}
+    for p in system.parameters:  # in binding order: a later value of the same name wins, as in read_ssd
+        params[p.component][p.name] = p
+    step_hint = []
+    for ce in root.iter(_q("ssd", "Component")):
+        c = by_comp[ce.get("name")]
+        ce.set("source", f"resources/{c.path.name}")
+        for k in list(ce.iterfind("ssd:Connectors/ssd:Connector", NS)):
+            if k.get("kind") == "input" and (c.name, k.get("name")) not in ends:
+                k.getparent().remove(k)
+        if params[c.name]:
+            pb = etree.Element(_q("ssd", "ParameterBindings"))
+            etree.SubElement(pb, _q("ssd", "ParameterBinding"), source=f"resources/{system.name}.{c.name}.ssv")
+            pos = 1 if ce.find("ssd:Connectors", NS) is not None else 0
+            ce.insert(pos, pb)
+        step_hint.append((ce, c.decimation * system.step))
+    osp = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+    for ce, h in step_hint:
+        anns = ce.find("ssd:Annotations", NS)
+        if anns is None:
+            anns = etree.SubElement(ce, _q("ssd", "Annotations"))
+        # libcosim matches the literal tag "osp:...": the prefix must be osp
+        a = etree.SubElement(anns, _q("ssc", "Annotation"), type="com.opensimulationplatform", nsmap={"osp": osp})
+        etree.SubElement(a, etree.QName(osp, "StepSizeHint"), value=repr(h))
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is None:
+        de = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(system.start_time))
+    anns = de.find("ssd:Annotations", NS)
+    if anns is None:
+        anns = etree.SubElement(de, _q("ssd", "Annotations"))
+    a = etree.SubElement(anns, _q("ssc", "Annotation"), type="com.opensimulationplatform", nsmap={"osp": osp})
+    alg = etree.SubElement(a, etree.QName(osp, "Algorithm"))
+    etree.SubElement(alg, etree.QName(osp, "FixedStepAlgorithm"), baseStepSize=repr(system.step))
+    dest = Path(dest_dir)
+    dest.mkdir(parents=True, exist_ok=True)
+    out = dest / f"{system.name}.ssp"
+    tmp = out.with_suffix(".ssp.part")
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        _write(root, work / "SystemStructure.ssd", "SystemStructureDescription.xsd")
+        for cname, ps in params.items():
+            if ps:
+                f = work / f"{system.name}.{cname}.ssv"
+                write_ssv(f, f"{system.name}.{cname}", list(ps.values()), component_level=True)
+                files[f"resources/{f.name}"] = f
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.write(work / "SystemStructure.ssd", "SystemStructure.ssd")
+            for name, src in sorted(files.items()):
+                z.write(src, name)
+    os.replace(tmp, out)  # never a half-written archive under the final name
+    return out

@@ -316,7 +316,7 @@ class SampledControllerSlave(ShakeSlave):
     def step(self, t, h):
         if self.ctrl is None:
             self._make(h)
-        elif abs(h - self.dt) > 1e-12 * self.dt:
+        elif abs(h - self.dt) > 1e-9 * self.dt:  # hosts that count time in ns round the step
             raise ConfigurationError(f"{self.NAME} runs at a fixed rate: step changed from {self.dt} s to {h} s")
         self.sample()
 

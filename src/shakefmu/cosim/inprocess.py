@@ -1,0 +1,134 @@
+"""The shipped FMUs' own adapter classes run in this process, with no FMI binary in between.
+
+:class:`InProcessInstance` stands in for :class:`~shakefmu.cosim.fmu.FMUInstance`: it reads the
+same modelDescription and answers the same fmi2 calls the master makes, but by calling the Python
+adapter (:mod:`shakefmu.fmus`) directly instead of going through ctypes, the FMU's shared library and
+pythonfmu's wrapper. A system run this way is the no-FMI floor of ``shakefmu bench``: the same
+master loop, models, controllers, parameters and results, minus the cost of FMI.
+
+Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
+"""
+import logging
+
+from fmpy import extract
+from fmpy.fmi1 import FMICallException
+
+from ..errors import FMUError
+from ..fmi.build import ADAPTERS, adapter_class
+from .fmu import FMUInstance
+
+log = logging.getLogger("shakefmu.fmu")
+
+
+class _SlaveCalls:
+    """The subset of :class:`fmpy.fmi2.FMU2Slave` the master and :class:`FMUInstance` use, answered
+    by a pythonfmu slave object. Failures raise :class:`FMICallException` with the status pythonfmu's
+    wrapper would return (error = 3), after the slave's log queue is passed to ``on_log``."""
+
+    component = None
+
+    def __init__(self, slave, on_log):
+        self.slave = slave
+        self._on_log = on_log
+
+    def _drain(self):
+        q = self.slave.log_queue
+        if q:
+            for m in q:
+                self._on_log(None, None, int(m.status), m.category, m.msg)
+            q.clear()
+
+    def _check(self, fname, ok):
+        self._drain()
+        if ok is False:
+            raise FMICallException(function=fname, status=3)
+
+    # -- the master's per-step calls (vr and buf are the lists from real_io) ----------------------
+    def fmi2SetReal(self, c, vr, n, buf):
+        self.slave.set_real(vr, buf)
+
+    def fmi2GetReal(self, c, vr, n, buf):
+        buf[:] = self.slave.get_real(vr)
+
+    def fmi2DoStep(self, c, t, h, flag):
+        ok = self.slave.do_step(t, h)
+        if ok is False or self.slave.log_queue:
+            self._check("fmi2DoStep", ok)
+
+    # -- lifecycle and single values ---------------------------------------------------------------
+    def setupExperiment(self, startTime=0.0, **_):
+        self.slave.setup_experiment(startTime, None, None)
+        self._drain()
+
+    def enterInitializationMode(self):
+        self.slave.enter_initialization_mode()
+        self._drain()
+
+    def exitInitializationMode(self):
+        self.slave.exit_initialization_mode()
+        self._drain()
+
+    def terminate(self):
+        self.slave.terminate()
+        self._drain()
+
+    def freeInstance(self):
+        self._drain()
+
+    def setReal(self, vr, values):
+        self.slave.set_real(list(vr), [float(v) for v in values])
+
+    def setInteger(self, vr, values):
+        self.slave.set_integer(list(vr), [int(v) for v in values])
+
+    def setBoolean(self, vr, values):
+        self.slave.set_boolean(list(vr), [bool(v) for v in values])
+
+    def setString(self, vr, values):
+        self.slave.set_string(list(vr), [str(v) for v in values])
+
+    def getReal(self, vr):
+        return self.slave.get_real(list(vr))
+
+    def getInteger(self, vr):
+        return self.slave.get_integer(list(vr))
+
+    def getBoolean(self, vr):
+        return self.slave.get_boolean(list(vr))
+
+    def getString(self, vr):
+        return self.slave.get_string(list(vr))
+
+
+class InProcessInstance(FMUInstance):
+    """A shipped FMU's adapter class instantiated in this process (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        Instance (component) name.
+    path : str or Path
+        The built ``.fmu`` file: its modelDescription and its resources (bundled records) are used.
+    """
+
+    def __init__(self, name, path):
+        super().__init__(name, path)
+        if self.md.modelName not in ADAPTERS:
+            raise FMUError(f"component {name}: {self.md.modelName} is not an FMU shakefmu builds, so it "
+                           "cannot run in-process")
+
+    def __enter__(self):
+        self._unzip = extract(str(self.path))
+        try:
+            cls = adapter_class(self.md.modelName)
+            slave = cls(instance_name=self.name, resources=f"{self._unzip}/resources", visible=False)
+        except Exception as e:
+            self.close()
+            raise FMUError(f"component {self.name}: instantiation failed: {type(e).__name__}: {e}") from None
+        self.fmu = _SlaveCalls(slave, self._on_log)
+        self._instantiated = True
+        return self
+
+    def real_io(self, names):
+        """(value references, value buffer) as plain lists: the slave takes them as they are."""
+        return [self.vars[x].valueReference for x in names], [0.0] * len(names)
