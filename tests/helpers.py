@@ -38,3 +38,12 @@ def oil_mode(poles, lo=20.0, hi=80.0):
     c = [p for p in poles if p.imag > 0 and lo <= abs(p) / (2 * math.pi) <= hi]
     p = min(c, key=abs)
     return abs(p) / (2 * math.pi), -p.real / abs(p)
+
+
+def spec_copy(dest, fmu_dir, name):
+    """The shipped system ``name`` (.ssd and .ssv) copied into ``dest``, its FMUs those in ``fmu_dir``."""
+    from conftest import ROOT
+    ssd = (ROOT / "system_specs" / f"{name}.ssd").read_text().replace("../fmus/", f"{fmu_dir}/")
+    (dest / f"{name}.ssd").write_text(ssd)
+    (dest / f"{name}.ssv").write_text((ROOT / "system_specs" / f"{name}.ssv").read_text())
+    return dest / f"{name}.ssd"

@@ -90,7 +90,11 @@ def _run_master(spec, duration, in_process, common, csv_dir):
     wall = time.perf_counter() - t0
     if not info.complete:
         raise SimulationError(f"benchmark run of {system.name} did not complete: {info.reason}")
-    final = dict(zip(m.columns, m.values))
+    # outputs fed through from an input are compared out: shakefmu's master re-reads them after the
+    # inputs are new, the other masters report them as computed during the step
+    from .cosim.master import _feedthrough
+    fed = {f"{c}.{o}" for c, f in m.fmus.items() for o, d in _feedthrough(f).items() if d}
+    final = {k: v for k, v in zip(m.columns, m.values) if k not in fed}
     return dict(wall_s=wall, load_s=info.load_s, steps=info.steps, calls_per_step=_calls_per_step(m),
                 final=final)
 
@@ -314,8 +318,9 @@ def table(rep):
               f"uniaxial ATTC as shipped: real-time factor {u['rtf']:.3g} (target >= 20)",
               f"common 0.1 ms Jacobi step: a/b (fmpy.ssp) {u['a_over_b']:.3f}, a/c (libcosimpy) {u['a_over_c']:.3f},"
               f" a/d (no FMI) {u['a_over_d']:.3f}; as shipped a/d {u['shipped_a_over_d']:.3f} (targets < 1, < 1, <= 1.5)",
-              f"final values vs shakefmu's master: fmpy.ssp {u['final_rel_diff_b']:.2g}, libcosimpy "
-              f"{u['final_rel_diff_c']:.2g}, in-process {u['final_rel_diff_d']:.2g} (largest relative difference)",
+              f"final values vs shakefmu's master (largest relative difference): libcosimpy "
+              f"{u['final_rel_diff_c']:.2g}, in-process {u['final_rel_diff_d']:.2g}, fmpy.ssp "
+              f"{u['final_rel_diff_b']:.2g} (fmpy.ssp starts every connection at 0, not at the FMUs' initial outputs)",
               f"6-DOF ADC: real-time factor {s['rtf']:.3g} (target >= 5), a/d {s['a_over_d']:.3f}",
               f"instantiation: at most {rep['instantiate_ms_max']:.0f} ms per FMU (target <= 100)"]
     return "\n".join(lines)

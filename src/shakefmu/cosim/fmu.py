@@ -162,6 +162,12 @@ class FMUInstance:
         self._initialized = True
 
     # -- fast path for the master --------------------------------------------------------------------
+    def raw_calls(self):
+        """(fmi2SetReal, fmi2GetReal, fmi2DoStep) as the bare ctypes functions: each returns the fmi2
+        status and the caller checks it (fmpy's wrapper costs about a microsecond a call)."""
+        fns = self.fmu._functions
+        return fns["fmi2SetReal"], fns["fmi2GetReal"], fns["fmi2DoStep"]
+
     def real_io(self, names):
         """(value-reference array, value buffer) for repeated fmi2Get/SetReal on ``names``."""
         n = len(names)

@@ -129,6 +129,26 @@ class InProcessInstance(FMUInstance):
         self._instantiated = True
         return self
 
+    def raw_calls(self):
+        """(set, get, step) with the signature and status returns of the raw fmi2 calls."""
+        calls = self.fmu
+
+        def set_real(c, vr, n, buf):
+            calls.slave.set_real(vr, buf)
+            return 0
+
+        def get_real(c, vr, n, buf):
+            buf[:] = calls.slave.get_real(vr)
+            return 0
+
+        def do_step(c, t, h, flag):
+            try:
+                calls.fmi2DoStep(c, t, h, flag)
+            except FMICallException as e:
+                return e.status
+            return 0
+        return set_real, get_real, do_step
+
     def real_io(self, names):
         """(value references, value buffer) as plain lists: the slave takes them as they are."""
         return [self.vars[x].valueReference for x in names], [0.0] * len(names)

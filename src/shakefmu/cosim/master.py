@@ -17,16 +17,23 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 import logging
 import math
+import operator
 import signal
 import threading
 import time as _time
-
-from fmpy.fmi1 import FMICallException
 
 from ..errors import ConnectionCheckError, SimulationError, SpecError
 from .fmu import FMUInstance
 
 log = logging.getLogger(__name__)
+
+
+class _CallFailed(Exception):
+    """An fmi2 call of the loop returned discard, error or fatal."""
+
+    def __init__(self, function, status, name):
+        super().__init__(function)
+        self.function, self.status, self.name = function, status, name
 
 
 @dataclass
@@ -203,15 +210,20 @@ class Master:
             self.fmus[c.name].initialize(t0, params[c.name])
 
     def _wire(self):
-        """Slots: every output and every unconnected input gets a place in one value list."""
+        """Slots: every output and every unconnected input gets a place in one value list; each
+        component's outputs sit together, those without direct feedthrough first."""
         self.slot = {}
         self.columns = []
+        fts = {c.name: _feedthrough(self.fmus[c.name]) for c in self.system.components}
+        outs_of = {}
         for c in self.system.components:
             f = self.fmus[c.name]
-            for v in f.md.modelVariables:
-                if v.causality == "output" and v.type == "Real":
-                    self.slot[(c.name, v.name)] = len(self.columns)
-                    self.columns.append(f"{c.name}.{v.name}")
+            outs = [v.name for v in f.md.modelVariables if v.causality == "output" and v.type == "Real"]
+            outs = [o for o in outs if not fts[c.name].get(o)] + [o for o in outs if fts[c.name].get(o)]
+            outs_of[c.name] = outs
+            for o in outs:
+                self.slot[(c.name, o)] = len(self.columns)
+                self.columns.append(f"{c.name}.{o}")
         driven = {con.end: con.start for con in self.system.connections}
         self.free_inputs = {}
         for c in self.system.components:
@@ -222,25 +234,33 @@ class Master:
                     self.slot[(c.name, v.name)] = len(self.columns)
                     self.columns.append(f"{c.name}.{v.name}")
         self.values = [0.0] * len(self.columns)
+        gs = self.system.algorithm == "gauss-seidel"
+        rank = {n: i for i, n in enumerate(self.system.order)} if gs else {}
         self.plan = []
         for c in self.system.components:
             f = self.fmus[c.name]
             ins = [v.name for v in f.md.modelVariables if v.causality == "input" and v.type == "Real"]
             src = [self.slot[driven.get((c.name, i), (c.name, i))] for i in ins]
-            outs = [v.name for v in f.md.modelVariables if v.causality == "output" and v.type == "Real"]
+            outs = outs_of[c.name]
+            ft_outs = [o for o in outs if fts[c.name].get(o)]
+            # An output fed through from the inputs is re-read at the end of every tick, after its
+            # inputs are new. Read right after the step it is still computed from the old inputs, and
+            # only a component stepping later in the same Gauss-Seidel tick could use that value: if
+            # none does (or under Jacobi, where nothing reads a value within its tick), the read is
+            # skipped; the 6-DOF platform's accelerations cost a full dynamics evaluation.
+            later = {e[0] for e, st in driven.items() if st[0] == c.name and st[1] in ft_outs
+                     and gs and rank[e[0]] > rank[c.name]}
+            step_outs = outs if later else outs[:len(outs) - len(ft_outs)]
             in_vr, in_buf = f.real_io(ins)
-            out_vr, out_buf = f.real_io(outs)
-            ft = _feedthrough(f)
-            ft_outs = [o for o in outs if ft.get(o)]
+            out_vr, out_buf = f.real_io(step_outs)
             ft_vr, ft_buf = f.real_io(ft_outs)
             self.plan.append(dict(name=c.name, fmu=f, d=int(c.decimation), ins=ins, src=src,
                                   in_vr=in_vr, in_buf=in_buf, n_in=len(ins),
-                                  out_vr=out_vr, out_buf=out_buf, n_out=len(outs),
-                                  out_slots=[self.slot[(c.name, o)] for o in outs],
+                                  out_vr=out_vr, out_buf=out_buf, n_out=len(step_outs),
+                                  out_slots=[self.slot[(c.name, o)] for o in step_outs],
                                   ft_vr=ft_vr, ft_buf=ft_buf, n_ft=len(ft_outs),
                                   ft_slots=[self.slot[(c.name, o)] for o in ft_outs]))
-        if self.system.algorithm == "gauss-seidel":
-            rank = {n: i for i, n in enumerate(self.system.order)}
+        if gs:
             self.plan.sort(key=lambda p: rank[p["name"]])
         # outputs that depend directly on inputs (e.g. the table acceleration on the actuator force)
         # are refreshed at the end of each tick from the newest inputs, so that every recorded value
@@ -287,8 +307,12 @@ class Master:
             self._load(stack)
             info.load_s = _time.perf_counter() - wall0
             self._wire()
-            self._read_all()
-            self._refresh_feedthrough()
+            try:
+                self._read_all()
+                self._refresh_feedthrough()
+            except _CallFailed as e:
+                raise SimulationError(f"component {e.name} failed before the first step ({e.function}): "
+                                      f"{self.fmus[e.name].last_error()}", e.name, t0) from None
             info.columns = list(self.columns)
             for ob in self.observers:
                 ob.start(self.columns, t0)
@@ -328,39 +352,66 @@ class Master:
             except Exception:  # an observer must not hide the run's own outcome
                 log.exception("observer failed while finishing")
 
+    def _fast(self):
+        """Per component, the tuple the loop unpacks: decimation, component pointer, the raw set, get
+        and step calls, and the input and output buffers with their places in the value list."""
+        rows = []
+        for p in self.plan:
+            inst = p["fmu"]
+            set_real, get_real, do_step = inst.raw_calls()
+            getter = operator.itemgetter(*p["src"]) if p["n_in"] > 1 else None
+            slots = p["out_slots"]
+            contiguous = bool(slots) and slots == list(range(slots[0], slots[0] + len(slots)))
+            if p["n_out"] and not contiguous:
+                raise RuntimeError(f"internal error: outputs of {p['name']} are not contiguous")
+            o0 = slots[0] if slots else 0
+            rows.append((p["d"], inst.fmu.component, set_real, get_real, do_step,
+                         p["n_in"], p["in_vr"], p["in_buf"], p["src"][0] if p["n_in"] == 1 else -1, getter,
+                         p["n_out"], p["out_vr"], p["out_buf"], o0, o0 + p["n_out"], p["name"]))
+        return rows
+
     def _read_all(self):
         vals = self.values
         for p in self.plan:
-            f = p["fmu"].fmu
             if p["n_out"]:
-                f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], p["out_buf"])
+                _, get_real, _ = p["fmu"].raw_calls()
+                self._ok(get_real(p["fmu"].fmu.component, p["out_vr"], p["n_out"], p["out_buf"]),
+                         "fmi2GetReal", p["name"])
                 for j, sl in enumerate(p["out_slots"]):
                     vals[sl] = p["out_buf"][j]
+
+    @staticmethod
+    def _ok(status, fname, name):
+        if status > 1:  # warning is fine; discard, error and fatal stop the run
+            raise _CallFailed(fname, status, name)
 
     def _refresh_feedthrough(self):
         """Give the FMUs with direct feedthrough their current inputs and re-read those outputs, so
         every value in the list belongs to the same instant (at the start and at each tick end)."""
         vals = self.values
         for p in self.ft_plan:
-            f = p["fmu"].fmu
-            c = f.component
+            set_real, get_real, _ = p["fmu"].raw_calls()
+            c = p["fmu"].fmu.component
             buf = p["in_buf"]
             for j, sl in enumerate(p["src"]):
                 buf[j] = vals[sl]
-            f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
+            self._ok(set_real(c, p["in_vr"], p["n_in"], buf), "fmi2SetReal", p["name"])
             fb = p["ft_buf"]
-            f.fmi2GetReal(c, p["ft_vr"], p["n_ft"], fb)
+            self._ok(get_real(c, p["ft_vr"], p["n_ft"], fb), "fmi2GetReal", p["name"])
             for j, sl in enumerate(p["ft_slots"]):
                 vals[sl] = fb[j]
 
     def _loop(self, n_ticks, t0, h, info):
         vals = self.values
-        plan = self.plan
+        rows = self._fast()
         gs = self.system.algorithm == "gauss-seidel"
         observers = self.observers
         manip = self.manipulators
         every = self.record_every
         isfinite = math.isfinite
+        ft = [(p["fmu"].raw_calls()[0], p["fmu"].raw_calls()[1], p["fmu"].fmu.component, p["in_vr"], p["n_in"],
+               p["in_buf"], p["src"], p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"])
+              for p in self.ft_plan]
         bar = None
         if self.progress:
             try:
@@ -369,7 +420,7 @@ class Master:
             except ImportError:
                 bar = None
         chunk = max(1, n_ticks // 200)
-        p = None
+        name = "?"
         t = t0
         try:
             for n in range(n_ticks):
@@ -380,44 +431,62 @@ class Master:
                 for m in manip:
                     m(n, t, self)
                 if gs:
-                    for p in plan:
-                        d = p["d"]
+                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
+                         n_out, out_vr, out_buf, o0, o1, name) in rows:
                         if n % d:
                             continue
-                        f = p["fmu"].fmu
-                        c = f.component
-                        if p["n_in"]:
-                            buf = p["in_buf"]
-                            for j, sl in enumerate(p["src"]):
-                                buf[j] = vals[sl]
-                            f.fmi2SetReal(c, p["in_vr"], p["n_in"], buf)
-                        f.fmi2DoStep(c, t, d * h, 1)
-                        if p["n_out"]:
-                            ob = p["out_buf"]
-                            f.fmi2GetReal(c, p["out_vr"], p["n_out"], ob)
-                            for j, sl in enumerate(p["out_slots"]):
-                                vals[sl] = ob[j]
+                        if n_in:
+                            if src1 >= 0:
+                                in_buf[0] = vals[src1]
+                            else:
+                                in_buf[:] = getter(vals)
+                            st = set_real(c, in_vr, n_in, in_buf)
+                            if st > 1:
+                                raise _CallFailed("fmi2SetReal", st, name)
+                        st = do_step(c, t, d * h, 1)
+                        if st > 1:
+                            raise _CallFailed("fmi2DoStep", st, name)
+                        if n_out:
+                            st = get_real(c, out_vr, n_out, out_buf)
+                            if st > 1:
+                                raise _CallFailed("fmi2GetReal", st, name)
+                            vals[o0:o1] = out_buf
                 else:
-                    due = [q for q in plan if n % q["d"] == 0]
-                    for p in due:
-                        if p["n_in"]:
-                            buf = p["in_buf"]
-                            for j, sl in enumerate(p["src"]):
-                                buf[j] = vals[sl]
-                    for p in due:
-                        f = p["fmu"].fmu
-                        c = f.component
-                        if p["n_in"]:
-                            f.fmi2SetReal(c, p["in_vr"], p["n_in"], p["in_buf"])
-                        f.fmi2DoStep(c, t, p["d"] * h, 1)
-                    for p in due:
-                        f = p["fmu"].fmu
-                        if p["n_out"]:
-                            ob = p["out_buf"]
-                            f.fmi2GetReal(f.component, p["out_vr"], p["n_out"], ob)
-                            for j, sl in enumerate(p["out_slots"]):
-                                vals[sl] = ob[j]
-                self._refresh_feedthrough()
+                    due = [r for r in rows if n % r[0] == 0]
+                    for r in due:  # every input from the values at the start of the tick
+                        if r[5]:
+                            if r[8] >= 0:
+                                r[7][0] = vals[r[8]]
+                            else:
+                                r[7][:] = r[9](vals)
+                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
+                         n_out, out_vr, out_buf, o0, o1, name) in due:
+                        if n_in:
+                            st = set_real(c, in_vr, n_in, in_buf)
+                            if st > 1:
+                                raise _CallFailed("fmi2SetReal", st, name)
+                        st = do_step(c, t, d * h, 1)
+                        if st > 1:
+                            raise _CallFailed("fmi2DoStep", st, name)
+                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
+                         n_out, out_vr, out_buf, o0, o1, name) in due:
+                        if n_out:
+                            st = get_real(c, out_vr, n_out, out_buf)
+                            if st > 1:
+                                raise _CallFailed("fmi2GetReal", st, name)
+                            vals[o0:o1] = out_buf
+                for (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots,
+                     name) in ft:
+                    for j, sl in enumerate(src):
+                        in_buf[j] = vals[sl]
+                    st = set_real(c, in_vr, n_in, in_buf)
+                    if st > 1:
+                        raise _CallFailed("fmi2SetReal", st, name)
+                    st = get_real(c, ft_vr, n_ft, ft_buf)
+                    if st > 1:
+                        raise _CallFailed("fmi2GetReal", st, name)
+                    for j, sl in enumerate(ft_slots):
+                        vals[sl] = ft_buf[j]
                 if not isfinite(sum(vals)):
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
@@ -429,13 +498,13 @@ class Master:
                 info.t_end = t0 + (n + 1) * h
                 if bar is not None and (n + 1) % chunk == 0:
                     bar.update(chunk)
-        except FMICallException as e:
-            name = p["name"] if p else "?"
+        except _CallFailed as e:
             status = {2: "discard", 3: "error", 4: "fatal"}.get(e.status, str(e.status))
-            msg = self.fmus[name].last_error() if name in self.fmus else ""
-            if e.status == 4 and name in self.fmus:
-                self.fmus[name].mark_fatal()
-            raise SimulationError(f"component {name} failed at t={t:.6g} s ({status}): {msg or e}", name, t) from None
+            msg = self.fmus[e.name].last_error() if e.name in self.fmus else ""
+            if e.status == 4 and e.name in self.fmus:
+                self.fmus[e.name].mark_fatal()
+            raise SimulationError(f"component {e.name} failed at t={t:.6g} s ({status}): {msg or e.function}",
+                                  e.name, t) from None
         finally:
             if bar is not None:
                 bar.close()

@@ -13,7 +13,9 @@ bad parameter from the error logged during ``fmi2ExitInitializationMode`` (shake
 stops there) or from the first refused step.
 """
 from dataclasses import dataclass
+import functools
 import math
+import operator
 import os
 
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
@@ -103,6 +105,9 @@ class ShakeSlave(Fmi2Slave):
     """
 
     VARIABLES = []
+    #: output attribute -> (source, k): the value is ``source(self)[k]``; one get_real call evaluates
+    #: each source once, however many of its elements it asks for (see sixdof_common.element_properties)
+    ELEMENTS = {}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -123,6 +128,13 @@ class ShakeSlave(Fmi2Slave):
                 setattr(self, v.attr or v.name, default if v.start is None else v.start)
         for v in self.VARIABLES:
             self._register(v)
+        # value reference -> accessor, for the get_real / set_real fast paths
+        self._rget = {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}
+        attrs = {v.name: v.attr or v.name for v in self.VARIABLES}
+        self._rgroup = {vr: self.ELEMENTS[attrs[var.name]] for vr, var in self.vars.items()
+                        if attrs.get(var.name) in self.ELEMENTS}
+        self._rset = {vr: var.setter for vr, var in self.vars.items()
+                      if isinstance(var, Real) and var.setter is not None}
 
     def _register(self, v):
         getter, setter = self._accessors(v)
@@ -133,25 +145,43 @@ class ShakeSlave(Fmi2Slave):
         self.register_variable(_TYPES[v.type](v.name, **kw), nested=False)
 
     def _accessors(self, v):
+        # partials of getattr / getitem: called every step for every connected variable, and a
+        # C-level partial costs about half a Python closure
         attr = v.attr or v.name
+        writable = v.causality in ("parameter", "input")
         if "[" in attr:
             base, idx = attr[:-1].split("[")
-            i = int(idx)
-            lst = getattr(self, base)
+            lst, i = getattr(self, base), int(idx)
+            return (functools.partial(operator.getitem, lst, i),
+                    functools.partial(operator.setitem, lst, i) if writable else None)
+        return (functools.partial(getattr, self, attr),
+                functools.partial(setattr, self, attr) if writable else None)
 
-            def get():
-                return lst[i]
+    def get_real(self, vrs):
+        try:
+            if not self._rgroup:
+                return [float(g()) for g in map(self._rget.__getitem__, vrs)]
+            groups, seen, out = self._rgroup, {}, []
+            for vr in vrs:
+                ge = groups.get(vr)
+                if ge is None:
+                    out.append(float(self._rget[vr]()))
+                    continue
+                src, k = ge
+                arr = seen.get(src)
+                if arr is None:
+                    arr = seen[src] = src(self) if self._ready else ()
+                out.append(float(arr[k]) if self._ready else 0.0)
+            return out
+        except KeyError:  # not a Real: pythonfmu's own message
+            return super().get_real(vrs)
 
-            def put(value):
-                lst[i] = value
-            return get, (put if v.causality in ("parameter", "input") else None)
-
-        def get():
-            return getattr(self, attr)
-
-        def put(value):
-            setattr(self, attr, value)
-        return get, (put if v.causality in ("parameter", "input") else None)
+    def set_real(self, vrs, values):
+        try:
+            for s, x in zip(map(self._rset.__getitem__, vrs), values):
+                s(x)
+        except KeyError:
+            super().set_real(vrs, values)
 
     # -- to be provided by the adapters ----------------------------------------------------------
     def setup(self):

@@ -84,8 +84,10 @@ def output_rows(name, n, unit, description, attr, depends=()):
 
 def element_properties(cls, attr, n, source):
     """Give ``cls`` the properties ``<attr>0..n-1`` returning ``source(self)[k]`` (0 before setup)."""
+    cls.ELEMENTS = dict(cls.ELEMENTS)  # the class's own table, never its base's
     for k in range(n):
         setattr(cls, f"{attr}{k}", property(lambda self, k=k: float(source(self)[k]) if self._ready else 0.0))
+        cls.ELEMENTS[f"{attr}{k}"] = (source, k)
 
 
 class SixDofControllerSlave(SampledControllerSlave):

@@ -171,6 +171,8 @@ class HydraulicActuator:
         self._V0 = p.A * (0.5 * p.stroke + p.dead_length)
         self._Vmin = 0.05 * p.A * p.dead_length
         self._zoh_h = None
+        self._k = (self.order, p.tau, self._wv * self._wv, 2.0 * p.zeta_v * self._wv, self._Kq, p.Ps, p.Pr, p.Cl,
+                   p.A, p.beta, self._V0, self._Vmin)
         self.cavitation = False
         self.reset()
 
@@ -255,29 +257,29 @@ class HydraulicActuator:
             self.xv, self.xvd, self.pL = new
 
     def _deriv(self, xv, xvd, p1, p2, u, xa, va):
-        p = self.p
-        if self.order == 1:
-            dxv = (u - xv) / p.tau
+        # the constants are locals: this runs four times per substep in every actuator, and each
+        # attribute lookup on the parameter set costs as much as a multiplication
+        order, tau, w2, c2, Kq, Ps, Pr, Cl, A, beta, V0, Vmin = self._k
+        if order == 1:
+            dxv = (u - xv) / tau
             dxvd = 0.0
         else:
-            w = self._wv
             dxv = xvd
-            dxvd = w * w * (u - xv) - 2.0 * p.zeta_v * w * xvd
-        Kq = self._Kq
+            dxvd = w2 * (u - xv) - c2 * xvd
         if xv >= 0.0:
-            q1 = Kq * xv * _sqrt_signed(p.Ps - p1)
-            q2 = Kq * xv * _sqrt_signed(p2 - p.Pr)
+            q1 = Kq * xv * _sqrt_signed(Ps - p1)
+            q2 = Kq * xv * _sqrt_signed(p2 - Pr)
         else:
-            q1 = Kq * xv * _sqrt_signed(p1 - p.Pr)
-            q2 = Kq * xv * _sqrt_signed(p.Ps - p2)
-        ql = p.Cl * (p1 - p2)
-        V1 = self._V0 + p.A * xa
-        V2 = self._V0 - p.A * xa
-        V1 = V1 if V1 > self._Vmin else self._Vmin
-        V2 = V2 if V2 > self._Vmin else self._Vmin
-        av = p.A * va
-        dp1 = p.beta / V1 * (q1 - av - ql)
-        dp2 = p.beta / V2 * (-q2 + av + ql)
+            q1 = Kq * xv * _sqrt_signed(p1 - Pr)
+            q2 = Kq * xv * _sqrt_signed(Ps - p2)
+        ql = Cl * (p1 - p2)
+        V1 = V0 + A * xa
+        V2 = V0 - A * xa
+        V1 = V1 if V1 > Vmin else Vmin
+        V2 = V2 if V2 > Vmin else Vmin
+        av = A * va
+        dp1 = beta / V1 * (q1 - av - ql)
+        dp2 = beta / V2 * (-q2 + av + ql)
         return dxv, dxvd, dp1, dp2
 
     def _rk4(self, dt, u, xa, va):

@@ -288,6 +288,7 @@ class SixDofPlatform:
         self._in_contact = False
         self.stop_force = 0.0
         self._cache_key = None
+        self._kin_cache = None
 
     def get_state(self):
         return {"x": self.x.tolist(), "hits": self.stop_hits, "contact": self._in_contact}
@@ -297,13 +298,14 @@ class SixDofPlatform:
         self.stop_hits = int(s["hits"])
         self._in_contact = bool(s["contact"])
         self._cache_key = None
+        self._kin_cache = None
 
     def is_finite(self):
         return bool(np.all(np.isfinite(self.x)))
 
     # -- dynamics -------------------------------------------------------------------------------
-    def _eval(self, x, F):
-        """Derivative of the state and the kinematic quantities for actuator forces F [N]."""
+    def _kin(self, x):
+        """Actuator kinematics and end-stop forces for the state ``x`` (no force input needed)."""
         geo = self.geo
         eta, v, w = x[3:6], x[6:9], x[9:12]
         R = rotation(eta)
@@ -314,13 +316,19 @@ class SixDofPlatform:
         vu = v + cross(w, r)
         ldot = np.einsum("ij,ij->i", n, vu)
         xa = l - geo.l0
-        Ftot = np.asarray(F, float).copy()
         stop = self.stop
         contact = np.abs(xa) > stop.half_stroke
+        fstop = np.zeros(xa.size)
         if contact.any():
             for i in np.nonzero(contact)[0]:
-                Ftot[i] += stop.force(xa[i], ldot[i])
-        f = Ftot[:, None] * n
+                fstop[i] = stop.force(xa[i], ldot[i])
+        return R, r, n, l, vu, ldot, xa, contact, fstop
+
+    def _eval(self, x, F, kin=None):
+        """Derivative of the state and the kinematic quantities for actuator forces F [N]."""
+        R, r, n, l, vu, ldot, xa, contact, fstop = kin or self._kin(x)
+        eta, v, w = x[3:6], x[6:9], x[9:12]
+        f = (np.asarray(F, float) + fstop)[:, None] * n
         c = R @ self.cb
         Iw = R @ self.Ib @ R.T
         tau = cross(r - c, f).sum(axis=0)
@@ -329,21 +337,30 @@ class SixDofPlatform:
         a = a_cg - cross(wd, c) - cross(w, cross(w, c))
         etad = np.linalg.solve(euler_rate_matrix(eta), w)
         dx = np.concatenate([v, etad, a, wd])
-        return dx, (r, n, l, vu, ldot, xa, contact, Ftot - F)
+        return dx, (r, n, l, vu, ldot, xa, contact, fstop)
 
     def step(self, h, F):
         """Advance by ``h`` [s] with the actuator forces ``F`` (8) [N] held."""
         nsub = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
         dt = h / nsub
         for _ in range(nsub):
-            k1, kin = self._eval(self.x, F)
-            k2, _ = self._eval(self.x + dt * k1, F)
+            k1, kin = self._eval(self.x, F, self.kinematics() if _ == 0 else None)
+            k2, _k = self._eval(self.x + dt * k1, F)
             self.x = self.x + 0.5 * dt * (k1 + k2)
+            self._kin_cache = None
         contact = kin[6]
         if contact.any() and not self._in_contact:
             self.stop_hits += 1
         self._in_contact = bool(contact.any())
         self._cache_key = None
+
+    def kinematics(self):
+        """The state-only quantities, cached until the state changes: (R, r, n, l, vu, ldot, xa,
+        contact, fstop) -- rotation, rod-end offsets, axes, lengths [m], rod-end velocities, actuator
+        velocities [m/s], displacements [m], contact flags, end-stop forces [N]."""
+        if self._kin_cache is None:
+            self._kin_cache = self._kin(self.x)
+        return self._kin_cache
 
     def outputs(self, F):
         """Kinematics and accelerations now, for the actuator forces ``F`` [N] (cached per state and F).
@@ -358,7 +375,7 @@ class SixDofPlatform:
         key = tuple(F)
         if self._cache_key == key:
             return self._cache
-        dx, (r, n, l, vu, ldot, xa, contact, fstop) = self._eval(self.x, F)
+        dx, (r, n, l, vu, ldot, xa, contact, fstop) = self._eval(self.x, F, self.kinematics())
         a, wd, w = dx[6:9], dx[9:12], self.x[9:12]
         au = a + cross(wd, r) + cross(w, cross(w, r))
         # l_ddot = n . a_u + (|v_u|^2 - l_dot^2) / l

@@ -61,6 +61,8 @@ class UniaxialPlatform:
     def __init__(self, params=None):
         self.p = (params or UniaxialParams()).validate()
         self.stop = EndStop(0.5 * self.p.stroke, self.p.k_stop, self.p.c_stop)
+        p = self.p
+        self._k = (p.ct, p.Fc, p.v_eps, p.mt, p.cb, p.kb, p.mb, self.stop.half_stroke)
         self.stop_hits = 0
         self.reset()
 
@@ -100,13 +102,14 @@ class UniaxialPlatform:
         return self._acc(self.xt, self.vt, self.xb, self.vb, Fa, Fs)
 
     def _acc(self, xt, vt, xb, vb, Fa, Fs):
-        p = self.p
-        fst = self.stop.force(xt - xb, vt - vb)
-        fr = p.ct * vt
-        if p.Fc > 0.0:
-            fr += p.Fc * math.tanh(vt / p.v_eps)
-        at = (Fa + Fs - fr + fst) / p.mt
-        ab = (-Fa - p.cb * vb - p.kb * xb - fst) / p.mb
+        # constants as locals: sixteen calls a step (see HydraulicActuator._deriv)
+        ct, Fc, v_eps, mt, cb, kb, mb, half = self._k
+        fst = self.stop.force(xt - xb, vt - vb) if abs(xt - xb) > half else 0.0
+        fr = ct * vt
+        if Fc > 0.0:
+            fr += Fc * math.tanh(vt / v_eps)
+        at = (Fa + Fs - fr + fst) / mt
+        ab = (-Fa - cb * vb - kb * xb - fst) / mb
         return at, ab
 
     def step(self, h, Fa, Fs=0.0):

@@ -1,0 +1,131 @@
+"""One SSP archive, several masters: shakefmu's (through FMI and in-process) and libcosimpy must
+compute the same run; the bench's report has the promised shape."""
+import json
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from conftest import ROOT
+from helpers import spec_copy
+from shakefmu.cosim.fmu import FMUInstance
+from shakefmu.cosim.master import Master, _feedthrough
+from shakefmu.cosim.observers import MemoryRecorder
+from shakefmu.cosim.ssp import NS, _schema, pack_ssp, read_ssd
+
+STEP = 1e-4
+RUN = 0.5  # 5000 steps of the 40 Hz plant joint (oil column damped in about 0.3 s)
+
+
+def run(spec, stop, in_process=False, common=None):
+    s = read_ssd(spec)
+    if common:
+        s.algorithm, s.step = "jacobi", common
+        for c in s.components:
+            c.decimation = 1
+    m = MemoryRecorder()
+    info = Master(s, observers=[m], in_process=in_process).run(stop)
+    assert info.complete, info.reason
+    return m
+
+
+@pytest.fixture(scope="module")
+def uniaxial(tmp_path_factory, fmu_dir):
+    return spec_copy(tmp_path_factory.mktemp("uni"), fmu_dir, "uniaxial_attc")
+
+
+@pytest.mark.parametrize("name,stop", [("uniaxial_attc", 0.2), ("sixdof_adc", 0.02)])
+def test_in_process_run_is_the_fmi_run_bit_for_bit(tmp_path, fmu_dir, name, stop):
+    """The no-FMI floor of the bench runs the same adapter code: every recorded value identical."""
+    spec = spec_copy(tmp_path, fmu_dir, name)
+    a, b = run(spec, stop), run(spec, stop, in_process=True)
+    assert a.columns == b.columns and a.data.shape == b.data.shape and a.data.shape[0] > 10
+    assert np.array_equal(a.data, b.data)
+    assert np.max(np.abs(a.data)) > 0  # something moved
+
+
+def test_archive_is_valid_ssp_and_runs_as_the_spec_does(uniaxial, tmp_path):
+    ssp = pack_ssp(uniaxial, tmp_path)
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        z.extractall(tmp_path / "x")
+    assert {"SystemStructure.ssd", "resources/ATTC.fmu", "resources/uniaxial_attc.ctrl.ssv"} <= names
+    root = etree.parse(str(tmp_path / "x" / "SystemStructure.ssd"))
+    assert _schema("SystemStructureDescription.xsd").validate(root)
+    # libcosim reads component-level bindings only: none is left at system level
+    assert root.find("ssd:System/ssd:ParameterBindings", NS) is None
+    assert len(root.findall("ssd:System/ssd:Elements/ssd:Component/ssd:ParameterBindings", NS)) == 4
+    a = run(uniaxial, 0.1)
+    b = run(tmp_path / "x" / "SystemStructure.ssd", 0.1)
+    assert a.columns == b.columns and np.array_equal(a.data, b.data)
+
+
+def test_libcosim_computes_the_same_run(uniaxial, tmp_path):
+    """libcosimpy on the packed archive and shakefmu's master in Jacobi mode at the same 0.1 ms step:
+    1e-9 of each connector's peak on every output, over 0.5 s. Outputs fed through from an input
+    (the table acceleration) are the exception, by definition: libcosim reports them as computed at
+    the step, from the old inputs; shakefmu's master re-reads them after the inputs are new."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    ssp = pack_ssp(uniaxial, tmp_path, common_step=STEP)
+    zipfile.ZipFile(ssp).extractall(tmp_path / "x")
+    ours = run(uniaxial, RUN, common=STEP)
+    n = int(round(RUN / STEP))
+    ex = CosimExecution.from_ssp_file(str(tmp_path / "x"), step_size=int(round(STEP * 1e9)))
+    obs = CosimObserver.create_time_series(buffer_size=n + 10)
+    ex.add_observer(obs)
+    slaves = {s.name.decode(): s.index for s in ex.slave_infos()}
+    refs = {}
+    for name, idx in slaves.items():
+        for v in ex.slave_variables(idx):
+            if v.causality == 2 and v.type == 0:  # Real outputs
+                refs[f"{name}.{v.name.decode()}"] = (idx, v.reference)
+                obs.start_time_series(idx, v.reference, CosimVariableType.REAL)
+    assert ex.simulate_until(int(round(RUN * 1e9)))
+    system = read_ssd(uniaxial)
+    fed = set()
+    for c in system.components:
+        fed |= {f"{c.name}.{o}" for o, d in _feedthrough(FMUInstance(c.name, c.path)).items() if d}
+    assert fed == {"platform.at", "platform.at_m"}, fed
+    compared = 0
+    for col, (idx, vr) in refs.items():
+        if col in fed:
+            continue
+        t_ns, steps, vals = obs.time_series_real_samples(idx, vr, from_step=1, sample_count=n)
+        assert len(vals) == n, col
+        mine = ours[col][1:]  # row k of ours is t = k h; libcosim's step k sample is t = k h too
+        assert np.allclose(np.asarray(t_ns) * 1e-9, ours.time[1:], atol=1e-12)
+        peak = max(np.max(np.abs(mine)), 1e-300)
+        err = np.max(np.abs(np.asarray(vals) - mine)) / peak
+        assert err <= 1e-9, (col, err)
+        compared += 1
+    assert compared >= 20
+
+
+def test_bench_report_has_every_figure(tmp_path):
+    """A short bench: the JSON the issue asks for, with consistent ratios (timings are not tested)."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
+    out = tmp_path / "bench.json"
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "bench", "--duration", "0.05", "--common-duration",
+                        "0.02", "--sixdof-duration", "0.005", "--json", str(out), "-q"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rep = json.loads(out.read_text())
+    u = rep["uniaxial"]
+    for k in ("rtf", "a_s", "b_s", "c_s", "d_s", "a_over_b", "a_over_c", "a_over_d"):
+        assert u[k] > 0, k
+    assert u["a_over_b"] == pytest.approx(u["a_s"] / u["b_s"])
+    assert u["a_over_d"] == pytest.approx(u["a_s"] / u["d_s"])
+    assert rep["sixdof"]["rtf"] > 0 and rep["sixdof"]["a_over_d"] > 0
+    assert rep["instantiate_ms_max"] == max(rep["instantiate_ms"].values()) > 0
+    assert set(rep["instantiate_ms"]) >= {"ATTC", "GroundMotion", "HydraulicActuator", "UniaxialPlatform", "ADC",
+                                          "SixDofPlatform", "SixDofMotion"}
+    # the in-process floor ran the same system as the FMI run
+    assert u["final_rel_diff_d"] == 0.0
+    assert u["final_rel_diff_c"] < 1e-6
+    assert "real-time factor" in r.stdout
