@@ -28,7 +28,6 @@ takes back exactly.
 import math
 
 import numpy as np
-from scipy import linalg, signal
 
 from ..errors import ConfigurationError
 from ..models._check import finite, nonnegative, positive
@@ -52,6 +51,9 @@ def _strip_origin_root(owner, name, c, what):
 
 def bessel_lowpass(order, f_c):
     """Analog Bessel low-pass with DC group delay ``1/(2 pi f_c)`` [s]; returns (b, a)."""
+    # scipy.signal is imported where it is used: importing it costs about 0.8 s, which an FMU would
+    # otherwise pay while being instantiated, whether or not it needs it
+    from scipy import signal
     return signal.bessel(int(order), 2 * math.pi * f_c, analog=True, norm="delay")
 
 
@@ -134,6 +136,7 @@ class ATTC:
         model = DiscreteLTI(xn, xd, dt, "zoh", name="ATTC Kalman model", marginal=True)
         A, B, C = model.A, model.B.reshape(-1, 1), model.C.reshape(1, -1)
         Qn = self.q_kf * (B @ B.T)
+        from scipy import linalg  # at setup only (see bessel_lowpass)
         try:
             P = linalg.solve_discrete_are(A.T, C.T, Qn, np.array([[self.r_kf]]))
         except (linalg.LinAlgError, ValueError) as e:

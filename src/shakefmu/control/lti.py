@@ -1,6 +1,5 @@
 """Discrete LTI blocks discretized with scipy at the control rate."""
 import numpy as np
-from scipy import signal
 
 from ..errors import ConfigurationError
 
@@ -48,6 +47,9 @@ class DiscreteLTI:
         powers = w0 ** np.arange(n, -1, -1.0)
         # (a shorter numerator is padded by tf2ss itself; padding here would trip scipy's
         # leading-zero warning)
+        # scipy.signal is imported where it is used: importing it costs about 0.8 s, which an FMU
+        # would otherwise pay while being instantiated
+        from scipy import signal
         A, B, C, D = signal.tf2ss(num * powers[-num.size:] / den[0] / powers[0], den * powers / den[0] / powers[0])
         Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A * w0, B * w0, C, D), dt, method=method)
         self.A = np.asarray(Ad)
@@ -135,6 +137,7 @@ class BiquadBank:
             if matched:
                 bd, ad = _matched(num, den, dt, name)
             else:
+                from scipy import signal  # (see DiscreteLTI)
                 bd, ad = signal.bilinear(num if num.size else [0.0], den, fs=1.0 / dt)
             if np.max(np.abs(np.roots(ad)), initial=0.0) >= 1.0:
                 raise ConfigurationError(f"{name}: a channel is unstable")

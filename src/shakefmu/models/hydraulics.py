@@ -33,7 +33,6 @@ from dataclasses import dataclass, fields
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from ._check import check_all, positive
 from ..errors import ConfigurationError
@@ -242,6 +241,7 @@ class HydraulicActuator:
             M = np.zeros((n + m, n + m))
             M[:n, :n] = Ac
             M[:n, n:] = Bc
+            from scipy.linalg import expm  # only the linear model needs it: keep scipy out of start-up
             E = expm(M * h)
             self._Ad = E[:n, :n].tolist()
             self._Bd = E[:n, n:].tolist()

@@ -169,9 +169,16 @@ def skew(v):
 
 def cross(a, b):
     """a x b along the last axis (broadcasting); numpy.cross costs five times more on these sizes."""
+    if a.ndim == 1 and b.ndim == 1:  # two 3-vectors: scalar arithmetic, no array temporaries
+        x0, x1, x2 = a.tolist()
+        y0, y1, y2 = b.tolist()
+        return np.array((x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0))
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    # the shape of the result without numpy.broadcast_shapes (pure Python, a third of this call)
+    shape = a.shape if (a.shape == b.shape or b.ndim == 1) else (b.shape if a.ndim == 1 else
+                                                                np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(shape)
     out[..., 0] = a1 * b2 - a2 * b1
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from ._check import positive, nonnegative
 from ..errors import ConfigurationError
@@ -98,6 +97,7 @@ class ShearBuilding:
             Mx = np.zeros((m + 1, m + 1))
             Mx[:m, :m] = self.Ac
             Mx[:m, m:] = self.Bc
+            from scipy.linalg import expm  # at the first step only: keep scipy out of start-up
             E = expm(Mx * h)
             self._Ad, self._Bd = E[:m, :m], E[:m, m]
             self._h = h

@@ -1,6 +1,5 @@
 """Test signals for identification and verification (deterministic for a given seed)."""
 import numpy as np
-from scipy import signal
 
 from ..errors import ConfigurationError
 from ..models._check import positive
@@ -15,6 +14,9 @@ def band_limited_random(duration, fs, f_lo, f_hi, rms=1.0, seed=0, order=4):
     n = int(round(duration * fs))
     rng = np.random.Generator(np.random.PCG64(int(seed)))
     x = rng.standard_normal(n)
+    # scipy.signal is imported where it is used: importing it costs about 0.8 s, which an FMU would
+    # otherwise pay while being instantiated, whether or not it needs it
+    from scipy import signal
     sos = signal.butter(order, [f_lo, f_hi], btype="band", fs=fs, output="sos")
     y = signal.sosfiltfilt(sos, x)
     return y * (rms / np.sqrt(np.mean(y ** 2)))
@@ -26,6 +28,7 @@ def sine(duration, fs, freq, amplitude=1.0):
 
 
 def sweep(duration, fs, f0, f1, amplitude=1.0, method="logarithmic"):
+    from scipy import signal  # (see band_limited_random)
     t = np.arange(int(round(duration * fs))) / fs
     return amplitude * signal.chirp(t, f0, duration, f1, method=method)
 
