@@ -20,9 +20,20 @@ def _repo_dir():
 
 def cmd_build(args):
     from .fmi.build import build_all
-    out = Path(args.out) if args.out else (_repo_dir() or Path.cwd()) / "fmus"
+    root = _repo_dir() or Path.cwd()
+    out = Path(args.out) if args.out else root / "fmus"
     for p in build_all(out, args.fmu or None):
         print(p)
+    if args.ssp:
+        from .cosim.ssp import pack_ssp, read_ssd
+        from .fmi.build import ensure_system_built
+        specs = sorted((root / "system_specs").glob("*.ssd"))
+        if not specs:
+            raise ConfigurationError(f"--ssp: no system specs in {root / 'system_specs'}")
+        dest = Path(args.ssp_dir) if args.ssp_dir else root / "build" / "ssp"
+        for spec in specs:
+            ensure_system_built(read_ssd(spec))  # the FMUs the spec names (its own fmus/ folder)
+            print(pack_ssp(spec, dest))
     return 0
 
 
@@ -336,6 +347,10 @@ def make_parser():
     b = sub.add_parser("build", help="build the FMUs into fmus/")
     b.add_argument("--out", help="output folder (default: fmus/ of the checkout)")
     b.add_argument("fmu", nargs="*", help="FMU names (default: all)")
+    b.add_argument("--ssp", action="store_true",
+                   help="also pack every system of system_specs/ into an SSP archive (FMUs under resources/, "
+                        "one parameter file per component)")
+    b.add_argument("--ssp-dir", help="where the .ssp archives go (default: build/ssp/ of the checkout)")
     b.set_defaults(func=cmd_build)
     v = sub.add_parser("validate", help="validate FMUs (fmpy) and system specs (SSP XSD); exit code = problems")
     v.add_argument("paths", nargs="*", help=".fmu / .ssd files (default: fmus/*.fmu and system_specs/*.ssd)")

@@ -36,6 +36,8 @@ PKG = Path(__file__).resolve().parents[1]
 #: the parts of shakefmu an FMU carries (numpy/scipy only)
 BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py", "fmus/sixdof_common.py"]
 RECORDS = PKG / "data" / "records"
+#: the C launcher that fronts pythonfmu's binary on Linux (see launcher())
+LAUNCHER_C = PKG / "fmi" / "launcher.c"
 
 
 def _bundle_files():
@@ -49,7 +51,7 @@ def _bundle_files():
 def bundle_hash():
     """Hash of the bundled sources and adapters (changes whenever FMU code changes)."""
     h = hashlib.sha256(__version__.encode())
-    for f in _bundle_files() + sorted((PKG / "fmus").glob("*.py")):
+    for f in _bundle_files() + sorted((PKG / "fmus").glob("*.py")) + [LAUNCHER_C]:
         h.update(str(f.relative_to(PKG)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
@@ -157,13 +159,70 @@ def rewrite_model_description(xml_bytes, table, default_experiment=None, descrip
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def _rewrite_zip(path, md_bytes):
+def _rewrite_zip(path, md_bytes, model_name, launcher=None):
+    """Write the post-processed modelDescription; with ``launcher`` ((binary, launcher.txt) bytes),
+    the Linux binary becomes the launcher and pythonfmu's moves beside it as ``<id>_pythonfmu.so``."""
     tmp = path.with_suffix(".tmp")
+    wrapper = f"binaries/linux64/{model_name}.so"
     with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             data = md_bytes if item.filename == "modelDescription.xml" else zin.read(item.filename)
+            if launcher and item.filename == wrapper:
+                zout.writestr(f"binaries/linux64/{model_name}_pythonfmu.so", data)
+                zout.writestr(wrapper, launcher[0])
+                zout.writestr("resources/launcher.txt", launcher[1])
+                continue
             zout.writestr(item.filename, data)
     os.replace(tmp, path)
+
+
+_launcher_cache = {}
+
+
+def launcher():
+    """(binary, launcher.txt) of the C launcher (:file:`launcher.c`) for this Python, or None.
+
+    The launcher lets plain C FMI hosts load the FMUs (pythonfmu's own binary needs the host to be
+    Python, or libpython preloaded). It is compiled once per process with the system C compiler;
+    without one, or for a Python without a shared libpython, the FMUs keep pythonfmu's binary and
+    a warning says what a C host then needs.
+    """
+    if "result" in _launcher_cache:
+        return _launcher_cache["result"]
+    import shutil as _sh
+    import subprocess
+    import sysconfig
+    result, why = None, ""
+    cc = os.environ.get("CC") or _sh.which("cc") or _sh.which("gcc")
+    include = sysconfig.get_paths().get("include", "")
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    if not sys.platform.startswith("linux"):
+        why = "not on Linux"
+    elif not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        why = "this Python has no shared libpython (built without --enable-shared)"
+    elif not cc:
+        why = "no C compiler (cc, gcc or $CC)"
+    elif not os.path.isfile(os.path.join(include, "Python.h")):
+        why = f"no Python.h in {include}"
+    else:
+        with tempfile.TemporaryDirectory(prefix="shakefmu_launcher_") as td:
+            so = Path(td) / "launcher.so"
+            r = subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{include}", str(LAUNCHER_C), "-o", str(so),
+                                "-ldl", "-lpthread"], capture_output=True, text=True)
+            if r.returncode:
+                why = f"{cc} failed: {r.stderr.strip()[-400:]}"
+            else:
+                import numpy
+                import scipy
+                paths = dict.fromkeys(str(Path(m.__file__).resolve().parents[1]) for m in (numpy, scipy))
+                cfg = [f"libpython={os.path.join(libdir, soname)}", f"home={sys.base_prefix}"]
+                cfg += [f"path={p}" for p in paths]
+                result = (so.read_bytes(), ("\n".join(cfg) + "\n").encode())
+    if result is None:
+        log.warning("FMUs keep pythonfmu's own Linux binary (%s): a C host must then preload libpython "
+                    "(LD_PRELOAD) and set PYTHONHOME/PYTHONPATH", why)
+    _launcher_cache["result"] = result
+    return result
 
 
 def validate_fmu(path):
@@ -238,7 +297,7 @@ def build_fmu(model_name, dest_dir):
             md, list(cls.VARIABLES),
             default_experiment={"startTime": de.start_time, "stopTime": de.stop_time, "stepSize": de.step_size},
             description=cls.description, version=f"{__version__}+{tag}")
-        _rewrite_zip(built, md)
+        _rewrite_zip(built, md, model_name, launcher())
         target = dest_dir / f"{model_name}.fmu"
         shutil.move(str(built), target)
     problems = validate_fmu(target)
