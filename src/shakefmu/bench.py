@@ -59,7 +59,7 @@ def _calls_per_step(master):
     n = 0.0
     for p in master.plan:
         n += (1 + (1 if p["n_in"] else 0) + (1 if p["n_out"] else 0)) / p["d"]
-    n += 2 * len(master.ft_plan)  # the end-of-tick feedthrough refresh: one set, one get
+    n += 2 * len(master.loop_ft_plan)  # the end-of-tick feedthrough refresh: one set, one get
     return n
 
 

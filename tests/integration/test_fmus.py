@@ -108,6 +108,49 @@ def test_fmus_run_without_shakefmu_or_its_design_libraries(fmu_dir, tmp_path):
     assert "shakefmu" not in out["mods"] and "control" not in out["mods"]
 
 
+_CLEAN_RUN = r'''
+import json, sys
+from fmpy import simulate_fmu
+try:
+    import shakefmu  # noqa: F401
+    clean = False
+except ImportError:
+    clean = True
+res = {}
+for path in sys.argv[1:]:
+    # 0.5 ms: the control rate the controllers are made for
+    r = simulate_fmu(path, stop_time=0.05, output_interval=5e-4)
+    res[path] = [float(r["time"][-1]), all(bool(abs(r[n]).max() < 1e300) for n in r.dtype.names)]
+print(json.dumps({"clean": clean, "res": res}), flush=True)
+'''
+
+
+def test_fmus_run_in_a_clean_venv_with_only_numpy_scipy_and_fmpy(fmu_dir, tmp_path):
+    """A new virtual environment with numpy, scipy and fmpy installed, nothing else (the versions of
+    this environment, so pip takes them from its cache): every FMU runs there."""
+    import fmpy
+    import numpy
+    import scipy
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True)
+    py = venv / "bin" / "python"
+    r = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                        f"numpy=={numpy.__version__}", f"scipy=={scipy.__version__}", f"fmpy=={fmpy.__version__}"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    r = subprocess.run([str(py), "-c", _CLEAN_RUN] + [str(fmu_dir / f"{n}.fmu") for n in NAMES],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=900)
+    lines = r.stdout.strip().splitlines()
+    exited_by_signal_after_finishing(r, bool(lines) and lines[-1].startswith("{"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(lines[-1])
+    assert out["clean"], "shakefmu is importable in the clean venv"
+    assert len(out["res"]) == len(NAMES)
+    for path, (t_end, finite) in out["res"].items():
+        assert abs(t_end - 0.05) < 1e-9 and finite, path
+
+
 def test_bundle_is_versioned_and_names_no_installed_module(fmu_dir):
     from shakefmu.fmi.build import bundle_name
     with zipfile.ZipFile(fmu_dir / "HydraulicActuator.fmu") as z:
@@ -124,35 +167,56 @@ def _instance(path, name="x"):
     return FMUInstance(name, path)
 
 
-def test_state_get_set_and_serialize_roundtrip(fmu_dir):
-    """Platform (noise generator included) + actuator: restore state -> bit-identical rerun."""
-    from shakefmu.cosim.fmu import FMUInstance
-    with FMUInstance("p", fmu_dir / "UniaxialPlatform.fmu") as p:
-        p.initialize(0.0, [])
-        f = p.fmu
-        vr = [p.vars[n].valueReference for n in ("xa_m", "at_m", "xt")]
-        fa = p.vars["Fa"].valueReference
+_SCALE = {"m": 2e-3, "m/s": 2e-2, "m/s2": 0.5, "rad": 2e-3, "rad/s": 2e-2, "rad/s2": 0.5, "Pa": 2e5, "V": 1.0,
+          "N": 500.0}
 
-        def run(k0):
-            out = []
-            for k in range(k0, k0 + 50):
-                f.setReal([fa], [500.0 * np.sin(0.1 * k)])
-                f.doStep(k * 5e-4, 5e-4)
-                out.append(f.getReal(vr))
-            return out
-        run(0)
+
+def _drive(f, ins, k):
+    """Deterministic, different-frequency inputs for every Real input (its unit sets the size)."""
+    vals = [v[1] * (np.sin(0.37 * k * (1 + 0.13 * j)) + 0.3 * np.cos(0.11 * k + j)) for j, v in enumerate(ins)]
+    # forces on the 6-DOF table around the static holding forces, so it neither falls nor flies
+    vals = [x + v[2] for x, v in zip(vals, ins)]
+    f.setReal([v[0] for v in ins], vals)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_get_set_and_serialize_roundtrip(fmu_dir, name):
+    """Every FMU, every internal state (filters, Kalman estimate, integrators, noise generators,
+    reference time): get state -> run -> set state -> run again is bit for bit the first run, and so
+    is a serialized, deserialized state."""
+    from shakefmu.cosim.fmu import FMUInstance
+    path = fmu_dir / f"{name}.fmu"
+    md = read_model_description(str(path))
+    h = float(md.defaultExperiment.stepSize)
+    with FMUInstance("s", path) as inst:
+        inst.initialize(0.0, [])
+        f = inst.fmu
+        ins = [(v.valueReference, _SCALE.get(v.unit or "", 0.1), float(v.start or 0.0))
+               for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+        def run(k0, n=40):
+            rows = []
+            for k in range(k0, k0 + n):
+                if ins:
+                    _drive(f, ins, k)
+                f.doStep(k * h, h)
+                rows.append(tuple(f.getReal(outs)))
+            return rows
+        run(0)  # leave the initial state: filters, estimates and noise have a history
         st = f.getFMUstate()
         ser = f.serializeFMUstate(st)
-        a = run(50)
+        a = run(40)
         f.setFMUstate(st)
-        b = run(50)
+        b = run(40)
         st2 = f.deSerializeFMUstate(ser)
         f.setFMUstate(st2)
-        c = run(50)
+        c = run(40)
         f.freeFMUstate(st)
         f.freeFMUstate(st2)
     assert a == b == c
-    assert len({tuple(x) for x in a}) > 1
+    assert len(set(a)) > 1, "the outputs did not change: the test drove nothing"
+    assert all(np.all(np.isfinite(r)) for r in a)
 
 
 def test_bad_parameter_is_reported_not_crashed(fmu_dir):
@@ -166,3 +230,22 @@ def test_bad_parameter_is_reported_not_crashed(fmu_dir):
         with pytest.raises(Exception):
             p.fmu.doStep(0.0, 0.0)
         assert "step size must be > 0" in p.last_error()
+
+
+def test_outputs_read_in_initialization_mode_are_the_start_values(fmu_dir):
+    """Hosts that propagate start values read outputs between fmi2EnterInitializationMode and
+    fmi2ExitInitializationMode (libcosim does): they get the values the first step starts from, and
+    a parameter set after such a read still takes effect."""
+    from shakefmu.cosim.fmu import FMUInstance
+    with FMUInstance("a", fmu_dir / "HydraulicActuator.fmu") as inst:
+        f, vr = inst.fmu, {n: inst.vars[n].valueReference for n in ("pL0", "A", "Fa", "pL")}
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.setReal([vr["pL0"]], [2.0e6])
+        fa_init, pl_init = f.getReal([vr["Fa"], vr["pL"]])
+        f.setReal([vr["pL0"]], [3.0e6])  # changed after the read: rebuilt when initialization ends
+        f.exitInitializationMode()
+        area = f.getReal([vr["A"]])[0]
+        fa, pl = f.getReal([vr["Fa"], vr["pL"]])
+    assert pl_init == 2.0e6 and fa_init == pytest.approx(area * 2.0e6)
+    assert pl == 3.0e6 and fa == pytest.approx(area * 3.0e6)

@@ -20,14 +20,14 @@ STEP = 1e-4
 RUN = 0.5  # 5000 steps of the 40 Hz plant joint (oil column damped in about 0.3 s)
 
 
-def run(spec, stop, in_process=False, common=None):
+def run(spec, stop, in_process=False, common=None, **kw):
     s = read_ssd(spec)
     if common:
         s.algorithm, s.step = "jacobi", common
         for c in s.components:
             c.decimation = 1
     m = MemoryRecorder()
-    info = Master(s, observers=[m], in_process=in_process).run(stop)
+    info = Master(s, observers=[m], in_process=in_process, **kw).run(stop)
     assert info.complete, info.reason
     return m
 
@@ -35,6 +35,18 @@ def run(spec, stop, in_process=False, common=None):
 @pytest.fixture(scope="module")
 def uniaxial(tmp_path_factory, fmu_dir):
     return spec_copy(tmp_path_factory.mktemp("uni"), fmu_dir, "uniaxial_attc")
+
+
+#: systems and run lengths for the cross-master checks (the 6-DOF one has 11 FMUs at 10 kHz)
+SYSTEMS = [("uniaxial_attc", RUN), ("uniaxial_dfcs_payload", RUN), ("sixdof_adc", 0.05)]
+
+
+def fed_through(spec):
+    """Outputs that depend directly on an input, as component.variable."""
+    out = set()
+    for c in read_ssd(spec).components:
+        out |= {f"{c.name}.{o}" for o, d in _feedthrough(FMUInstance(c.name, c.path)).items() if d}
+    return out
 
 
 @pytest.mark.parametrize("name,stop", [("uniaxial_attc", 0.2), ("sixdof_adc", 0.02)])
@@ -63,19 +75,22 @@ def test_archive_is_valid_ssp_and_runs_as_the_spec_does(uniaxial, tmp_path):
     assert a.columns == b.columns and np.array_equal(a.data, b.data)
 
 
-def test_libcosim_computes_the_same_run(uniaxial, tmp_path):
+@pytest.mark.parametrize("name,length", SYSTEMS, ids=[n for n, _ in SYSTEMS])
+def test_libcosim_computes_the_same_run(fmu_dir, tmp_path, name, length):
     """libcosimpy on the packed archive and shakefmu's master in Jacobi mode at the same 0.1 ms step:
-    1e-9 of each connector's peak on every output, over 0.5 s. Outputs fed through from an input
-    (the table acceleration) are the exception, by definition: libcosim reports them as computed at
-    the step, from the old inputs; shakefmu's master re-reads them after the inputs are new."""
+    1e-9 of each connector's peak on every output. Outputs fed through from an input (the table
+    accelerations) are passed on by libcosim as computed during the step, from the old inputs;
+    shakefmu's master re-reads them once the inputs are new unless refresh_feedthrough is off, as
+    here. With the refresh on, a system that feeds them to another component differs (checked)."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
-    ssp = pack_ssp(uniaxial, tmp_path, common_step=STEP)
+    spec = spec_copy(tmp_path, fmu_dir, name)
+    ssp = pack_ssp(spec, tmp_path, common_step=STEP)
     zipfile.ZipFile(ssp).extractall(tmp_path / "x")
-    ours = run(uniaxial, RUN, common=STEP)
-    n = int(round(RUN / STEP))
+    ours = run(spec, length, common=STEP, refresh_feedthrough=False)
+    n = int(round(length / STEP))
     ex = CosimExecution.from_ssp_file(str(tmp_path / "x"), step_size=int(round(STEP * 1e9)))
     obs = CosimObserver.create_time_series(buffer_size=n + 10)
     ex.add_observer(obs)
@@ -86,16 +101,11 @@ def test_libcosim_computes_the_same_run(uniaxial, tmp_path):
             if v.causality == 2 and v.type == 0:  # Real outputs
                 refs[f"{name}.{v.name.decode()}"] = (idx, v.reference)
                 obs.start_time_series(idx, v.reference, CosimVariableType.REAL)
-    assert ex.simulate_until(int(round(RUN * 1e9)))
-    system = read_ssd(uniaxial)
-    fed = set()
-    for c in system.components:
-        fed |= {f"{c.name}.{o}" for o, d in _feedthrough(FMUInstance(c.name, c.path)).items() if d}
-    assert fed == {"platform.at", "platform.at_m"}, fed
+    assert ex.simulate_until(int(round(length * 1e9)))
+    fed = fed_through(spec)
+    assert fed and all(f.startswith("platform.a") for f in fed), fed
     compared = 0
     for col, (idx, vr) in refs.items():
-        if col in fed:
-            continue
         t_ns, steps, vals = obs.time_series_real_samples(idx, vr, from_step=1, sample_count=n)
         assert len(vals) == n, col
         mine = ours[col][1:]  # row k of ours is t = k h; libcosim's step k sample is t = k h too
@@ -104,7 +114,12 @@ def test_libcosim_computes_the_same_run(uniaxial, tmp_path):
         err = np.max(np.abs(np.asarray(vals) - mine)) / peak
         assert err <= 1e-9, (col, err)
         compared += 1
-    assert compared >= 20
+    assert compared >= 20 and compared == len(refs)
+    consumed = {f"{c.start[0]}.{c.start[1]}" for c in read_ssd(spec).connections} & fed
+    if consumed:  # another component takes a fed-through output: the refresh changes the run
+        refreshed = run(spec, length, common=STEP)
+        col = sorted(consumed)[0]
+        assert np.max(np.abs(refreshed[col] - ours[col])) > 0, col
 
 
 def test_bench_report_has_every_figure(tmp_path):
@@ -129,3 +144,39 @@ def test_bench_report_has_every_figure(tmp_path):
     assert u["final_rel_diff_d"] == 0.0
     assert u["final_rel_diff_c"] < 1e-6
     assert "real-time factor" in r.stdout
+
+
+@pytest.mark.parametrize("name,length", SYSTEMS, ids=[n for n, _ in SYSTEMS])
+def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
+    """fmpy.ssp on the same archive. It applies no parameter binding (the test passes the archive's
+    parameter sets, Booleans as 0/1, and checks that its String parameters are the FMU defaults),
+    starts every connection at 0 (shakefmu's master does the same with zero_start), labels each row
+    with the time its step started, and passes fed-through outputs on as libcosim does. Then 1e-9
+    of each connector's peak on every output."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from shakefmu.bench import _ssp_parameters
+    spec = spec_copy(tmp_path, fmu_dir, name)
+    ssp = pack_ssp(spec, tmp_path, common_step=STEP)
+    res = simulate_ssp(str(ssp), stop_time=length, step_size=STEP, parameter_set=_ssp_parameters(ssp, ssp))
+    s = read_ssd(spec)
+    s.algorithm, s.step = "jacobi", STEP
+    for c in s.components:
+        c.decimation = 1
+    ours = MemoryRecorder()
+    assert Master(s, observers=[ours], zero_start=True, refresh_feedthrough=False).run(length).complete
+    n = int(round(length / STEP))
+    assert len(res) >= n
+    outputs = {f"{c.name}.{k.name}" for c in s.components for k in c.connectors if k.kind == "output"}
+    compared = 0
+    for col in sorted(outputs):
+        mine = ours[col][1:n + 1]
+        theirs = res[col][:n]
+        peak = max(np.max(np.abs(mine)), 1e-300)
+        err = np.max(np.abs(theirs - mine)) / peak
+        assert err <= 1e-9, (col, err)
+        compared += 1
+    assert compared >= 15
+    # and without zero_start the first steps differ: the difference is real, and handled
+    plain = run(spec, length, common=STEP, refresh_feedthrough=False)
+    u = [c for c in plain.columns if c.startswith("ctrl.u")][0]
+    assert np.max(np.abs(plain[u][1:n + 1] - res[u][:n])) > 0

@@ -139,10 +139,19 @@ class Master:
     in_process : bool
         Run shakefmu's own FMUs as their Python adapter classes in this process, without the FMI
         binary (:mod:`shakefmu.cosim.inprocess`; the no-FMI floor of ``shakefmu bench``).
+    zero_start : bool
+        Give every connected input 0 in the first step instead of its source's initial output:
+        what fmpy.ssp does, for cross-checks against it (the recorded start row is unchanged).
+    refresh_feedthrough : bool
+        Re-read the outputs that depend directly on inputs at the end of each tick, after the inputs
+        are new (default), so that every value belongs to the same instant. Off, those outputs are
+        the ones computed during the step from the old inputs (and at the start, from the start
+        values), as plain Jacobi masters (fmpy.ssp, libcosim) report and pass them on; for
+        cross-checks.
     """
 
     def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False,
-                 in_process=False):
+                 in_process=False, zero_start=False, refresh_feedthrough=True):
         self.system = system.check()
         self.overrides = list(overrides)
         self.observers = list(observers)
@@ -152,6 +161,8 @@ class Master:
             raise SpecError(f"record_every must be >= 1, got {record_every}")
         self.progress = progress
         self.in_process = bool(in_process)
+        self.zero_start = bool(zero_start)
+        self.refresh = bool(refresh_feedthrough)
         self.fmus = {}
 
     # -- setup -------------------------------------------------------------------------------------
@@ -250,7 +261,7 @@ class Master:
             # skipped; the 6-DOF platform's accelerations cost a full dynamics evaluation.
             later = {e[0] for e, st in driven.items() if st[0] == c.name and st[1] in ft_outs
                      and gs and rank[e[0]] > rank[c.name]}
-            step_outs = outs if later else outs[:len(outs) - len(ft_outs)]
+            step_outs = outs if (later or not self.refresh) else outs[:len(outs) - len(ft_outs)]
             in_vr, in_buf = f.real_io(ins)
             out_vr, out_buf = f.real_io(step_outs)
             ft_vr, ft_buf = f.real_io(ft_outs)
@@ -266,6 +277,7 @@ class Master:
         # are refreshed at the end of each tick from the newest inputs, so that every recorded value
         # belongs to the same instant
         self.ft_plan = [p for p in self.plan if p["n_ft"]]
+        self.loop_ft_plan = self.ft_plan if self.refresh else []
         for (c, v), s in self.free_inputs.items():
             self.values[s] = float(self.fmus[c].get_value(v))
 
@@ -309,7 +321,8 @@ class Master:
             self._wire()
             try:
                 self._read_all()
-                self._refresh_feedthrough()
+                if self.refresh:
+                    self._refresh_feedthrough()
             except _CallFailed as e:
                 raise SimulationError(f"component {e.name} failed before the first step ({e.function}): "
                                       f"{self.fmus[e.name].last_error()}", e.name, t0) from None
@@ -317,6 +330,9 @@ class Master:
             for ob in self.observers:
                 ob.start(self.columns, t0)
                 ob.record(t0, self.values)
+            if self.zero_start:
+                for con in self.system.connections:
+                    self.values[self.slot[con.start]] = 0.0
             # Ctrl-C only sets a flag the loop checks between ticks: a KeyboardInterrupt raised inside
             # an FMU's Python code would cross into pythonfmu as a fatal error
             self._interrupted = []
@@ -411,7 +427,7 @@ class Master:
         isfinite = math.isfinite
         ft = [(p["fmu"].raw_calls()[0], p["fmu"].raw_calls()[1], p["fmu"].fmu.component, p["in_vr"], p["n_in"],
                p["in_buf"], p["src"], p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"])
-              for p in self.ft_plan]
+              for p in self.loop_ft_plan]
         bar = None
         if self.progress:
             try:

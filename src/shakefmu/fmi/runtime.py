@@ -114,6 +114,8 @@ class ShakeSlave(Fmi2Slave):
         self._ready = False
         self._failed = ""
         self._warned = set()
+        self._in_init = False
+        self._stale = False
         for v in self.VARIABLES:
             if v.attr and "[" in v.attr:
                 base, idx = v.attr[:-1].split("[")
@@ -158,6 +160,8 @@ class ShakeSlave(Fmi2Slave):
                 functools.partial(setattr, self, attr) if writable else None)
 
     def get_real(self, vrs):
+        if not self._ready:
+            self._provisional_setup()
         try:
             if not self._rgroup:
                 return [float(g()) for g in map(self._rget.__getitem__, vrs)]
@@ -177,6 +181,8 @@ class ShakeSlave(Fmi2Slave):
             return super().get_real(vrs)
 
     def set_real(self, vrs, values):
+        if self._in_init:
+            self._note_set()
         try:
             for s, x in zip(map(self._rset.__getitem__, vrs), values):
                 s(x)
@@ -210,7 +216,43 @@ class ShakeSlave(Fmi2Slave):
             self._warned.add(key)
             self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning)
 
+    def enter_initialization_mode(self):
+        self._in_init = True
+        self._stale = False
+
+    def _provisional_setup(self):
+        """Outputs read in initialization mode (libcosim reads them to propagate the start values):
+        build the model from the parameters as they are now, so those outputs are the ones the first
+        step starts from; exit_initialization_mode builds it again if anything was set since."""
+        if self._in_init and not self._ready and not self._failed:
+            try:
+                self.setup()
+                self._ready = True
+            except Exception:  # a bad parameter is reported when initialization ends
+                pass
+
+    def _note_set(self):
+        if self._in_init and self._ready:
+            self._stale = True
+
+    def set_integer(self, vrs, values):
+        self._note_set()
+        super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._note_set()
+        super().set_boolean(vrs, values)
+
+    def set_string(self, vrs, values):
+        self._note_set()
+        super().set_string(vrs, values)
+
     def exit_initialization_mode(self):
+        in_init, stale = self._in_init, self._stale
+        self._in_init = False
+        if in_init and self._ready and not stale:
+            return  # built in initialization mode from these very parameters
+        self._ready = False
         try:
             self.setup()
         except ShakefmuError as e:
