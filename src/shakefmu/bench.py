@@ -99,43 +99,10 @@ def _run_master(spec, duration, in_process, common, csv_dir):
                 final=final)
 
 
-def _ssp_parameters(ssp, what):
-    """The archive's component-level parameter sets as one set fmpy.ssp applies (it reads none
-    itself): names prefixed with the component, Booleans as 0/1 (fmpy compares them with 0.0), and
-    String values, which fmpy cannot set, required to equal the FMU's own start value."""
-    import zipfile
-    from fmpy import read_model_description
-    from fmpy.ssp.ssd import ParameterSet, read_ssv
-    from lxml import etree
-    from .cosim.ssp import NS
-    keep = []
-    with zipfile.ZipFile(ssp) as z, tempfile.TemporaryDirectory() as tmp:
-        z.extractall(tmp)
-        root = etree.fromstring(z.read("SystemStructure.ssd"))
-        for c in root.iterfind(".//ssd:Component", NS):
-            md = None
-            for b in c.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-                for p in read_ssv(os.path.join(tmp, b.get("source"))).parameters:
-                    if p.type == "Boolean":
-                        p.value = 1.0 if str(p.value).lower() in ("true", "1") else 0.0
-                    elif p.type == "String":
-                        md = md or read_model_description(os.path.join(tmp, c.get("source")))
-                        start = {v.name: v.start for v in md.modelVariables}[p.name]
-                        if start != p.value:
-                            raise ConfigurationError(f"{what}: fmpy.ssp cannot set the String parameter "
-                                                     f"{c.get('name')}.{p.name} ({p.value!r}; the FMU's "
-                                                     f"start is {start!r})")
-                        continue
-                    p.name = f"{c.get('name')}.{p.name}"
-                    keep.append(p)
-    ps = ParameterSet()
-    ps.parameters = keep
-    return ps
-
-
 def _run_fmpy_ssp(ssp, duration):
     from fmpy.ssp.simulation import simulate_ssp
-    ps = _ssp_parameters(ssp, ssp)
+    from .cosim.ssp import fmpy_parameter_set
+    ps = fmpy_parameter_set(ssp)
     t0 = time.perf_counter()
     res = simulate_ssp(str(ssp), stop_time=duration, step_size=COMMON_STEP, parameter_set=ps)
     wall = time.perf_counter() - t0
@@ -250,6 +217,11 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
         if not (value > 0):
             raise ConfigurationError(f"bench: {name} must be > 0 s, got {value}")
     say = progress or (lambda s: log.info("%s", s))
+    try:
+        import libcosimpy  # noqa: F401  (case c runs in a worker; say it is missing before anything runs)
+    except ImportError:
+        raise ConfigurationError("bench: libcosimpy is not installed (pip install libcosimpy, or the project's "
+                                 "'[bench]' or '[test]' extra)") from None
     specs = _specs_dir()
     uni, six = specs / f"{UNIAXIAL}.ssd", specs / f"{SIXDOF}.ssd"
     for s in (uni, six):

@@ -154,10 +154,10 @@ def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
     with the time its step started, and passes fed-through outputs on as libcosim does. Then 1e-9
     of each connector's peak on every output."""
     from fmpy.ssp.simulation import simulate_ssp
-    from shakefmu.bench import _ssp_parameters
+    from shakefmu.cosim.ssp import fmpy_parameter_set
     spec = spec_copy(tmp_path, fmu_dir, name)
     ssp = pack_ssp(spec, tmp_path, common_step=STEP)
-    res = simulate_ssp(str(ssp), stop_time=length, step_size=STEP, parameter_set=_ssp_parameters(ssp, ssp))
+    res = simulate_ssp(str(ssp), stop_time=length, step_size=STEP, parameter_set=fmpy_parameter_set(ssp))
     s = read_ssd(spec)
     s.algorithm, s.step = "jacobi", STEP
     for c in s.components:

@@ -484,3 +484,43 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
                 z.write(src, name)
     os.replace(tmp, out)  # never a half-written archive under the final name
     return out
+
+
+def fmpy_parameter_set(ssp):
+    """The parameter sets of an archive from :func:`pack_ssp` as the one ``parameter_set`` that
+    ``fmpy.ssp.simulate_ssp`` applies (it reads no binding itself): names prefixed with the
+    component, Booleans as 0/1 (fmpy compares them with 0.0), and String values, which fmpy cannot
+    set, required to equal the FMU's own start value.
+
+    Raises
+    ------
+    SpecError
+        If a String parameter differs from the FMU's start value.
+    """
+    import tempfile
+    import zipfile
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import ParameterSet, read_ssv
+    keep = []
+    with zipfile.ZipFile(ssp) as z, tempfile.TemporaryDirectory() as tmp:
+        z.extractall(tmp)
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+        for c in root.iterfind(".//ssd:Component", NS):
+            md = None
+            for b in c.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+                for p in read_ssv(os.path.join(tmp, b.get("source"))).parameters:
+                    if p.type == "Boolean":
+                        p.value = 1.0 if str(p.value).lower() in ("true", "1") else 0.0
+                    elif p.type == "String":
+                        md = md or read_model_description(os.path.join(tmp, c.get("source")))
+                        start = {v.name: v.start for v in md.modelVariables}[p.name]
+                        if start != p.value:
+                            raise SpecError(f"{ssp}: fmpy.ssp cannot set the String parameter "
+                                            f"{c.get('name')}.{p.name} ({p.value!r}; the FMU's start "
+                                            f"is {start!r})")
+                        continue
+                    p.name = f"{c.get('name')}.{p.name}"
+                    keep.append(p)
+    ps = ParameterSet()
+    ps.parameters = keep
+    return ps

@@ -193,7 +193,7 @@ def launcher():
     import subprocess
     import sysconfig
     result, why = None, ""
-    cc = os.environ.get("CC") or _sh.which("cc") or _sh.which("gcc")
+    cc = _sh.which(os.environ["CC"]) if os.environ.get("CC") else (_sh.which("cc") or _sh.which("gcc"))
     include = sysconfig.get_paths().get("include", "")
     libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
     if not sys.platform.startswith("linux"):
@@ -201,16 +201,20 @@ def launcher():
     elif not sysconfig.get_config_var("Py_ENABLE_SHARED"):
         why = "this Python has no shared libpython (built without --enable-shared)"
     elif not cc:
-        why = "no C compiler (cc, gcc or $CC)"
+        why = f"no C compiler ({'$CC=' + os.environ['CC'] if os.environ.get('CC') else 'cc or gcc'} not found)"
     elif not os.path.isfile(os.path.join(include, "Python.h")):
         why = f"no Python.h in {include}"
     else:
         with tempfile.TemporaryDirectory(prefix="shakefmu_launcher_") as td:
             so = Path(td) / "launcher.so"
-            r = subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{include}", str(LAUNCHER_C), "-o", str(so),
-                                "-ldl", "-lpthread"], capture_output=True, text=True)
-            if r.returncode:
-                why = f"{cc} failed: {r.stderr.strip()[-400:]}"
+            try:
+                r = subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{include}", str(LAUNCHER_C), "-o", str(so),
+                                    "-ldl", "-lpthread"], capture_output=True, text=True, timeout=120)
+                err = r.stderr.strip()[-400:] if r.returncode else ""
+            except (OSError, subprocess.SubprocessError) as e:
+                err = str(e)
+            if err:
+                why = f"{cc} failed: {err}"
             else:
                 import numpy
                 import scipy
