@@ -217,11 +217,10 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
         if not (value > 0):
             raise ConfigurationError(f"bench: {name} must be > 0 s, got {value}")
     say = progress or (lambda s: log.info("%s", s))
-    try:
-        import libcosimpy  # noqa: F401  (case c runs in a worker; say it is missing before anything runs)
-    except ImportError:
+    import importlib.util
+    if importlib.util.find_spec("libcosimpy") is None:  # case c runs in a worker: say so before anything runs
         raise ConfigurationError("bench: libcosimpy is not installed (pip install libcosimpy, or the project's "
-                                 "'[bench]' or '[test]' extra)") from None
+                                 "'[bench]' or '[test]' extra)")
     specs = _specs_dir()
     uni, six = specs / f"{UNIAXIAL}.ssd", specs / f"{SIXDOF}.ssd"
     for s in (uni, six):

@@ -3,13 +3,15 @@
  * c_host BINARY RESOURCES_URI GUID STEPS H INSTANCES CYCLES VR_IN=VALUE... -- VR_OUT...
  *   loads BINARY with dlopen, and CYCLES times: instantiates INSTANCES instances, initializes them,
  *   sets the inputs, runs STEPS steps of H seconds, prints the outputs of every instance
- *   ("out <cycle> <instance> <value> ..." with %.17g), frees them. Prints "us_per_step <x>".
+ *   ("out <cycle> <instance> <value> ..." with %.17g), frees them. Prints "us_per_step <x>" and
+ *   "maxrss_kb <peak resident memory>".
  */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <time.h>
 
 typedef void *C;
@@ -97,5 +99,8 @@ int main(int argc, char **argv)
         }
     }
     if (total_steps) printf("us_per_step %.3f\n", total_ns / 1e3 / total_steps);
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    printf("maxrss_kb %ld\n", ru.ru_maxrss);
     return 0;
 }

@@ -81,12 +81,19 @@ def test_pythonfmu_binary_alone_does_not_load_in_a_c_host(c_host, fmu_dir, tmp_p
 
 
 def test_many_instances_and_cycles_in_one_process(c_host, fmu_dir, tmp_path):
-    """Three instances at a time, 100 instantiate/free cycles: all equal, and a clean exit (pythonfmu
-    0.7 alone corrupts the heap at exit after some tens of cycles: a destructor-order bug the
-    launcher works around)."""
+    """Three instances at a time, 100 instantiate/free cycles: all equal, flat memory, and a clean exit
+    (pythonfmu 0.7 alone corrupts the heap at exit after some tens of cycles: a destructor-order bug
+    the launcher works around)."""
     root, md, vr = _unpack(fmu_dir / "HydraulicActuator.fmu", tmp_path)
-    r = _host(c_host, root, md, {vr["u"]: 0.3}, [vr["Fa"], vr["pL"]], instances=3, cycles=100, steps=20)
-    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
-    outs = {ln.split(" ", 3)[3] for ln in r.stdout.splitlines() if ln.startswith("out ")}
-    assert len([ln for ln in r.stdout.splitlines() if ln.startswith("out ")]) == 300
-    assert len(outs) == 1, outs
+    rss = {}
+    for cycles in (10, 100):
+        r = _host(c_host, root, md, {vr["u"]: 0.3}, [vr["Fa"], vr["pL"]], instances=3, cycles=cycles, steps=20)
+        assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+        lines = r.stdout.splitlines()
+        outs = {ln.split(" ", 3)[3] for ln in lines if ln.startswith("out ")}
+        assert len([ln for ln in lines if ln.startswith("out ")]) == 3 * cycles
+        assert len(outs) == 1, outs
+        rss[cycles] = int([ln for ln in lines if ln.startswith("maxrss_kb ")][0].split()[1])
+    # no leak worth the name: 270 more instances cost well under 2 MB (pythonfmu 0.7 alone re-creates
+    # and keeps the FMU's class per instance, about 20 kB each, 5.5 MB here)
+    assert rss[100] - rss[10] < 2048, rss

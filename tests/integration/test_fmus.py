@@ -249,3 +249,21 @@ def test_outputs_read_in_initialization_mode_are_the_start_values(fmu_dir):
         fa, pl = f.getReal([vr["Fa"], vr["pL"]])
     assert pl_init == 2.0e6 and fa_init == pytest.approx(area * 2.0e6)
     assert pl == 3.0e6 and fa == pytest.approx(area * 3.0e6)
+
+
+@pytest.mark.parametrize("name,signal,out", [("HydraulicActuator", "u", "Fa"), ("UniaxialPlatform", "Fa", "xt")])
+def test_fmpy_simulate_with_an_input_file(fmu_dir, tmp_path, name, signal, out):
+    """`fmpy simulate --input-file`: the input drives the FMU (a step of 1 V, or of 1 kN, at 10 ms)."""
+    from fmpy.util import read_csv
+    size = {"u": 1.0, "Fa": 1000.0}[signal]
+    inp = tmp_path / "in.csv"
+    inp.write_text(f'"time","{signal}"\n0,0\n0.01,0\n0.01,{size}\n0.05,{size}\n')
+    res = tmp_path / "out.csv"
+    r = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_dir / f"{name}.fmu"), "--input-file",
+                        str(inp), "--stop-time", "0.05", "--output-file", str(res)], capture_output=True, text=True)
+    done = res.is_file()
+    exited_by_signal_after_finishing(r, done)
+    assert r.returncode == 0, r.stderr
+    d = read_csv(res)
+    before, after = d[out][d["time"] <= 0.009], d[out][d["time"] >= 0.04]
+    assert np.all(before == before[0]) and np.all(np.abs(after - before[0]) > 0), (before[:3], after[:3])

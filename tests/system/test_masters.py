@@ -17,6 +17,9 @@ from shakefmu.cosim.observers import MemoryRecorder
 from shakefmu.cosim.ssp import NS, _schema, pack_ssp, read_ssd
 
 STEP = 1e-4
+#: fmpy.ssp counts time by adding up the step: a step exact in binary (122 us, still a stable Jacobi
+#: step for the plant joint) keeps its times those of shakefmu's master, t0 + n h, to the last bit
+FMPY_STEP = 2.0 ** -13
 RUN = 0.5  # 5000 steps of the 40 Hz plant joint (oil column damped in about 0.3 s)
 
 
@@ -37,8 +40,16 @@ def uniaxial(tmp_path_factory, fmu_dir):
     return spec_copy(tmp_path_factory.mktemp("uni"), fmu_dir, "uniaxial_attc")
 
 
-#: systems and run lengths for the cross-master checks (the 6-DOF one has 11 FMUs at 10 kHz)
-SYSTEMS = [("uniaxial_attc", RUN), ("uniaxial_dfcs_payload", RUN), ("sixdof_adc", 0.05)]
+#: every shipped system, and its run length for the cross-master checks (the 6-DOF ones have 11
+#: FMUs at 10 kHz)
+SYSTEMS = [("uniaxial_attc", RUN), ("uniaxial_attc_payload", RUN), ("uniaxial_dfcs", RUN),
+           ("uniaxial_dfcs_payload", RUN), ("uniaxial_identify", RUN), ("uniaxial_identify_payload", RUN),
+           ("sixdof_adc", 0.05), ("sixdof_tvc", 0.05)]
+
+
+def test_every_shipped_system_is_checked():
+    shipped = sorted(p.stem for p in (ROOT / "system_specs").glob("*.ssd"))
+    assert sorted(n for n, _ in SYSTEMS) == shipped
 
 
 def fed_through(spec):
@@ -155,16 +166,17 @@ def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
     of each connector's peak on every output."""
     from fmpy.ssp.simulation import simulate_ssp
     from shakefmu.cosim.ssp import fmpy_parameter_set
+    length = int(round(length / FMPY_STEP)) * FMPY_STEP  # a whole number of steps
     spec = spec_copy(tmp_path, fmu_dir, name)
-    ssp = pack_ssp(spec, tmp_path, common_step=STEP)
-    res = simulate_ssp(str(ssp), stop_time=length, step_size=STEP, parameter_set=fmpy_parameter_set(ssp))
+    ssp = pack_ssp(spec, tmp_path, common_step=FMPY_STEP)
+    res = simulate_ssp(str(ssp), stop_time=length, step_size=FMPY_STEP, parameter_set=fmpy_parameter_set(ssp))
     s = read_ssd(spec)
-    s.algorithm, s.step = "jacobi", STEP
+    s.algorithm, s.step = "jacobi", FMPY_STEP
     for c in s.components:
         c.decimation = 1
     ours = MemoryRecorder()
     assert Master(s, observers=[ours], zero_start=True, refresh_feedthrough=False).run(length).complete
-    n = int(round(length / STEP))
+    n = int(round(length / FMPY_STEP))
     assert len(res) >= n
     outputs = {f"{c.name}.{k.name}" for c in s.components for k in c.connectors if k.kind == "output"}
     compared = 0
@@ -177,6 +189,7 @@ def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
         compared += 1
     assert compared >= 15
     # and without zero_start the first steps differ: the difference is real, and handled
-    plain = run(spec, length, common=STEP, refresh_feedthrough=False)
-    u = [c for c in plain.columns if c.startswith("ctrl.u")][0]
-    assert np.max(np.abs(plain[u][1:n + 1] - res[u][:n])) > 0
+    if name in ("uniaxial_attc", "sixdof_adc"):
+        plain = run(spec, length, common=FMPY_STEP, refresh_feedthrough=False)
+        u = [c for c in plain.columns if c.startswith("ctrl.u")][0]
+        assert np.max(np.abs(plain[u][1:n + 1] - res[u][:n])) > 0

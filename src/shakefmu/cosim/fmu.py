@@ -1,6 +1,9 @@
 """One FMU instance loaded through fmpy, with its log captured and cleanup guaranteed."""
+import atexit
 import ctypes
 import logging
+import os
+from pathlib import Path
 import shutil
 
 import fmpy.fmi2 as fmi2
@@ -15,6 +18,29 @@ _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pend
 
 #: set once this process has loaded an FMU's binary (see shakefmu.cli.main on process exit)
 LOADED = False
+
+#: (FMU file, mtime, size) -> its folder, extracted once per process: every instance of an FMU then
+#: loads the same binary, as FMI intends. A fresh folder per instance would load a fresh copy of
+#: pythonfmu's library each time, which is never unloaded (0.5 MB and a thread per instance).
+_EXTRACTED = {}
+
+
+def extracted(path):
+    """The folder ``path`` (an .fmu) is extracted to in this process (removed at exit)."""
+    p = Path(path).resolve()
+    st = p.stat()
+    key = (str(p), st.st_mtime_ns, st.st_size)
+    d = _EXTRACTED.get(key)
+    if d is None or not os.path.isdir(d):
+        if not _EXTRACTED:
+            atexit.register(_remove_extracted)
+        d = _EXTRACTED[key] = extract(str(p))
+    return d
+
+
+def _remove_extracted():
+    for d in _EXTRACTED.values():
+        shutil.rmtree(d, ignore_errors=True)
 
 
 class FMUInstance:
@@ -48,7 +74,7 @@ class FMUInstance:
     def __enter__(self):
         global LOADED
         LOADED = True
-        self._unzip = extract(str(self.path))
+        self._unzip = extracted(self.path)
         self.fmu = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
                                   instanceName=self.name)
@@ -84,12 +110,9 @@ class FMUInstance:
             except Exception as e:
                 log.warning("[%s] freeInstance failed: %s", self.name, e)
             self._instantiated = False
-        # the shared library stays loaded: unloading pythonfmu's wrapper while this interpreter runs
-        # is not safe (it holds interpreter state); a process loads each extracted FMU once
+        # the extracted folder stays for the other instances of this FMU (see extracted())
         self.fmu = None
-        if self._unzip:
-            shutil.rmtree(self._unzip, ignore_errors=True)
-            self._unzip = None
+        self._unzip = None
 
     def mark_fatal(self):
         """The instance returned fmi2Fatal: it may still be freed, but never terminated."""

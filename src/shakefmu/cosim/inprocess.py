@@ -10,12 +10,11 @@ Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused 
 """
 import logging
 
-from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
 from ..fmi.build import ADAPTERS, adapter_class
-from .fmu import FMUInstance
+from .fmu import FMUInstance, extracted
 
 log = logging.getLogger("shakefmu.fmu")
 
@@ -118,7 +117,7 @@ class InProcessInstance(FMUInstance):
                            "cannot run in-process")
 
     def __enter__(self):
-        self._unzip = extract(str(self.path))
+        self._unzip = extracted(self.path)
         try:
             cls = adapter_class(self.md.modelName)
             slave = cls(instance_name=self.name, resources=f"{self._unzip}/resources", visible=False)

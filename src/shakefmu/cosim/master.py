@@ -28,6 +28,34 @@ from .fmu import FMUInstance
 log = logging.getLogger(__name__)
 
 
+# The loop's three moves on one component row (see Master._fast for the row's fields).
+def _take_inputs(r, vals):
+    if r[5]:
+        if r[8] >= 0:
+            r[7][0] = vals[r[8]]
+        else:
+            r[7][:] = r[9](vals)
+
+
+def _advance(r, t, h):
+    d, c, set_real, _, do_step, n_in, in_vr, in_buf = r[:8]
+    if n_in:
+        st = set_real(c, in_vr, n_in, in_buf)
+        if st > 1:
+            raise _CallFailed("fmi2SetReal", st, r[15])
+    st = do_step(c, t, d * h, 1)
+    if st > 1:
+        raise _CallFailed("fmi2DoStep", st, r[15])
+
+
+def _read_outputs(r, vals):
+    if r[10]:
+        st = r[3](r[1], r[11], r[10], r[12])
+        if st > 1:
+            raise _CallFailed("fmi2GetReal", st, r[15])
+        vals[r[13]:r[14]] = r[12]
+
+
 class _CallFailed(Exception):
     """An fmi2 call of the loop returned discard, error or fatal."""
 
@@ -436,7 +464,6 @@ class Master:
             except ImportError:
                 bar = None
         chunk = max(1, n_ticks // 200)
-        name = "?"
         t = t0
         try:
             for n in range(n_ticks):
@@ -447,50 +474,19 @@ class Master:
                 for m in manip:
                     m(n, t, self)
                 if gs:
-                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
-                         n_out, out_vr, out_buf, o0, o1, name) in rows:
-                        if n % d:
-                            continue
-                        if n_in:
-                            if src1 >= 0:
-                                in_buf[0] = vals[src1]
-                            else:
-                                in_buf[:] = getter(vals)
-                            st = set_real(c, in_vr, n_in, in_buf)
-                            if st > 1:
-                                raise _CallFailed("fmi2SetReal", st, name)
-                        st = do_step(c, t, d * h, 1)
-                        if st > 1:
-                            raise _CallFailed("fmi2DoStep", st, name)
-                        if n_out:
-                            st = get_real(c, out_vr, n_out, out_buf)
-                            if st > 1:
-                                raise _CallFailed("fmi2GetReal", st, name)
-                            vals[o0:o1] = out_buf
-                else:
+                    for r in rows:
+                        if n % r[0] == 0:
+                            _take_inputs(r, vals)
+                            _advance(r, t, h)
+                            _read_outputs(r, vals)
+                else:  # every input from the values at the start of the tick
                     due = [r for r in rows if n % r[0] == 0]
-                    for r in due:  # every input from the values at the start of the tick
-                        if r[5]:
-                            if r[8] >= 0:
-                                r[7][0] = vals[r[8]]
-                            else:
-                                r[7][:] = r[9](vals)
-                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
-                         n_out, out_vr, out_buf, o0, o1, name) in due:
-                        if n_in:
-                            st = set_real(c, in_vr, n_in, in_buf)
-                            if st > 1:
-                                raise _CallFailed("fmi2SetReal", st, name)
-                        st = do_step(c, t, d * h, 1)
-                        if st > 1:
-                            raise _CallFailed("fmi2DoStep", st, name)
-                    for (d, c, set_real, get_real, do_step, n_in, in_vr, in_buf, src1, getter,
-                         n_out, out_vr, out_buf, o0, o1, name) in due:
-                        if n_out:
-                            st = get_real(c, out_vr, n_out, out_buf)
-                            if st > 1:
-                                raise _CallFailed("fmi2GetReal", st, name)
-                            vals[o0:o1] = out_buf
+                    for r in due:
+                        _take_inputs(r, vals)
+                    for r in due:
+                        _advance(r, t, h)
+                    for r in due:
+                        _read_outputs(r, vals)
                 for (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots,
                      name) in ft:
                     for j, sl in enumerate(src):

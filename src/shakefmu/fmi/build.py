@@ -247,6 +247,24 @@ if _b is not None and not all(_os.path.isdir(_p) for _p in getattr(_b, "__path__
 """
 
 
+# The FMU's module. pythonfmu 0.7 runs its source once per instance with the module's dict as globals
+# and then releases that dict, which it only borrowed (Py_DECREF on PyModule_GetDict): one reference
+# too few per instance. A module that defines its own class offsets that by accident, through the
+# functions of the class it rebuilds every time; this one keeps one reference per run on purpose,
+# or its dict is freed by the second instance.
+_STUB = """from {bundle}.fmus.{module} import {cls}  # noqa: F401 (the class pythonfmu instantiates)
+from {bundle}.fmi import runtime as _runtime
+_runtime.MODULE_DICT_REFS.append(globals())
+"""
+
+
+def _bundled_adapter(module, bundle):
+    """An adapter's source with its ``shakefmu.`` imports renamed to the bundle."""
+    src = (PKG / "fmus" / f"{module}.py").read_text()
+    src = re.sub(r"^(\s*)from shakefmu\.", rf"\1from {bundle}.", src, flags=re.M)
+    return re.sub(r"^(\s*)import shakefmu\.", rf"\1import {bundle}.", src, flags=re.M)
+
+
 def build_fmu(model_name, dest_dir):
     """Build one FMU into ``dest_dir``; return its path.
 
@@ -265,12 +283,16 @@ def build_fmu(model_name, dest_dir):
     dest_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="shakefmu_build_") as td:
         td = Path(td)
-        src = (PKG / "fmus" / f"{module}.py").read_text()
-        src = re.sub(r"^(\s*)from shakefmu\.", rf"\1from {bundle}.", src, flags=re.M)
-        src = re.sub(r"^(\s*)import shakefmu\.", rf"\1import {bundle}.", src, flags=re.M)
-        script = td / f"{module}_{tag}.py"
-        script.write_text(_STALE_GUARD.format(bundle=bundle) + src)
         _write_bundle(td / bundle)
+        # The adapter lives in the bundle and the FMU's own module only imports it: pythonfmu 0.7
+        # runs that module's source again for every instance it creates, so a class defined there
+        # would be rebuilt (and retained, 23 kB) per instance. Every FMU's bundle carries every
+        # adapter: FMUs of one build share the bundle first imported in a process.
+        for other in sorted(set(ADAPTERS.values())):
+            (td / bundle / "fmus" / f"{other}.py").write_text(_bundled_adapter(other, bundle))
+        script = td / f"{module}_{tag}.py"
+        script.write_text(_STALE_GUARD.format(bundle=bundle) + _STUB.format(bundle=bundle, module=module,
+                                                                           cls=model_name))
         project = [td / bundle]
         if model_name in ("GroundMotion", "SixDofMotion"):
             rec = td / "records"

@@ -17,6 +17,7 @@ import functools
 import math
 import operator
 import os
+import sys
 
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
@@ -30,6 +31,9 @@ _VARI = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
          "continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
          "constant": Fmi2Variability.constant}
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+
+#: one reference to an FMU module's dict per instance created (see shakefmu.fmi.build._STUB)
+MODULE_DICT_REFS = []
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,11 @@ class ShakeSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # pythonfmu 0.7 puts the resources folder at the head of sys.path on every instantiation;
+        # keep one entry, or sys.path (and every later import's search) grows with each instance
+        res = kwargs.get("resources")
+        if res and sys.path.count(res) > 1:
+            sys.path[:] = [res] + [p for p in sys.path if p != res]
         self._ready = False
         self._failed = ""
         self._warned = set()
