@@ -195,7 +195,7 @@ def _agreement(ref, other):
     return worst, where
 
 
-def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=None, timeout=3600):
+def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=None, timeout=3600, repeat=1):
     """Run every benchmark case and return the report (see the module docstring).
 
     Parameters
@@ -205,6 +205,8 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
     sixdof_duration : simulated time of the 6-DOF runs [s]
     progress : callable taking one line of text, or None
     timeout : wall-time limit per case [s]
+    repeat : runs of each case, in turn (a, b, c, d, a, b, ...); each case keeps its fastest run, the
+        usual way to see through a shared machine's noise [1]
 
     Returns
     -------
@@ -216,6 +218,8 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
                         ("sixdof_duration", sixdof_duration)):
         if not (value > 0):
             raise ConfigurationError(f"bench: {name} must be > 0 s, got {value}")
+    if int(repeat) < 1:
+        raise ConfigurationError(f"bench: repeat must be >= 1, got {repeat}")
     say = progress or (lambda s: log.info("%s", s))
     import importlib.util
     if importlib.util.find_spec("libcosimpy") is None:  # case c runs in a worker: say so before anything runs
@@ -232,17 +236,23 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
                 ("common_a", uni, common_duration), ("common_b", ssp, common_duration),
                 ("common_c", ssp, common_duration), ("common_d", uni, common_duration),
                 ("sixdof_a", six, sixdof_duration), ("sixdof_d", six, sixdof_duration)]
-        for case, arg, dur in plan:
-            say(f"{case}: {dur:g} s of {Path(arg).stem} ...")
-            r = _spawn(case, arg, dur, timeout)
-            r["sim_s"] = dur
-            r["rtf"] = dur / r["wall_s"]
-            if "load_s" in r:
-                loop = r["wall_s"] - r["load_s"]
-                r["us_per_step"] = 1e6 * loop / r["steps"]
-                r["us_per_call"] = r["us_per_step"] / r["calls_per_step"]
-            say(f"  {r['wall_s']:.2f} s wall, real-time factor {r['rtf']:.3g}")
-            cases[case] = r
+        for k in range(int(repeat)):
+            for case, arg, dur in plan:
+                say(f"{case}: {dur:g} s of {Path(arg).stem}" + (f" (run {k + 1} of {repeat})" if repeat > 1 else "")
+                    + " ...")
+                r = _spawn(case, arg, dur, timeout)
+                r["sim_s"] = dur
+                r["rtf"] = dur / r["wall_s"]
+                r["runs"] = k + 1
+                if "load_s" in r:
+                    loop = r["wall_s"] - r["load_s"]
+                    r["us_per_step"] = 1e6 * loop / r["steps"]
+                    r["us_per_call"] = r["us_per_step"] / r["calls_per_step"]
+                say(f"  {r['wall_s']:.2f} s wall, real-time factor {r['rtf']:.3g}")
+                if case not in cases or r["wall_s"] < cases[case]["wall_s"]:
+                    cases[case] = r
+                else:
+                    cases[case]["runs"] = k + 1
         fmus = sorted({c.path for s in (uni, six) for c in read_ssd(s).components})
         inst = {}
         for f in fmus:

@@ -245,7 +245,7 @@ def cmd_compare(args):
 def cmd_bench(args):
     from .bench import run_bench, table
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    rep = run_bench(args.duration, args.common_duration, args.sixdof_duration, progress=say)
+    rep = run_bench(args.duration, args.common_duration, args.sixdof_duration, progress=say, repeat=args.repeat)
     print(table(rep))
     if args.json:
         Path(args.json).write_text(json.dumps(rep, indent=2) + "\n")
@@ -442,6 +442,8 @@ def make_parser():
     bn.add_argument("--common-duration", type=float, default=5.0,
                     help="common 0.1 ms Jacobi step runs under the three masters [s] [5]")
     bn.add_argument("--sixdof-duration", type=float, default=4.0, help="6-DOF runs [s] [4]")
+    bn.add_argument("--repeat", type=int, default=1,
+                    help="runs of every case, in turn; each keeps its fastest (noise on a shared machine) [1]")
     bn.add_argument("-q", "--quiet", action="store_true")
     bn.set_defaults(func=cmd_bench)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")

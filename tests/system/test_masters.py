@@ -138,7 +138,7 @@ def test_bench_report_has_every_figure(tmp_path):
     pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
     out = tmp_path / "bench.json"
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "bench", "--duration", "0.05", "--common-duration",
-                        "0.02", "--sixdof-duration", "0.005", "--json", str(out), "-q"],
+                        "0.02", "--sixdof-duration", "0.005", "--repeat", "2", "--json", str(out), "-q"],
                        capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     rep = json.loads(out.read_text())
@@ -155,6 +155,7 @@ def test_bench_report_has_every_figure(tmp_path):
     assert u["final_rel_diff_d"] == 0.0
     assert u["final_rel_diff_c"] < 1e-6
     assert "real-time factor" in r.stdout
+    assert all(c["runs"] == 2 for c in rep["cases"].values())  # each case ran twice, kept its faster run
 
 
 @pytest.mark.parametrize("name,length", SYSTEMS, ids=[n for n, _ in SYSTEMS])
