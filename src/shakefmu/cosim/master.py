@@ -56,6 +56,21 @@ def _read_outputs(r, vals):
         vals[r[13]:r[14]] = r[12]
 
 
+def _refresh(ft_rows, vals):
+    """Set the fed-through components' inputs from ``vals`` and read those outputs back into it."""
+    for (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name) in ft_rows:
+        for j, sl in enumerate(src):
+            in_buf[j] = vals[sl]
+        st = set_real(c, in_vr, n_in, in_buf)
+        if st > 1:
+            raise _CallFailed("fmi2SetReal", st, name)
+        st = get_real(c, ft_vr, n_ft, ft_buf)
+        if st > 1:
+            raise _CallFailed("fmi2GetReal", st, name)
+        for j, sl in enumerate(ft_slots):
+            vals[sl] = ft_buf[j]
+
+
 class _CallFailed(Exception):
     """An fmi2 call of the loop returned discard, error or fatal."""
 
@@ -429,21 +444,19 @@ class Master:
         if status > 1:  # warning is fine; discard, error and fatal stop the run
             raise _CallFailed(fname, status, name)
 
+    def _ft_rows(self, plan):
+        """Per component with direct feedthrough, the tuple :func:`_refresh` unpacks."""
+        rows = []
+        for p in plan:
+            set_real, get_real, _ = p["fmu"].raw_calls()
+            rows.append((set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"], p["src"],
+                         p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"]))
+        return rows
+
     def _refresh_feedthrough(self):
         """Give the FMUs with direct feedthrough their current inputs and re-read those outputs, so
         every value in the list belongs to the same instant (at the start and at each tick end)."""
-        vals = self.values
-        for p in self.ft_plan:
-            set_real, get_real, _ = p["fmu"].raw_calls()
-            c = p["fmu"].fmu.component
-            buf = p["in_buf"]
-            for j, sl in enumerate(p["src"]):
-                buf[j] = vals[sl]
-            self._ok(set_real(c, p["in_vr"], p["n_in"], buf), "fmi2SetReal", p["name"])
-            fb = p["ft_buf"]
-            self._ok(get_real(c, p["ft_vr"], p["n_ft"], fb), "fmi2GetReal", p["name"])
-            for j, sl in enumerate(p["ft_slots"]):
-                vals[sl] = fb[j]
+        _refresh(self._ft_rows(self.ft_plan), self.values)
 
     def _loop(self, n_ticks, t0, h, info):
         vals = self.values
@@ -453,9 +466,7 @@ class Master:
         manip = self.manipulators
         every = self.record_every
         isfinite = math.isfinite
-        ft = [(p["fmu"].raw_calls()[0], p["fmu"].raw_calls()[1], p["fmu"].fmu.component, p["in_vr"], p["n_in"],
-               p["in_buf"], p["src"], p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"])
-              for p in self.loop_ft_plan]
+        ft = self._ft_rows(self.loop_ft_plan)
         bar = None
         if self.progress:
             try:
@@ -487,18 +498,8 @@ class Master:
                         _advance(r, t, h)
                     for r in due:
                         _read_outputs(r, vals)
-                for (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots,
-                     name) in ft:
-                    for j, sl in enumerate(src):
-                        in_buf[j] = vals[sl]
-                    st = set_real(c, in_vr, n_in, in_buf)
-                    if st > 1:
-                        raise _CallFailed("fmi2SetReal", st, name)
-                    st = get_real(c, ft_vr, n_ft, ft_buf)
-                    if st > 1:
-                        raise _CallFailed("fmi2GetReal", st, name)
-                    for j, sl in enumerate(ft_slots):
-                        vals[sl] = ft_buf[j]
+                if ft:
+                    _refresh(ft, vals)
                 if not isfinite(sum(vals)):
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
