@@ -252,6 +252,18 @@ def cmd_bench(args):
     return 0
 
 
+def cmd_sweep(args):
+    from .sweep import load_campaign, sweep
+    root = _repo_dir() or Path.cwd()
+    camp = load_campaign(args.campaign, specs_dir=root / "system_specs")
+    out = Path(args.out) if args.out else Path("results") / "sweep" / camp.name
+    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    s = sweep(camp, out, scheduler=args.scheduler, workers=args.workers, progress=say)
+    print(f"{s['campaign']}: {s['tasks']} tasks, {s['skipped']} already done, {s['ran']} run, {s['failed']} failed "
+          f"in {s['wall_s']:.1f} s -> {s['results']}")
+    return 3 if s["failed"] else 0
+
+
 def cmd_frf(args):
     from . import frf
     from .cosim.ssp import read_ssd
@@ -446,6 +458,14 @@ def make_parser():
                     help="runs of every case, in turn; each keeps its fastest (noise on a shared machine) [1]")
     bn.add_argument("-q", "--quiet", action="store_true")
     bn.set_defaults(func=cmd_bench)
+    sw = sub.add_parser("sweep", help="a campaign (records x systems x parameter variations) on dask.distributed: "
+                                      "one results table, failures reported, finished tasks skipped on a re-run")
+    sw.add_argument("campaign", help="campaign .yaml (see campaigns/)")
+    sw.add_argument("--scheduler", help="address of a running dask scheduler (default: a LocalCluster here)")
+    sw.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes [2]")
+    sw.add_argument("--out", help="results folder [results/sweep/<campaign name>]")
+    sw.add_argument("-q", "--quiet", action="store_true")
+    sw.set_defaults(func=cmd_sweep)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)

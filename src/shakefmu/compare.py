@@ -31,27 +31,42 @@ def spec_for(specs_dir, controller, payload=False):
     return p
 
 
-def _run_one(job):
-    """One co-simulation (in a worker process): returns the metrics and where the series went."""
+def run_metrics(spec, record, params=(), stop_time=None):
+    """One co-simulation of a uniaxial system on ``record`` and its Table-1 tracking metrics.
+
+    Parameters
+    ----------
+    spec : .ssd path; record : AT2 path; params : "comp.name=value" overrides; stop_time : [s]
+
+    Returns
+    -------
+    (dict of metrics [g, g2/Hz, %, m, V, s], the run's MemoryRecorder)
+    """
     from .cosim.execution import run_system
-    spec, record, controller, seed, stop_time, series_path = job
-    params = [f"platform.seed={int(seed)}"]
-    try:
-        res = run_system(spec, record=record, stop_time=stop_time, params=params, progress=False, csv=False,
-                         columns=list(COLUMNS), record_every=2, build=False)
-    except ShakefmuError as e:
-        return {"record": Path(record).stem, "controller": controller, "seed": seed, "error": str(e)}
+    res = run_system(spec, record=record, stop_time=stop_time, params=list(params), progress=False, csv=False,
+                     columns=list(COLUMNS), record_every=2, build=False)
     rec = res.recorder
     t = rec.time
     fs = 1.0 / float(np.median(np.diff(t)))
     m = tracking_metrics(rec["ground.a_ref"], rec["platform.at_m"], fs)
-    out = {"record": Path(record).stem, "controller": controller, "seed": seed,
-           **{k: m[k] for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g")},
+    out = {**{k: m[k] for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g")},
            "nrms_raw_pct": m["nrms_raw_pct"], "pga_ref_g": m["pga_ref_g"],
            "peak_xa_m": float(np.max(np.abs(rec["platform.xa"]))), "peak_u_V": float(np.max(np.abs(rec["ctrl.u"]))),
            "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s)}
+    return out, rec
+
+
+def _run_one(job):
+    """One co-simulation (in a worker process): returns the metrics and where the series went."""
+    spec, record, controller, seed, stop_time, series_path = job
+    head = {"record": Path(record).stem, "controller": controller, "seed": seed}
+    try:
+        m, rec = run_metrics(spec, record, [f"platform.seed={int(seed)}"], stop_time)
+    except ShakefmuError as e:
+        return {**head, "error": str(e)}
+    out = {**head, **m}
     if series_path:
-        np.savez_compressed(series_path, t=t, a_ref=rec["ground.a_ref"], at_m=rec["platform.at_m"])
+        np.savez_compressed(series_path, t=rec.time, a_ref=rec["ground.a_ref"], at_m=rec["platform.at_m"])
         out["series"] = str(series_path)
     return out
 
