@@ -164,6 +164,8 @@ def _worker(case, arg, duration, out):
         raise ConfigurationError(f"unknown benchmark case {case!r}")
     r["peak_rss_mb"] = _rss_mb()
     Path(out).write_text(json.dumps(r))
+    from .cosim.fmu import remove_extracted
+    remove_extracted()  # os._exit below runs no exit handler
     sys.stdout.flush()
     # pythonfmu 0.7 may corrupt the heap at interpreter teardown: the result is written, leave now
     os._exit(0)

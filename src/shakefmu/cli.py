@@ -498,6 +498,7 @@ def main(argv=None):
         # pythonfmu 0.7's wrapper library tears down after the interpreter and corrupts the heap
         # ("corrupted double-linked list") in some exits. Everything is written and every FMU freed
         # by now, so leave without the C-level exit handlers.
+        fmu.remove_extracted()
         logging.shutdown()
         sys.stdout.flush()
         sys.stderr.flush()

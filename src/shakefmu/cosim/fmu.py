@@ -33,14 +33,17 @@ def extracted(path):
     d = _EXTRACTED.get(key)
     if d is None or not os.path.isdir(d):
         if not _EXTRACTED:
-            atexit.register(_remove_extracted)
+            atexit.register(remove_extracted)
         d = _EXTRACTED[key] = extract(str(p))
     return d
 
 
-def _remove_extracted():
+def remove_extracted():
+    """Remove the folders :func:`extracted` made (at exit; call it before an ``os._exit``, which runs
+    no exit handler). The loaded libraries stay mapped: removing their files is safe on POSIX."""
     for d in _EXTRACTED.values():
         shutil.rmtree(d, ignore_errors=True)
+    _EXTRACTED.clear()
 
 
 class FMUInstance:
