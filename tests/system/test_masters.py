@@ -42,9 +42,19 @@ def uniaxial(tmp_path_factory, fmu_dir):
 
 #: every shipped system, and its run length for the cross-master checks (the 6-DOF ones have 11
 #: FMUs at 10 kHz)
-SYSTEMS = [("uniaxial_attc", RUN), ("uniaxial_attc_payload", RUN), ("uniaxial_dfcs", RUN),
-           ("uniaxial_dfcs_payload", RUN), ("uniaxial_identify", RUN), ("uniaxial_identify_payload", RUN),
-           ("sixdof_adc", 0.05), ("sixdof_tvc", 0.05)]
+SYSTEMS = [("uniaxial_attc", 5.0), ("uniaxial_attc_payload", 3.0), ("uniaxial_dfcs", 3.0),
+           ("uniaxial_dfcs_payload", 3.0), ("uniaxial_identify", 3.0), ("uniaxial_identify_payload", 3.0),
+           ("sixdof_adc", 1.6), ("sixdof_tvc", 1.6)]
+
+
+def moved(rec):
+    """(Checked on the systems that play a record; the identification systems' first seconds are a
+    small valve excitation under a weak loop.) The run went somewhere: the actuators travelled ten times the displacement noise (2 um), or
+    the table accelerated at ten times the accelerometer noise (0.01 m/s2)."""
+    xa = [c for c in rec.columns if c.split(".")[1] == "xa" or c.split(".")[1].startswith("xa[")]
+    at = [c for c in rec.columns if c.split(".")[1] in ("at", "a_x", "a_y", "a_z")]
+    return (max(float(np.max(np.abs(rec[c]))) for c in xa) > 2e-5
+            or max([float(np.max(np.abs(rec[c]))) for c in at] or [0.0]) > 0.1)
 
 
 def test_every_shipped_system_is_checked():
@@ -101,6 +111,7 @@ def test_libcosim_computes_the_same_run(fmu_dir, tmp_path, name, length):
     ssp = pack_ssp(spec, tmp_path, common_step=STEP)
     zipfile.ZipFile(ssp).extractall(tmp_path / "x")
     ours = run(spec, length, common=STEP, refresh_feedthrough=False)
+    assert "identify" in name or moved(ours), "the run is too short to matter"
     n = int(round(length / STEP))
     ex = CosimExecution.from_ssp_file(str(tmp_path / "x"), step_size=int(round(STEP * 1e9)))
     obs = CosimObserver.create_time_series(buffer_size=n + 10)
@@ -177,6 +188,7 @@ def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
         c.decimation = 1
     ours = MemoryRecorder()
     assert Master(s, observers=[ours], zero_start=True, refresh_feedthrough=False).run(length).complete
+    assert "identify" in name or moved(ours), "the run is too short to matter"
     n = int(round(length / FMPY_STEP))
     assert len(res) >= n
     outputs = {f"{c.name}.{k.name}" for c in s.components for k in c.connectors if k.kind == "output"}

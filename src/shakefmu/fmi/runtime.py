@@ -283,6 +283,11 @@ class ShakeSlave(Fmi2Slave):
         if not (step_size > 0.0) or not math.isfinite(step_size):
             self.error(f"communication step size must be > 0, got {step_size} at t={current_time}")
             return False
+        # Time and step to the nearest nanosecond: masters count time differently (n h, integer
+        # nanoseconds, a running sum), and the last-bit differences would otherwise reach the
+        # models and grow in a lightly damped loop; this way every master gives them the same doubles
+        current_time = round(current_time * 1e9) / 1e9
+        step_size = round(step_size * 1e9) / 1e9 or step_size
         try:
             self.step(current_time, step_size)
             finite = self.is_finite()
