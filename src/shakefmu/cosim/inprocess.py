@@ -8,15 +8,11 @@ master loop, models, controllers, parameters and results, minus the cost of FMI.
 
 Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
 """
-import logging
-
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
 from ..fmi.build import ADAPTERS, adapter_class
 from .fmu import FMUInstance, extracted
-
-log = logging.getLogger("shakefmu.fmu")
 
 
 class _SlaveCalls:
@@ -42,13 +38,7 @@ class _SlaveCalls:
         if ok is False:
             raise FMICallException(function=fname, status=3)
 
-    # -- the master's per-step calls (vr and buf are the lists from real_io) ----------------------
-    def fmi2SetReal(self, c, vr, n, buf):
-        self.slave.set_real(vr, buf)
-
-    def fmi2GetReal(self, c, vr, n, buf):
-        buf[:] = self.slave.get_real(vr)
-
+    # -- the step (the master's set/get go through InProcessInstance.raw_calls) -------------------
     def fmi2DoStep(self, c, t, h, flag):
         ok = self.slave.do_step(t, h)
         if ok is False or self.slave.log_queue:
