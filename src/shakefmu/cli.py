@@ -274,13 +274,16 @@ def cmd_frf(args):
         raise ConfigurationError(f"--dofs: each must be one of {', '.join(frf.LABELS)}, got {args.dofs}")
     meas, lin = [], []
     for spec in args.spec:
-        print(f"{Path(spec).stem}: random excitation of {', '.join(args.dofs)} in turn, {args.duration:g} s each, "
+        how = ("all at once (multiple-input H1), " if args.simultaneous else "in turn, ") + f"{args.duration:g} s" + \
+            ("" if args.simultaneous else " each")
+        print(f"{Path(spec).stem}: random excitation of {', '.join(args.dofs)} {how}, "
               f"{args.band[0]:g}-{args.band[1]:g} Hz, {args.amplitude:g} m/s2 / {args.rot_amplitude:g} rad/s2 RMS")
         m = frf.measure(spec, duration=args.duration, band=tuple(args.band), amplitude=args.amplitude,
                         rot_amplitude=args.rot_amplitude, dofs=dofs, seed=args.seed, segment=args.segment,
-                        jobs=args.jobs, progress=not args.quiet)
+                        jobs=args.jobs, progress=not args.quiet, simultaneous=args.simultaneous,
+                        params=args.param or ())
         meas.append(m)
-        lin.append(frf.linear_frf(read_ssd(spec), m.f[m.f > 0]))
+        lin.append(frf.linear_frf(read_ssd(spec), m.f[m.f > 0], args.param or ()))
         print(frf.report(m))
     summ = frf.summary(meas) if len(meas) > 1 else None
     if summ:
@@ -433,6 +436,11 @@ def make_parser():
     fr.add_argument("--segment", type=float, default=2.0, help="Welch segment [s] [2]")
     fr.add_argument("--seed", type=int, default=11, help="excitation seed [11]")
     fr.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
+    fr.add_argument("--simultaneous", action="store_true",
+                    help="excite all six DOFs at once with independent signals (one run, multiple-input H1)")
+    fr.add_argument("--param", action="append", metavar="COMP.NAME=VALUE",
+                    help="override a parameter in every run, e.g. platform.m_load=217.5 (the linear model "
+                         "takes the same plant; the ctrl design is kept)")
     fr.add_argument("--no-plot", dest="plot", action="store_false", help="skip the PNG plots")
     fr.add_argument("-q", "--quiet", action="store_true")
     fr.set_defaults(func=cmd_frf)

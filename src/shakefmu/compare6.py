@@ -22,32 +22,49 @@ log = logging.getLogger(__name__)
 CONTROLLERS = ("ADC", "TVC")
 
 
+def _groups(paths):
+    groups = {}
+    for p in sorted(paths):
+        groups.setdefault("_".join(Path(p).stem.split("_")[:3]), []).append(Path(p))
+    return groups
+
+
 def shipped_pairs():
     """[(x, y or None)] of the shipped records, grouped by event and station (first sorted file -> X)."""
     d = Path(__file__).parent / "data" / "records"
-    groups = {}
-    for p in sorted(d.glob("*.AT2")):
-        groups.setdefault("_".join(p.stem.split("_")[:3]), []).append(p)
+    groups = _groups(d.glob("*.AT2"))
     if not groups:
         raise ConfigurationError(f"no records shipped in {d}")
     return [(g[0], g[1] if len(g) > 1 else None) for g in groups.values()]
 
 
-def _run_one(job):
+def pair_for(record):
+    """(x, y or None): ``record`` plays X, the other horizontal component of its station (the file in
+    the same folder with the same event_year_RSN prefix) plays Y."""
+    record = Path(record)
+    mates = [p for p in _groups(record.parent.glob("*.AT2")).get("_".join(record.stem.split("_")[:3]), [])
+             if p.resolve() != record.resolve()]
+    return record, (mates[0] if mates else None)
+
+
+def run_metrics(spec, x, y=None, params=(), stop_time=None):
+    """One three-component earthquake on a 6-DOF system: RMS error per DOF [g | rad/s2], NRMS of the
+    translations [%], peak actuator travel [m], run length and wall time [s].
+
+    Parameters
+    ----------
+    spec : .ssd path; x, y : AT2 records for X and Y (Z: the system's vertical_ratio x X)
+    params : further "comp.name=value" overrides; stop_time : [s] (default: the system's)
+    """
     from .cosim.execution import run_system
-    spec, controller, x, y, stop_time = job
-    name = Path(x).stem + (f"+{Path(y).stem.split('_')[-1]}" if y else "")
     cols = [f"ref.a_ref_{d}" for d in DOFS] + [f"platform.a_{d}" for d in DOFS] + [f"platform.xa[{i + 1}]"
                                                                                    for i in range(8)]
-    params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0"]
-    try:
-        res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
-                         record_every=2, build=False)
-    except ShakefmuError as e:
-        return {"record": name, "controller": controller, "error": str(e)}
+    params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0", *params]
+    res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
+                     record_every=2, build=False)
     r = res.recorder
     fs = 1.0 / float(np.median(np.diff(r.time)))
-    out = {"record": name, "controller": controller, "duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}
+    out = {"duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}
     for k, d in enumerate(DOFS):
         ref, meas = r[f"ref.a_ref_{d}"], r[f"platform.a_{d}"]
         # tracking_metrics scores in g; a rotation is scored in rad/s2
@@ -58,6 +75,15 @@ def _run_one(job):
         out[f"nrms_{d}_pct"] = m["nrms_pct"] if k < 3 and m["pga_ref_g"] > 0 else None
     out["peak_xa_m"] = float(max(np.max(np.abs(r[f"platform.xa[{i + 1}]"])) for i in range(8)))
     return out
+
+
+def _run_one(job):
+    spec, controller, x, y, stop_time = job
+    name = Path(x).stem + (f"+{Path(y).stem.split('_')[-1]}" if y else "")
+    try:
+        return {"record": name, "controller": controller, **run_metrics(spec, x, y, (), stop_time)}
+    except ShakefmuError as e:
+        return {"record": name, "controller": controller, "error": str(e)}
 
 
 def compare(pairs, specs, stop_time=None, jobs=1, progress=True):
@@ -135,4 +161,4 @@ def write_json(path, runs):
     return path
 
 
-__all__ = ["shipped_pairs", "compare", "summary", "table", "plot", "write_json"]
+__all__ = ["shipped_pairs", "pair_for", "run_metrics", "compare", "summary", "table", "plot", "write_json"]

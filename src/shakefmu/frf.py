@@ -113,31 +113,56 @@ class FrfMatrix:
                               for i in range(6)]}
 
 
+def mimo_h1(x, y, **welch):
+    """Multiple-input H1 estimate from uncorrelated (or at least not fully correlated) inputs.
+
+    ``H(f) = S_yx(f) S_xx(f)^-1`` with the Welch cross-spectral matrices, and the multiple coherence
+    of each output, ``S_yx S_xx^-1 S_xy / S_yy`` (Bendat & Piersol, ch. 7).
+
+    Parameters
+    ----------
+    x : (n_in, n) inputs; y : (n_out, n) outputs
+    welch : keyword arguments of :func:`scipy.signal.csd` (fs, nperseg, noverlap, window, detrend)
+
+    Returns
+    -------
+    f [Hz], H (len(f), n_out, n_in) complex, coherence (len(f), n_out) [1]
+    """
+    x, y = np.atleast_2d(x), np.atleast_2d(y)
+    f, Sxx = signal.csd(x[:, None, :], x[None, :, :], **welch)   # Sxx[i, j] = E[conj(X_i) X_j]
+    _, Sxy = signal.csd(x[:, None, :], y[None, :, :], **welch)   # Sxy[j, i] = E[conj(X_j) Y_i]
+    _, Syy = signal.welch(y, **welch)
+    Sxx, Sxy = np.moveaxis(Sxx, -1, 0), np.moveaxis(Sxy, -1, 0)  # (nf, n_in, n_in), (nf, n_in, n_out)
+    # y = H x  =>  Sxy = Sxx H^T per bin (Sxx Hermitian): solve instead of inverting
+    # bins where the inputs carry nothing independent (DC after detrending, far beyond the band) have
+    # a singular input spectrum: no estimate there (NaN)
+    ok = np.linalg.matrix_rank(Sxx) == Sxx.shape[1]
+    Ht = np.full(Sxy.shape, np.nan, complex)
+    Ht[ok] = np.linalg.solve(Sxx[ok], Sxy[ok])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = np.swapaxes(Ht, 1, 2)
+        num = np.einsum("fji,fji->fi", np.conj(Sxy), Ht).real
+        coh = num / Syy.T
+    return f, H, coh
+
+
 def _excite(job):
-    """One co-simulation with random excitation of one DOF (in a worker process, or here)."""
+    """One co-simulation with random excitation (in a worker process, or here): the H1 estimate from the
+    excited DOFs' reference accelerations to the six control-point accelerations [paper units]."""
     from .cosim.execution import run_system
-    spec, j, params, stop, segment, trim = job
-    cols = [f"ref.a_ref_{DOFS[j]}"] + [f"platform.a_{d}" for d in DOFS]
+    spec, inputs, params, stop, segment, trim = job
+    cols = [f"ref.a_ref_{DOFS[j]}" for j in inputs] + [f"platform.a_{d}" for d in DOFS]
     res = run_system(spec, stop_time=stop, params=params, progress=False, csv=False, columns=cols,
                      record_every=2, build=False)
     r = res.recorder
     t = r.time
     keep = (t >= trim[0]) & (t <= trim[1])
     fs = round(1.0 / float(np.median(np.diff(t))), 6)  # exact bins: the time grid carries rounding
-    a_in = r[cols[0]][keep] * _unit_scale(j)
+    x = np.array([r[f"ref.a_ref_{DOFS[j]}"][keep] * _unit_scale(j) for j in inputs])
+    y = np.array([r[f"platform.a_{d}"][keep] * _unit_scale(i) for i, d in enumerate(DOFS)])
     nper = int(round(segment * fs))
-    kw = dict(fs=fs, nperseg=nper, noverlap=nper // 2, window="hann", detrend="constant")
-    f, Pxx = signal.welch(a_in, **kw)
-    H = np.zeros((f.size, 6), complex)
-    coh = np.zeros((f.size, 6))
-    for i, d in enumerate(DOFS):
-        y = r[f"platform.a_{d}"][keep] * _unit_scale(i)
-        _, Pxy = signal.csd(a_in, y, **kw)
-        _, Pyy = signal.welch(y, **kw)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            H[:, i] = Pxy / Pxx
-            coh[:, i] = np.abs(Pxy) ** 2 / (Pxx * Pyy)
-    return j, f, H, coh, float(res.info.wall_s), float(t[-1])
+    f, H, coh = mimo_h1(x, y, fs=fs, nperseg=nper, noverlap=nper // 2, window="hann", detrend="constant")
+    return inputs, f, H, coh, float(res.info.wall_s), float(t[-1])
 
 
 def controller_name(system):
@@ -145,7 +170,7 @@ def controller_name(system):
 
 
 def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
-            segment=2.0, jobs=1, progress=True):
+            segment=2.0, jobs=1, progress=True, simultaneous=False, params=()):
     """Measure the closed-loop acceleration FRF matrix of a 6-DOF system by co-simulation.
 
     Parameters
@@ -159,6 +184,11 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     segment : Welch segment [s] (frequency resolution 1/segment)
     jobs : worker processes (each loads its own FMUs)
     progress : show a bar over the runs
+    simultaneous : excite all six DOFs at once with independent signals (seeds ``seed + j``) and
+        estimate the matrix by multiple-input H1 (:func:`mimo_h1`) from one run of ``duration``;
+        ``coh[:, i, :]`` is then the multiple coherence of output ``i``
+    params : further "comp.name=value" overrides for every run (e.g. a perturbed plant; the actuators
+        then start at its static preload, :func:`static_preload`)
 
     Returns
     -------
@@ -184,66 +214,145 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     if duration < 2 * taper + 2 * segment:
         raise ConfigurationError(f"frf: duration {duration} s is too short for two {segment} s segments")
     ensure_system_built(system)
+    if params:  # a perturbed plant starts from its own equilibrium
+        params = list(params) + static_preload(system, params)
     stop = pre + duration
+    trim = (pre + taper, pre + duration - taper)
+    if simultaneous and dofs != list(range(6)):
+        raise ConfigurationError("frf: simultaneous excitation drives all six DOFs")
     # the whole band must reach the table: the reference's own low-pass sits well above it, its
     # baseline high-pass at the band's lower edge (lower, a random record drifts centimetres below
     # the band, and the table's kinematic nonlinearities then colour the coupling)
-    jobs_ = []
-    for j in dofs:
-        params = ["ref.signal=1", f"ref.dof={j + 1}", f"ref.f0={band[0]}", f"ref.f1={band[1]}",
-                  f"ref.amplitude={amplitude if j < 3 else rot_amplitude}", f"ref.length={duration}",
-                  f"ref.seed={int(seed) + j}", f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}",
-                  f"ref.f_hp={band[0]}"]
-        jobs_.append((str(spec), j, params, stop, segment, (pre + taper, pre + duration - taper)))
+    common = [*params, "ref.signal=1", f"ref.f0={band[0]}", f"ref.f1={band[1]}", f"ref.length={duration}",
+              f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}", f"ref.f_hp={band[0]}"]
+    if simultaneous:
+        jobs_ = [(str(spec), dofs, common + ["ref.dof=0", f"ref.amplitude={amplitude}",
+                                             f"ref.rot_amplitude={rot_amplitude}", f"ref.seed={int(seed)}"],
+                  stop, segment, trim)]
+    else:
+        jobs_ = [(str(spec), [j], common + [f"ref.dof={j + 1}", f"ref.seed={int(seed) + j}",
+                                            f"ref.amplitude={amplitude if j < 3 else rot_amplitude}"],
+                  stop, segment, trim) for j in dofs]
     results = []
-    for r in map_jobs(_excite, jobs_, jobs, progress, unit="DOF", desc=f"FRF {Path(spec).stem}"):
+    for r in map_jobs(_excite, jobs_, jobs, progress and not simultaneous, unit="DOF",
+                      desc=f"FRF {Path(spec).stem}"):
         results.append(r)
-        log.info("FRF %s: DOF %s done (%.1f s wall)", Path(spec).stem, LABELS[r[0]], r[4])
+        log.info("FRF %s: %s done (%.1f s wall)", Path(spec).stem, "+".join(LABELS[j] for j in r[0]), r[4])
     keep = results[0][1] <= 1.5 * band[1]  # beyond, nothing was excited
     f = results[0][1][keep]
     H = np.full((f.size, 6, 6), np.nan, complex)
     coh = np.full((f.size, 6, 6), np.nan)
-    for j, _, Hj, cj, _, _ in results:
-        H[:, :, j] = Hj[keep]
-        coh[:, :, j] = cj[keep]
+    for inputs, _, Hj, cj, _, _ in results:
+        for c, j in enumerate(inputs):
+            H[:, :, j] = Hj[keep, :, c]
+            coh[:, :, j] = cj[keep]  # one input: the ordinary coherence; several: each output's multiple one
     wall = sum(r[4] for r in results)
     sim = sum(r[5] for r in results)
     meta = {"duration_s": duration, "amplitude_m_s2": amplitude, "rot_amplitude_rad_s2": rot_amplitude,
-            "segment_s": segment, "seed": int(seed), "wall_s": wall, "real_time_factor": sim / max(wall, 1e-9)}
+            "segment_s": segment, "seed": int(seed), "wall_s": wall, "real_time_factor": sim / max(wall, 1e-9),
+            "method": "simultaneous (multiple-input H1; coherence: multiple coherence of each output)"
+            if simultaneous else "one DOF at a time (H1 per column)"}
     return FrfMatrix(controller_name(system), f, H, coh, dofs, tuple(band), meta)
 
 
+def _fill(cls, vals, names=None):
+    """A parameter dataclass from ``{name: value}`` with arrays as ``name[1..n]``; fields not given keep
+    their defaults (``names`` limits the fields taken)."""
+    from dataclasses import fields
+    kw = {}
+    for fld in fields(cls):
+        n = fld.name
+        if names is not None and n not in names:
+            continue
+        if n in vals:
+            kw[n] = vals[n]
+        elif f"{n}[1]" in vals:
+            kw[n] = [float(vals[f"{n}[{i}]"]) for i in range(1, 1 + sum(1 for k in vals if k.startswith(n + "[")))]
+    return cls(**kw)
+
+
 def model_of(system):
-    """(SixDofModel, controller parameters) rebuilt from a 6-DOF system's ``ctrl`` parameters."""
+    """(SixDofModel, controller parameters): the model a 6-DOF system's controller was designed on,
+    rebuilt from its ``ctrl`` parameters."""
     from .control.sixdof import SixDofModel
     from .fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
     from .models.sixdof import SixDofParams, actuator_params
     par = system.parameter_values("ctrl")
-    try:
-        plat = {n: float(par[n]) for n, *_ in PLATFORM_SCALARS}
-        plat.update({n: [float(par[f"{n}[{i + 1}]"]) for i in range(k)] for n, k, *_ in PLATFORM_ARRAYS})
-        act = {n: float(par[n]) for n, *_ in ACTUATOR_MODEL}
-    except KeyError as e:
-        raise ConfigurationError(f"{system.path}: the ctrl component lacks the model parameter {e}") from None
-    return SixDofModel(SixDofParams(**plat), actuator_params(**act, stroke=plat["stroke"])), par
+    missing = [n for n, *_ in PLATFORM_SCALARS + ACTUATOR_MODEL if n not in par]
+    missing += [f"{n}[1]" for n, *_ in PLATFORM_ARRAYS if f"{n}[1]" not in par]
+    if missing:
+        raise ConfigurationError(f"{system.path}: the ctrl component lacks the model parameter(s) {missing}")
+    plat = _fill(SixDofParams, par, {n for n, *_ in PLATFORM_SCALARS + PLATFORM_ARRAYS})
+    act = {n: float(par[n]) for n, *_ in ACTUATOR_MODEL}
+    return SixDofModel(plat, actuator_params(**act, stroke=plat.stroke)), par
 
 
-def linear_frf(system, f):
+def _overrides(params):
+    from .cosim.execution import parse_param
+    return [parse_param(p) if isinstance(p, str) else p for p in params]
+
+
+def _component_values(system, comp, overrides):
+    vals = dict(system.parameter_values(comp))
+    vals.update({p.name: p.value for p in overrides if p.component == comp})
+    return vals
+
+
+def actuator_names(system):
+    """The eight actuator components (``act1..act8``) of a 6-DOF system."""
+    names = [f"act{i + 1}" for i in range(8)]
+    have = {c.name for c in system.components}
+    if not set(names) <= have:
+        raise ConfigurationError(f"{system.path}: a 6-DOF system needs the actuator components act1..act8")
+    return names
+
+
+def plant_of(system, params=()):
+    """The plant a 6-DOF system runs, with ``params`` ("comp.name=value") applied: (SixDofModel of the
+    platform and act1, the eight actuators' ActuatorParams)."""
+    from .control.sixdof import SixDofModel
+    from .models.hydraulics import ActuatorParams
+    from .models.sixdof import SixDofParams
+    ov = _overrides(params)
+    plat = _fill(SixDofParams, _component_values(system, "platform", ov))
+    acts = [_fill(ActuatorParams, _component_values(system, a, ov)) for a in actuator_names(system)]
+    for a in acts:
+        a.valve_order, a.linear = int(a.valve_order), bool(a.linear)
+    return SixDofModel(plat, acts[0]), acts
+
+
+def static_preload(system, params=()):
+    """``act<i>.pL0`` overrides that hold the platform of ``system`` (with ``params``) at rest: a plant
+    with another payload starts from its own equilibrium. Actuators whose pL0 is given keep it."""
+    from .cosim.ssp import Parameter
+    from .models.sixdof import SixDofPlatform
+    ov = _overrides(params)
+    model, acts = plant_of(system, ov)
+    forces = SixDofPlatform(model.plat).static_forces()
+    given = {p.component for p in ov if p.name == "pL0"}
+    return [Parameter(a, "pL0", float(f / act.A), "Real", "Pa", "static preload")
+            for a, act, f in zip(actuator_names(system), acts, forces) if a not in given]
+
+
+def linear_frf(system, f, params=()):
     """The linear model's FRF matrix (:func:`shakefmu.design.sixdof.closed_loop_frf`) for a system's
-    controller and parameters, in the paper's units."""
+    controller as designed (its ``ctrl`` parameters) on the system's plant with ``params`` applied
+    (:func:`plant_of`), in the paper's units."""
     from .control.sixdof import TVCGains
     from .design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
     kind = controller_name(system)
     model, par = model_of(system)
+    plant, acts = plant_of(system, params)
     dt = system.step * system.component("ctrl").decimation
     nan = float("nan")
     if kind == "ADC":
         d = ADCDesign(kp=float(par["kp"]), kfa=float(par["kfa"]), kfv=float(par["kfv"]), kfd=float(par["kfd"]),
                       f_c=float(par["f_c"]), gm_db=nan, pm_deg=nan, bound=nan, flat_hz=nan)
-        H = closed_loop_frf(model, f, dt, adc=d)
+        H = closed_loop_frf(model, f, dt, adc=d, plant=plant, acts=acts)
     elif kind == "TVC":
         g = TVCGains(*([float(par[f"{n}[{j + 1}]"]) for j in range(6)] for n in TVCGains.NAMES))
-        H = closed_loop_frf(model, f, dt, tvc=TVCDesign(gains=g, gm_db=[], pm_deg=[], flat_hz=[]))
+        H = closed_loop_frf(model, f, dt, tvc=TVCDesign(gains=g, gm_db=[], pm_deg=[], flat_hz=[]), plant=plant,
+                            acts=acts)
     else:
         raise ConfigurationError(f"{system.path}: controller {kind} is not ADC or TVC")
     sc = np.array([_unit_scale(k) for k in range(6)])
@@ -388,5 +497,5 @@ def write_json(path, frf, extra=None):
     return path
 
 
-__all__ = ["FrfMatrix", "measure", "linear_frf", "model_of", "summary", "report", "report_summary", "plot",
-           "plot_matrix", "write_json"]
+__all__ = ["FrfMatrix", "measure", "mimo_h1", "linear_frf", "model_of", "plant_of", "static_preload", "summary",
+           "report", "report_summary", "plot", "plot_matrix", "write_json"]

@@ -140,31 +140,93 @@ def test_modal_matrix_diagonalizes_the_model(model):
     assert np.all(np.diff(f) >= 0) and 40.0 < f[0] < f[-1] < 80.0
 
 
-def test_plant_model_matches_a_linearization_of_platform_and_actuators(model):
-    """plant_frf (ADC eq. 13) against a finite-difference linearization of the nonlinear models."""
-    par, act = SixDofParams(g=0.0), actuator_params(linear=True)
+@pytest.mark.parametrize("differ", [False, True], ids=["equal actuators", "each actuator its own"])
+def test_plant_model_matches_a_linearization_of_platform_and_actuators(model, differ):
+    """plant_frf (ADC eq. 13, and its per-actuator form for a plant with model errors) against a
+    finite-difference linearization of the nonlinear models."""
+    par = SixDofParams(g=0.0)
+    rng = np.random.default_rng(5)
+    base = dict(linear=True)
+    if differ:  # valve gain, bulk modulus and valve bandwidth of every actuator its own
+        acts_p = [actuator_params(**base, Q_rated=5e-4 * rng.uniform(0.8, 1.2), beta=0.7e9 * rng.uniform(0.8, 1.2),
+                                  f_v=120.0 * rng.uniform(0.9, 1.1)) for _ in range(8)]
+    else:
+        acts_p = [actuator_params(**base)] * 8
     p = SixDofPlatform(par)
-    acts = [HydraulicActuator(act) for _ in range(8)]
+    acts = [HydraulicActuator(a) for a in acts_p]
+    A_pist = acts_p[0].A
 
     def f(X, u):
-        dx, kin = p._eval(X[:12], act.A * (X[14::4] - X[15::4]))
+        dx, kin = p._eval(X[:12], A_pist * (X[14::4] - X[15::4]))
         out = [dx]
         for i, a in enumerate(acts):
             out.append(np.array(a._deriv(*X[12 + 4 * i:16 + 4 * i], u[i], kin[5][i], kin[4][i])))
         return np.concatenate(out)
     X0 = np.zeros(44)
-    X0[14::4] = X0[15::4] = 0.5 * (act.Ps + act.Pr)
+    X0[14::4] = X0[15::4] = 0.5 * (acts_p[0].Ps + acts_p[0].Pr)
     def jac(fun, x0):
         h = 1e-6 * np.maximum(1.0, np.abs(x0))  # pressures are ~5e6 Pa
         return np.array([(fun(x0 + hk * e) - fun(x0 - hk * e)) / (2 * hk) for hk, e in zip(h, np.eye(x0.size))]).T
     A = jac(lambda X: f(X, np.zeros(8)), X0)
     B = jac(lambda u: f(X0, u), np.zeros(8))
     fr = np.array([5.0, 30.0, 50.0, 70.0])
-    H = plant_frf(model, fr, 0.0)
+    H = plant_frf(SixDofModel(par, acts_p[0]), fr, 0.0, acts_p if differ else None)
     for k, fk in enumerate(fr):
         s = 2j * np.pi * fk
         G = np.linalg.solve(s * np.eye(44) - A, B)[:6]  # pose q
         np.testing.assert_allclose(G, H[k], rtol=1e-5, atol=1e-5 * np.max(np.abs(H[k])))
+    if not differ:  # the per-actuator form with eight equal actuators is eq. 13 itself
+        np.testing.assert_allclose(plant_frf(model, fr, DT, [model.act] * 8), plant_frf(model, fr, DT),
+                                   rtol=1e-12, atol=1e-12 * np.max(np.abs(H)))
+
+
+def test_model_errors_break_the_linear_decoupling_that_adc_builds_on(model):
+    """A design kept nominal: on its own model ADC decouples exactly; a heavier payload, or valves of
+    unequal gain, bring back rotation-from-translation coupling (the robustness campaign's subject)."""
+    from dataclasses import replace
+    d = design_adc(model, DT)
+    f = np.linspace(1.0, 50.0, 99)
+
+    def rot_from_trans(H):
+        return max(float(np.max(np.abs(H[:, i, j]))) for i in (3, 4, 5) for j in (0, 1, 2))
+    nominal = rot_from_trans(closed_loop_frf(model, f, DT, adc=d))
+    heavy = SixDofModel(replace(SixDofParams(), m_load=217.5), actuator_params())
+    valves = [actuator_params(Q_rated=5e-4 * (1.2 if i in (0, 5) else 1.0)) for i in range(8)]
+    payload = rot_from_trans(closed_loop_frf(model, f, DT, adc=d, plant=heavy))
+    uneven = rot_from_trans(closed_loop_frf(model, f, DT, adc=d, acts=valves))
+    assert nominal < 1e-9
+    assert payload > 0.3 and uneven > 1e-3  # [rad/s2 per m/s2]
+    # the plant argument is the plant: the same model passed as plant changes nothing
+    np.testing.assert_allclose(closed_loop_frf(model, f, DT, adc=d, plant=model), closed_loop_frf(model, f, DT, adc=d))
+
+
+def test_mimo_h1_recovers_a_known_multi_input_system():
+    """Three uncorrelated inputs, two outputs through known filters: the multiple-input H1 estimate
+    equals each filter's response (scipy freqz) and the multiple coherence is near 1."""
+    from shakefmu.frf import mimo_h1
+    rng = np.random.default_rng(0)
+    fs, n = 1000.0, 2 ** 17
+    x = rng.standard_normal((3, n))
+    filt = [[signal.butter(2, 40.0 + 30 * i + 10 * j, fs=fs) for j in range(3)] for i in range(2)]
+    gain = np.array([[1.0, 0.3, 0.1], [0.5, 1.0, 0.2]])
+    y = np.array([sum(gain[i, j] * signal.lfilter(*filt[i][j], x[j]) for j in range(3)) for i in range(2)])
+    y += 1e-3 * rng.standard_normal(y.shape)
+    f, H, coh = mimo_h1(x, y, fs=fs, nperseg=1024, noverlap=512, window="hann")
+    assert H.shape == (f.size, 2, 3) and coh.shape == (f.size, 2)
+    sel = (f > 2.0) & (f < 150.0)
+    for i in range(2):
+        for j in range(3):
+            _, h = signal.freqz(*filt[i][j], worN=f[sel], fs=fs)
+            err = np.abs(20 * np.log10(np.abs(H[sel, i, j]) / np.abs(gain[i, j] * h)))
+            assert np.max(err) < 0.5, (i, j)
+    assert np.min(coh[sel]) > 0.99
+    # one input at a time: the ordinary H1 and coherence of scipy
+    f1, H1, c1 = mimo_h1(x[0], y, fs=fs, nperseg=1024, noverlap=512, window="hann")
+    _, Pxy = signal.csd(x[0], y[0], fs=fs, nperseg=1024, noverlap=512, window="hann")
+    _, Pxx = signal.welch(x[0], fs=fs, nperseg=1024, noverlap=512, window="hann")
+    _, C = signal.coherence(x[0], y[0], fs=fs, nperseg=1024, noverlap=512, window="hann")
+    np.testing.assert_allclose(H1[1:, 0, 0], (Pxy / Pxx)[1:], rtol=1e-10)
+    np.testing.assert_allclose(c1[1:, 0], C[1:], rtol=1e-8)
 
 
 def test_adc_refuses_a_kp_beyond_the_eq19_bound(model):

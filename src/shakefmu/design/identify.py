@@ -67,7 +67,7 @@ def find_components(system):
 
 
 def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
-             segment=16.384, coh_min=0.8, progress=False):
+             segment=16.384, coh_min=0.8, progress=False, params=()):
     """Identify the table of ``spec`` (.ssd with a DFCS controller).
 
     Parameters
@@ -81,6 +81,7 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     rest : rest before the excitation, used to measure the sensor noise [s]
     segment : Welch segment length [s]
     coh_min : coherence below which bins are not fitted [1]
+    params : further "comp.name=value" overrides (e.g. another specimen)
 
     Returns
     -------
@@ -108,6 +109,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     for c in system.components:
         if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
             overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
+    from ..cosim.execution import parse_param
+    overrides += [parse_param(p) if isinstance(p, str) else p for p in params]
 
     def drive(n, t, master):
         if n % dec == 0:

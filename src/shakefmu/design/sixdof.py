@@ -167,22 +167,49 @@ def design_tvc(model, dt, gm_db=6.0, pm_min=45.0, n_grid=12):
     return TVCDesign(gains=gains, gm_db=res["gm"], pm_deg=res["pm"], flat_hz=res["flat"])
 
 
-def plant_frf(model, f, dt):
-    """Task-space plant q(u_a) (len(f) x 6 x 8) of the linear model at ``f`` [Hz]."""
+def plant_frf(model, f, dt, acts=None):
+    """Task-space plant q(u_a) (len(f) x 6 x 8) of the linear model at ``f`` [Hz].
+
+    ``acts``: eight ActuatorParams when the actuators differ from each other and from ``model.act``
+    (a plant with model errors); the valve dynamics are then each actuator's own. Per actuator the load
+    flow ``k_v u - k_ce p_L = A x' + V_t/(4 beta) p_L'`` gives the force ``w (k_v u - A s x)`` with
+    ``w = A / (V_t s/(4 beta) + k_ce)``, and ``(M_t s^2 + s J^T W A J) q = J^T W K_v u``.
+    """
     out = np.zeros((len(f), 6, 8), complex)
-    JTJ = model.J.T @ model.J
+    if acts is None:
+        JTJ = model.J.T @ model.J
+        for k, fk in enumerate(f):
+            s = 2j * np.pi * fk
+            D = model.Mt * s ** 3 / model.kh + model.Mt * model.kce * s * s / model.A ** 2 + JTJ * s
+            g = model.kv / model.A * _valve(model, s) * np.exp(-s * dt / 2)
+            out[k] = g * np.linalg.solve(D, model.J.T)
+        return out
+    if len(acts) != model.J.shape[0]:
+        raise ValueError(f"plant_frf: {model.J.shape[0]} actuators, {len(acts)} parameter sets given")
+    A = np.array([a.A for a in acts])
+    kv = np.array([a.kv for a in acts])
+    kce = np.array([a.Cl for a in acts])
+    c = np.array([a.Vt / (4.0 * a.beta) for a in acts])
+    wv = 2.0 * np.pi * np.array([a.f_v for a in acts])
+    zv = np.array([a.zeta_v for a in acts])
     for k, fk in enumerate(f):
         s = 2j * np.pi * fk
-        D = model.Mt * s ** 3 / model.kh + model.Mt * model.kce * s * s / model.A ** 2 + JTJ * s
-        g = model.kv / model.A * _valve(model, s) * np.exp(-s * dt / 2)
-        out[k] = g * np.linalg.solve(D, model.J.T)
+        w = A / (c * s + kce)
+        gv = kv / (s * s / wv ** 2 + 2.0 * zv * s / wv + 1.0) * np.exp(-s * dt / 2)
+        D = model.Mt * s * s + s * model.J.T @ ((w * A)[:, None] * model.J)
+        out[k] = np.linalg.solve(D, model.J.T * (w * gv)[None, :])
     return out
 
 
-def closed_loop_frf(model, f, dt, adc=None, tvc=None):
+def closed_loop_frf(model, f, dt, adc=None, tvc=None, plant=None, acts=None):
     """Closed-loop acceleration FRF matrix (len(f) x 6 x 6), h[:, i, j] = out_i / in_j, of the linear
-    model under an ADCDesign or a TVCDesign (exactly one)."""
-    Hp = plant_frf(model, f, dt)
+    model under an ADCDesign or a TVCDesign (exactly one).
+
+    The controller is built on ``model``; the plant is ``plant`` (a SixDofModel, default ``model``)
+    with the actuators ``acts`` (see :func:`plant_frf`): a design kept nominal on a plant with model
+    errors."""
+    plant = plant or model
+    Hp = plant_frf(plant, f, dt, acts)
     out = np.zeros((len(f), 6, 6), complex)
     for k, fk in enumerate(f):
         s = 2j * np.pi * fk

@@ -1,4 +1,5 @@
-"""SixDofMotion FMU: the 6-DOF table's reference -- a three-component record or a test signal on one DOF.
+"""SixDofMotion FMU: the 6-DOF table's reference -- a three-component record, or a test signal on one
+DOF or on all six at once (independent random signals, for a MIMO FRF estimate from one run).
 
 Each component is processed like GroundMotion's (baseline correction, band limit, drift-free
 acceleration / velocity / displacement triple), then one common factor scales all of them to the
@@ -34,7 +35,9 @@ class SixDofMotion(ReferenceSlave):
          Var("vertical_ratio", "parameter", "1", "Z as this fraction of the X record when record_z is empty "
              "(a stand-in for a vertical component; 0 = no Z motion)", 0.0),
          Var("signal", "parameter", "", "0 records, 1 band-limited random, 2 sine", 0, "Integer"),
-         Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz)", 1, "Integer")]
+         Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz; 0 = all six at once, "
+             "DOF k with seed + k - 1)", 1, "Integer"),
+         Var("rot_amplitude", "parameter", "", "test-signal amplitude of the rotations when dof = 0 [rad/s2]", 1.0)]
         + reference_rows(1.0, 60.0, "", "test-signal amplitude [m/s2 | rad/s2] (RMS for random)")
         + [Var("stroke_limit", "parameter", "m", "peak translation allowed", 0.05),
            Var("vel_limit", "parameter", "m/s", "peak translational velocity allowed", 0.15),
@@ -80,14 +83,20 @@ class SixDofMotion(ReferenceSlave):
                 refs[k] = make_reference(rec.acc, rec.dt, name=rec.name, scale=self.scale * r, **common)
         else:
             dof = int(self.dof)
-            if not 1 <= dof <= 6:
-                raise ConfigurationError(f"SixDofMotion: parameter 'dof' must be 1..6, got {dof}")
+            if not 0 <= dof <= 6:
+                raise ConfigurationError(f"SixDofMotion: parameter 'dof' must be 0..6, got {dof}")
             fs = float(self.fs)
-            if sig == 1:
-                acc = test_signals.band_limited_random(self.length, fs, self.f0, self.f1, self.amplitude, self.seed)
-            else:
-                acc = test_signals.sine(self.length, fs, self.freq, self.amplitude)
-            refs[dof - 1] = make_reference(acc, 1.0 / fs, name=SIGNALS[sig], **common)
+            rot = float(self.rot_amplitude)
+            if dof == 0 and not (math.isfinite(rot) and rot >= 0):
+                raise ConfigurationError(f"SixDofMotion: parameter 'rot_amplitude' must be >= 0, got {rot}")
+            for k in range(6) if dof == 0 else (dof - 1,):
+                amp = float(self.amplitude) if dof or k < 3 else rot
+                if sig == 1:  # independent seeds: uncorrelated inputs make the 6x6 input spectrum invertible
+                    acc = test_signals.band_limited_random(self.length, fs, self.f0, self.f1, amp,
+                                                           int(self.seed) + (k if dof == 0 else 0))
+                else:
+                    acc = test_signals.sine(self.length, fs, self.freq, amp)
+                refs[k] = make_reference(acc, 1.0 / fs, name=SIGNALS[sig], **common)
         # one factor for every component, from the tightest limit
         factor, which = 1.0, ""
         for k, ref in enumerate(refs):
