@@ -1,5 +1,8 @@
 """Small builders for test systems (plain SSP System objects around built FMUs)."""
+import csv
 import math
+import subprocess
+import sys
 
 import numpy as np
 
@@ -47,3 +50,14 @@ def spec_copy(dest, fmu_dir, name):
     (dest / f"{name}.ssd").write_text(ssd)
     (dest / f"{name}.ssv").write_text((ROOT / "system_specs" / f"{name}.ssv").read_text())
     return dest / f"{name}.ssd"
+
+
+def sweep_cli(args, cwd, timeout=1200):
+    """``shakefmu sweep ARGS`` in its own process."""
+    return subprocess.run([sys.executable, "-m", "shakefmu.cli", "sweep"] + [str(a) for a in args],
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def csv_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

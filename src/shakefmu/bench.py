@@ -16,6 +16,10 @@ along. The cases:
 ``common_d``              ``common_a`` in-process
 ``sixdof_a``/``_d``       the shipped 6-DOF ADC system, with and without FMI
 ``instantiate``           each shipped FMU instantiated alone in a fresh process
+``call_floor``            a pythonfmu FMU that does nothing (one Real in, one out), built here: the
+                          cost of one fmi2SetReal / fmi2DoStep / fmi2GetReal call through
+                          pythonfmu's C-to-Python boundary, the way the master calls it -- times the
+                          shipped system's calls per step, the fastest any pythonfmu system can run
 ========================  =========================================================================
 
 The real-time factor is simulated time over the wall time of the whole run (instantiation,
@@ -148,10 +152,71 @@ def _instantiate(fmu):
     return dict(wall_s=dt)
 
 
+#: the do-nothing FMU of the call_floor case
+NULL_FMU = """
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class NullSlave(Fmi2Slave):
+    author = "shakefmu"
+    description = "does nothing: the cost of an FMI call through pythonfmu"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        return True
+"""
+
+
+def _call_floor(n=20000):
+    """Microseconds per fmi2SetReal, fmi2DoStep and fmi2GetReal of a do-nothing pythonfmu FMU."""
+    from .cosim.fmu import FMUInstance
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "NullSlave.py"
+        src.write_text(NULL_FMU)
+        r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", tmp],
+                           capture_output=True, text=True)
+        fmu = Path(tmp) / "NullSlave.fmu"
+        if r.returncode != 0 or not fmu.is_file():
+            raise SimulationError(f"bench: building the do-nothing FMU failed: {r.stderr.strip()[-300:]}")
+        inst = FMUInstance("null", fmu)
+        inst.__enter__()
+        try:
+            set_real, get_real, do_step = inst.raw_calls()
+            c = inst.fmu.component
+            vin, bin_ = inst.real_io(["u"])
+            vout, bout = inst.real_io(["y"])
+            out = {}
+            for name, call in (("set", lambda k: set_real(c, vin, 1, bin_)),
+                               ("get", lambda k: get_real(c, vout, 1, bout)),
+                               ("do_step", lambda k: do_step(c, k * 1e-3, 1e-3, 1))):
+                t0 = time.perf_counter()
+                for k in range(n):
+                    call(k)
+                out[name] = 1e6 * (time.perf_counter() - t0) / n
+            # the bare loop's own cost, to take out
+            t0 = time.perf_counter()
+            for k in range(n):
+                (lambda k: None)(k)
+            loop = 1e6 * (time.perf_counter() - t0) / n
+        finally:
+            inst.close()
+    us = {k: max(v - loop, 0.0) for k, v in out.items()}
+    return dict(wall_s=0.0, us_set=us["set"], us_get=us["get"], us_do_step=us["do_step"],
+                us_per_call=sum(us.values()) / 3.0)
+
+
 def _worker(case, arg, duration, out):
     logging.basicConfig(level=logging.WARNING)
     if case == "instantiate":
         r = _instantiate(arg)
+    elif case == "call_floor":
+        r = _call_floor()
     elif case in ("uniaxial_a", "uniaxial_d", "sixdof_a", "sixdof_d", "common_a", "common_d"):
         with tempfile.TemporaryDirectory() as tmp:
             r = _run_master(arg, duration, in_process=case.endswith("_d"), common=case.startswith("common"),
@@ -260,6 +325,9 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
         for f in fmus:
             inst[f.stem] = 1e3 * _spawn("instantiate", f, 0.0, timeout)["wall_s"]
         say("instantiation [ms]: " + ", ".join(f"{k} {v:.0f}" for k, v in inst.items()))
+        floor = min((_spawn("call_floor", "-", 0.0, timeout) for _ in range(int(repeat))),
+                    key=lambda r: r["us_per_call"])
+        say(f"do-nothing pythonfmu FMU: {floor['us_per_call']:.2f} us per FMI call")
 
     def ratio(x, y):
         return cases[x]["wall_s"] / cases[y]["wall_s"]
@@ -268,6 +336,9 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
     agree_d = _agreement(cases["common_a"]["final"], cases["common_d"]["final"])
     for c in cases.values():
         c.pop("final", None)
+    # the FMI calls alone, at the do-nothing FMU's cost, for the shipped systems' calls per step
+    h = {"uniaxial_a": read_ssd(uni).step, "sixdof_a": read_ssd(six).step}
+    ceiling = {k: h[k] / (1e-6 * floor["us_per_call"] * cases[k]["calls_per_step"]) for k in h}
     return {
         "uniaxial": {
             "rtf": cases["uniaxial_a"]["rtf"],
@@ -278,8 +349,11 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
             "shipped_a_over_d": ratio("uniaxial_a", "uniaxial_d"),
             "final_rel_diff_b": agree_b[0], "final_rel_diff_c": agree_c[0], "final_rel_diff_d": agree_d[0],
             "final_rel_diff_worst": {"b": agree_b[1], "c": agree_c[1], "d": agree_d[1]},
+            "rtf_ceiling_fmi_calls": ceiling["uniaxial_a"], "step_s": h["uniaxial_a"],
         },
-        "sixdof": {"rtf": cases["sixdof_a"]["rtf"], "a_over_d": ratio("sixdof_a", "sixdof_d")},
+        "sixdof": {"rtf": cases["sixdof_a"]["rtf"], "a_over_d": ratio("sixdof_a", "sixdof_d"),
+                   "rtf_ceiling_fmi_calls": ceiling["sixdof_a"], "step_s": h["sixdof_a"]},
+        "call_floor_us": floor,
         "instantiate_ms_max": max(inst.values()),
         "instantiate_ms": inst,
         "cases": cases,
@@ -305,6 +379,11 @@ def table(rep):
               f"{u['final_rel_diff_c']:.2g}, in-process {u['final_rel_diff_d']:.2g}, fmpy.ssp "
               f"{u['final_rel_diff_b']:.2g} (fmpy.ssp starts every connection at 0, not at the FMUs' initial outputs)",
               f"6-DOF ADC: real-time factor {s['rtf']:.3g} (target >= 5), a/d {s['a_over_d']:.3f}",
+              f"FMI calls alone (a do-nothing pythonfmu FMU: {rep['call_floor_us']['us_per_call']:.2f} us a call) "
+              f"cap the real-time factor at {u['rtf_ceiling_fmi_calls']:.3g} (uniaxial, "
+              f"{rep['cases']['uniaxial_a']['calls_per_step']:.1f} calls per {1e3 * u['step_s']:g} ms step) and "
+              f"{s['rtf_ceiling_fmi_calls']:.3g} (6-DOF, {rep['cases']['sixdof_a']['calls_per_step']:.1f} calls per "
+              f"{1e3 * s['step_s']:g} ms step)",
               f"instantiation: at most {rep['instantiate_ms_max']:.0f} ms per FMU (target <= 100)"]
     return "\n".join(lines)
 

@@ -3,15 +3,13 @@ robustness study measures per sample, checked against the linear model of the sa
 plant; the static preload of a perturbed plant; and both studies end to end through
 ``shakefmu sweep`` on a LocalCluster (6-DOF Monte-Carlo with FRF metrics; uniaxial specimen with
 and without re-identification)."""
-import csv
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from conftest import ROOT, exited_by_signal_after_finishing
+from helpers import csv_rows, sweep_cli
 from shakefmu import frf
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.models.sixdof import Geometry
@@ -25,14 +23,17 @@ def db(h):
     return 20 * np.log10(np.abs(h))
 
 
-def sweep_cli(args, cwd):
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli", "sweep"] + [str(a) for a in args],
-                          capture_output=True, text=True, cwd=cwd, timeout=1200)
-
-
-def rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+def run_campaign(tmp_path, text, n_rows):
+    """Write the campaign, run it on two workers, check that every row succeeded; (rows, out dir)."""
+    c = tmp_path / "c.yaml"
+    c.write_text(text)
+    out = tmp_path / "out"
+    r = sweep_cli([c, "--workers", "2", "--out", out], tmp_path)
+    exited_by_signal_after_finishing(r, (out / "campaign.json").is_file())
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = csv_rows(out / "results.csv")
+    assert len(res) == n_rows and all(x["status"] == "ok" for x in res), res
+    return res, out
 
 
 @pytest.fixture(scope="module")
@@ -103,17 +104,11 @@ def test_static_preload_holds_the_perturbed_plant():
 def test_robustness_campaign_end_to_end(tmp_path):
     """Two controllers x (nominal + one heavy-payload sample): rows with tracking and coupling
     metrics, the linear model's coupling of the perturbed plant, and the report."""
-    c = tmp_path / "r.yaml"
-    c.write_text(f"name: r\nsystems: [{SPECS / 'sixdof_adc.ssd'}, {SPECS / 'sixdof_tvc.ssd'}]\n"
-                 f"records: [{RECORD}]\nstop_time: 0.5\nfrf: {{duration: 4, segment: 1}}\nnominal: true\n"
-                 "montecarlo:\n  samples: 1\n  seed: 3\n  uniform:\n    platform.m_load: [210.0, 217.5]\n"
-                 "    act*.beta: [0.6e9, 0.61e9]\n")
-    out = tmp_path / "out"
-    r = sweep_cli([c, "--workers", "2", "--out", out], tmp_path)
-    exited_by_signal_after_finishing(r, (out / "campaign.json").is_file())
-    assert r.returncode == 0, r.stderr[-3000:]
-    res = rows(out / "results.csv")
-    assert len(res) == 4 and all(x["status"] == "ok" for x in res), res
+    res, out = run_campaign(
+        tmp_path, f"name: r\nsystems: [{SPECS / 'sixdof_adc.ssd'}, {SPECS / 'sixdof_tvc.ssd'}]\n"
+                  f"records: [{RECORD}]\nstop_time: 0.5\nfrf: {{duration: 4, segment: 1}}\nnominal: true\n"
+                  "montecarlo:\n  samples: 1\n  seed: 3\n  uniform:\n    platform.m_load: [210.0, 217.5]\n"
+                  "    act*.beta: [0.6e9, 0.61e9]\n", 4)
     by = {(x["system"], json.loads(x["params"])["sample"]): x for x in res}
     for s in ("sixdof_adc", "sixdof_tvc"):
         nom, pert = by[(s, "nominal")], by[(s, 0)]
@@ -136,15 +131,9 @@ def test_robustness_campaign_end_to_end(tmp_path):
 def test_specimen_study_end_to_end(tmp_path):
     """Bare table and a 250 kg / 3 Hz specimen, with the bare-table design and re-identified: the
     re-identification runs, its model changes the design, and the report tabulates both."""
-    c = tmp_path / "s.yaml"
-    c.write_text(f"name: s\nsystems: [{SPECS / 'uniaxial_attc.ssd'}]\nrecords: [{RECORD}]\nstop_time: 4\n"
-                 "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 40}\n")
-    out = tmp_path / "out"
-    r = sweep_cli([c, "--workers", "2", "--out", out], tmp_path)
-    exited_by_signal_after_finishing(r, (out / "campaign.json").is_file())
-    assert r.returncode == 0, r.stderr[-3000:]
-    res = rows(out / "results.csv")
-    assert len(res) == 4 and all(x["status"] == "ok" for x in res), res
+    res, out = run_campaign(
+        tmp_path, f"name: s\nsystems: [{SPECS / 'uniaxial_attc.ssd'}]\nrecords: [{RECORD}]\nstop_time: 4\n"
+                  "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 40}\n", 4)
     by = {(float(x["specimen_mass_kg"]), x["reidentified"]): x for x in res}
     bare_nom, bare_re = by[(0.0, "False")], by[(0.0, "True")]
     heavy_nom, heavy_re = by[(250.0, "False")], by[(250.0, "True")]

@@ -1,26 +1,13 @@
 """`shakefmu sweep` on a LocalCluster: one table, a failed task reported with its cause without
 sinking the campaign, finished tasks skipped on a re-run; bad campaign files refused by name."""
-import csv
 import json
-import subprocess
-import sys
 
 import pytest
 
 from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
-from helpers import spec_copy
+from helpers import csv_rows as rows, spec_copy, sweep_cli
 
 RECORD = "kobe_1995_RSN1106_KJM000.AT2"
-
-
-def sweep_cli(args, cwd):
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli", "sweep"] + [str(a) for a in args],
-                          capture_output=True, text=True, cwd=cwd, timeout=900)
-
-
-def rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture()

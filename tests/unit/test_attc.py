@@ -62,6 +62,17 @@ def test_design_sets_the_drift_loop_and_margins():
         design_attc(m, f_fb=60.0)                    # a loop that fights the feed-forward
 
 
+def test_a_fit_without_delay_gets_no_intentional_delay():
+    """An identification whose fit put the hold into its poles (t_d near 0) still designs: below 1 % of
+    a control period there is no G_t (its Tustin pole would sit at z = -1, which the filter refuses)."""
+    z = (2e-14 - DT) / (2e-14 + DT)  # the Tustin pole of G_t at tau = 1e-14 s
+    assert abs(z) > 1 - 1e-9
+    d = design_attc(analytic_model(td=2e-14))
+    assert d.tau == 0.0
+    assert d.controller().gt.n == 0  # builds, with G_t = 1
+    assert design_attc(analytic_model(td=0.02 * DT)).tau == pytest.approx(0.01 * DT)
+
+
 def test_feed_forward_inverts_the_model_and_feedback_stays_silent():
     """On the linear plant the feed-forward alone tracks; the PD loop adds well under 1 % of the command."""
     m = analytic_model()

@@ -62,3 +62,13 @@ def test_model_file_round_trip_and_corrupt_file(tmp_path):
     p.write_text("{not json")
     with pytest.raises(ConfigurationError, match="identified-model"):
         PlantModel.load(p)
+
+
+def test_an_overflowing_trial_step_is_infinite_not_an_error():
+    """The optimizer may try a step whose log-parameters overflow (seen identifying a 400 kg / 5 Hz
+    specimen): the polynomial is then infinite, so least_squares shrinks its trust region."""
+    from shakefmu.design.fit import _factor_poly
+    with np.errstate(over="ignore", invalid="ignore"):
+        c = _factor_poly(np.array([800.0, 1.0, 2.0]), 3)
+    assert c.shape == (4,) and not np.all(np.isfinite(c))
+    np.testing.assert_allclose(_factor_poly(np.log([3.0, 2.0, 5.0]), 3), np.polymul([1, 3, 2], [1, 5]))

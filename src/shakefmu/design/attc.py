@@ -8,7 +8,9 @@ Procedure (no per-record tuning):
 2. **Delay**: the identified loop delay :math:`t_d` (the command hold plus any transport delay)
    sets the intentional delay :math:`G_t`, :math:`\tau = t_d/2` (first-order Pade of
    :math:`e^{-s t_d}`), so the shaped reference displacement lines up with the measured one; the
-   GroundMotion preview is :math:`1/(2\pi f_{lf}) + t_d`.
+   GroundMotion preview is :math:`1/(2\pi f_{lf}) + t_d`. A delay below 1 % of the control period
+   (a fit that put the hold into its poles) gets no :math:`G_t`: sampled by Tustin, the Pade of so short
+   a delay has its pole next to z = -1.
 3. **Kalman filter** (eq. 18): ``r_kf`` is the displacement-noise variance measured at rest during
    the identification; ``q_kf`` is the largest input-noise variance for which the filter passes at
    most ``noise_gain`` (default 0.1, -20 dB) of the sensor noise to the estimate (H2 norm of
@@ -146,8 +148,9 @@ def design_attc(model, dt=5e-4, f_lf=100.0, f_fb=1.0, target_noise_gain=0.1, fd=
     td = float(model.td)
     hx = _frf_poly(model.xa_num, model.xa_den, [f_fb])[0] * np.exp(-2j * np.pi * f_fb * td)
     kp = 1.0 / abs(hx)
+    tau = td / 2.0 if td >= 0.01 * dt else 0.0
     design = ATTCDesign(list(map(float, an)), list(map(float, ad)), list(map(float, model.xa_num)),
-                        list(map(float, model.xa_den)), dt, lf_order, f_lf, td / 2.0, kp, 0.0, fd, q, r,
+                        list(map(float, model.xa_den)), dt, lf_order, f_lf, tau, kp, 0.0, fd, q, r,
                         1.0 / (2 * math.pi * f_lf) + td, 0.0, 0.0, 0.0, ng)
     gm, pm, fc = loop_margins(design, model)
     design.gm_db, design.pm_deg, design.f_c = gm, pm, fc
