@@ -466,7 +466,8 @@ def make_parser():
                     help="runs of every case, in turn; each keeps its fastest (noise on a shared machine) [1]")
     bn.add_argument("-q", "--quiet", action="store_true")
     bn.set_defaults(func=cmd_bench)
-    sw = sub.add_parser("sweep", help="a campaign (records x systems x parameter variations) on dask.distributed: "
+    sw = sub.add_parser("sweep", help="a campaign (records x systems x parameter variations; studies: 6-DOF FRF "
+                                      "under model errors, specimens with re-identification) on dask.distributed: "
                                       "one results table, failures reported, finished tasks skipped on a re-run")
     sw.add_argument("campaign", help="campaign .yaml (see campaigns/)")
     sw.add_argument("--scheduler", help="address of a running dask scheduler (default: a LocalCluster here)")

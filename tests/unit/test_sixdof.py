@@ -229,6 +229,41 @@ def test_mimo_h1_recovers_a_known_multi_input_system():
     np.testing.assert_allclose(c1[1:, 0], C[1:], rtol=1e-8)
 
 
+def test_adc_displacement_blend_is_exact_for_consistent_signals_and_keeps_sensor_noise_out(model):
+    """f_blend: measured displacement below the crossover, twice-integrated acceleration above. Fed a
+    consistent pair (x, x'') the commands are those of the raw-displacement ADC; fed displacement noise
+    alone, the commands carry far less of it above the crossover; the state round trip is exact."""
+    d = design_adc(model, DT)
+    kw = dict(kp=d.kp, kfa=d.kfa, kfv=d.kfv, kfd=d.kfd, f_c=d.f_c, gravity_comp=False)
+    t = np.arange(4000) * DT
+    w = 2 * np.pi * np.array([0.7, 1.3, 2.1, 0.9, 1.7, 3.1, 2.6, 1.1])  # one per actuator
+    x = 1e-3 * np.sin(np.outer(t, w))
+    a = -x * w ** 2
+    zero6, zero8 = np.zeros(6), np.zeros(8)
+
+    def run(ctl, xs, accs):
+        return np.array([ctl.step(zero6, zero6, zero6, xk, ak, zero8) for xk, ak in zip(xs, accs)])
+    raw = run(ADC(DT, model, **kw), x, a)
+    blended = run(ADC(DT, model, f_blend=10.0, **kw), x, a)
+    late = t > 1.0  # after the blend's start-up from rest
+    assert np.max(np.abs(blended[late] - raw[late])) < 1e-4 * np.max(np.abs(raw[late]))
+    noise = 2e-6 * np.random.default_rng(4).standard_normal((4000, 8))
+    fs = 1.0 / DT
+    bands = []
+    for f_blend in (0.0, 10.0):
+        u = run(ADC(DT, model, f_blend=f_blend, **kw), noise, np.zeros((4000, 8)))
+        f, P = signal.welch(u[:, 4], fs=fs, nperseg=512)
+        bands.append(np.sum(P[(f > 35) & (f < 60)]))
+    assert bands[1] < 0.2 * bands[0]
+    with pytest.raises(ConfigurationError, match="f_blend"):
+        ADC(DT, model, f_blend=600.0, **kw)
+    c1 = ADC(DT, model, f_blend=10.0, **kw)
+    run(c1, x[:500], a[:500])
+    c2 = ADC(DT, model, f_blend=10.0, **kw)
+    c2.set_state(c1.get_state())
+    np.testing.assert_array_equal(run(c1, x[500:900], a[500:900]), run(c2, x[500:900], a[500:900]))
+
+
 def test_adc_refuses_a_kp_beyond_the_eq19_bound(model):
     bound = model.adc_bound()
     assert bound == pytest.approx(2 * 0.7 * 2 * math.pi * 120.0)

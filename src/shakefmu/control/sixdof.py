@@ -206,13 +206,29 @@ class ADC(_SixDofController):
     gravity_comp : compensate gravity and Coriolis forces in joint space (eqs. 9-10)
     u_max : valve command limit [V]
     dp_comp : load-pressure compensation of the valve flow (shakefmu.control.valve)
+    f_blend : crossover [Hz] of a complementary displacement estimate per actuator -- the measured
+        displacement below, the measured acceleration twice integrated above,
+        ``x = ((2 z w s + w^2) x_m + a_m) / (s^2 + 2 z w s + w^2)``, z = 0.7 -- fed back instead of the
+        raw displacement (0: the raw displacement, as in the paper). Exact for consistent signals, so
+        the design and the linear model stand; it keeps the displacement sensor's noise out of the
+        loop above the crossover, where the accelerometer is the better sensor.
     """
 
     NAME = "ADC"
 
     def __init__(self, dt, model, kp, kfa, kfv, kfd=1.0, f0=0.0, zeta0=0.7, f_c=400.0, gravity_comp=True,
-                 u_max=10.0, dp_comp=False):
+                 u_max=10.0, dp_comp=False, f_blend=0.0):
         super().__init__(dt, model, f0, zeta0, u_max, dp_comp)
+        self.f_blend = nonnegative("ADC", "f_blend", f_blend, "Hz")
+        if self.f_blend >= 0.25 / dt:
+            raise ConfigurationError(f"ADC: f_blend = {self.f_blend:g} Hz must be below a quarter of the sample rate "
+                                     f"({0.25 / dt:g} Hz)")
+        self.blend = None
+        if self.f_blend > 0:
+            w = 2.0 * math.pi * self.f_blend
+            den = [1.0, 1.4 * w, w * w]
+            self.blend = (BiquadBank([[1.4 * w, w * w]] * 8, [den] * 8, dt, "ADC displacement estimate"),
+                          BiquadBank([[1.0]] * 8, [den] * 8, dt, "ADC displacement estimate"))
         self.kp = positive("ADC", "kp", kp, "1/s")
         bound = model.adc_bound()
         if self.kp >= bound:
@@ -244,6 +260,10 @@ class ADC(_SixDofController):
     def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
         """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
         r, rd, rdd = self.ref.step(a_ref, v_ref, d_ref)
+        if self.blend is not None:
+            if not self._primed:
+                self.blend[0].prime(xa_m)
+            xa_m = self.blend[0].step(xa_m) + self.blend[1].step(aa_m)
         q = self._pose(xa_m)
         um_prime = self.Pinv @ (self.kp * (self.kfd * r - q) + self.kfv * rd + self.kfa * rdd)
         u = self.JP @ self.Gc.step(um_prime)
@@ -254,11 +274,14 @@ class ADC(_SixDofController):
                 self.Gd.prime(h_a)
                 self._primed = True
             u = u + self.Gd.step(h_a)
+        self._primed = True
         return self._finish(u, pL)
 
     def get_state(self):
         s = self._state()
         s.update(Gc=self.Gc.get_state(), Gd=self.Gd.get_state(), primed=self._primed)
+        if self.blend is not None:
+            s.update(blend=[b.get_state() for b in self.blend])
         return s
 
     def set_state(self, s):
@@ -266,6 +289,9 @@ class ADC(_SixDofController):
         self.Gc.set_state(s["Gc"])
         self.Gd.set_state(s["Gd"])
         self._primed = bool(s["primed"])
+        if self.blend is not None:
+            for b, st in zip(self.blend, s["blend"]):
+                b.set_state(st)
 
 
 @dataclass

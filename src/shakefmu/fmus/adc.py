@@ -22,13 +22,15 @@ class ADC(SixDofControllerSlave):
          Var("kfv", "parameter", "1", "velocity command feed-forward", 0.64),
          Var("kfd", "parameter", "1", "displacement command gain", 1.0),
          Var("f_c", "parameter", "Hz", "roll-off that makes G_c and G_d proper", 200.0),
-         Var("gravity_comp", "parameter", "", "gravity and Coriolis compensation (eqs. 9-10)", True, "Boolean")]
+         Var("gravity_comp", "parameter", "", "gravity and Coriolis compensation (eqs. 9-10)", True, "Boolean"),
+         Var("f_blend", "parameter", "Hz", "crossover of the complementary displacement estimate (measured "
+             "displacement below, integrated acceleration above; 0: the raw displacement)", 0.0)]
         + SixDofControllerSlave.ROWS
     )
 
     def make_controller(self, h):
         return Controller(h, self.plant, self.kp, self.kfa, self.kfv, self.kfd, self.f0, self.zeta0, self.f_c,
-                          bool(self.gravity_comp), self.u_max, bool(self.dp_comp))
+                          bool(self.gravity_comp), self.u_max, bool(self.dp_comp), self.f_blend)
 
 
 element_properties(ADC, "o_u", 8, lambda s: s._u())
