@@ -551,11 +551,13 @@ def report(results, out_dir):
     study the NRMS over specimen mass and frequency with and without re-identification
     (report_specimen.png); for a 6-DOF Monte-Carlo the spread of coupling and tracking over the
     samples and what drives it (report_robustness.png)."""
-    rows = [r for r in _done(Path(results)).values() if r["status"] == "ok"]
+    every = list(_done(Path(results)).values())
+    rows = [r for r in every if r["status"] == "ok"]
     if not rows:
         return None
     import numpy as np
     out = Path(out_dir)
+    failed = [r for r in every if r["status"] != "ok"]
     systems = sorted({r["system"] for r in rows})
     metrics = _numeric_columns(rows)
     med = {s: {m: float(np.median(v)) for m in metrics
@@ -573,6 +575,10 @@ def report(results, out_dir):
         lines += [f"| {s} | " + " | ".join(f"{med[s].get(m, float('nan')):.4g}" for m in metrics) + " |"
                   for s in systems]
         lines += ["", "Medians over all runs of each system."]
+    if failed:
+        lines += [f"## {len(failed)} failed run(s)", ""]
+        lines += [f"- {r['system']} / {r['record']} {r['params']}: {r['error']}" for r in failed]
+        doc["failed"] = [{k: r[k] for k in ("id", "system", "record", "params", "error")} for r in failed]
     (out / "report.json").write_text(json.dumps(doc, indent=2) + "\n")
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return med
