@@ -169,7 +169,8 @@ def test_bench_report_has_every_figure(tmp_path):
     assert all(c["runs"] == 2 for c in rep["cases"].values())  # each case ran twice, kept its faster run
     # the ceiling the FMI calls alone set: the do-nothing FMU's cost times the shipped calls per step
     fl = rep["call_floor_us"]
-    assert fl["us_per_call"] == pytest.approx((fl["us_set"] + fl["us_get"] + fl["us_do_step"]) / 3) > 0
+    assert fl["us_per_call"] > 0
+    assert fl["us_per_call"] == pytest.approx((fl["us_set"] + fl["us_get"] + fl["us_do_step"]) / 3)
     for k, case in (("uniaxial", "uniaxial_a"), ("sixdof", "sixdof_a")):
         calls = rep["cases"][case]["calls_per_step"]
         assert rep[k]["rtf_ceiling_fmi_calls"] == pytest.approx(rep[k]["step_s"] / (1e-6 * fl["us_per_call"] * calls))
