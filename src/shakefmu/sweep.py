@@ -461,7 +461,7 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
     os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
     from dask.distributed import Client, LocalCluster, as_completed
     from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_system_built
+    from .fmi.build import ensure_built, ensure_system_built
     say = progress or (lambda s: log.info("%s", s))
     if scheduler is None and int(workers) < 1:
         raise ConfigurationError(f"sweep: workers must be >= 1, got {workers}")
@@ -474,7 +474,14 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
     say(f"{campaign.name}: {len(campaign.tasks)} tasks, {len(campaign.tasks) - len(pending)} already done, "
         f"{len(pending)} to run")
     for spec in sorted({t.system for t in pending}):
-        ensure_system_built(read_ssd(spec))  # before the workers load them
+        system = read_ssd(spec)
+        ensure_system_built(system)  # before the workers load them
+        if any("specimen" in t.options for t in pending if t.system == spec):
+            # the specimen study builds its systems from the listed one: its specimen, and the
+            # identification's weak loop, come from the same FMU folder
+            fmu_dir = system.component("ctrl").path.parent
+            for name in ("Specimen", "DFCS"):
+                ensure_built(fmu_dir / f"{name}.fmu")
     # rows of this campaign that are still valid: the successful ones (failed ones run again)
     keep = [done[i] for i in (t.id for t in campaign.tasks) if i in ok_before]
     with open(results, "w", newline="") as f:
