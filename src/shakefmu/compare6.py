@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigurationError, ShakefmuError
-from .frf import DOFS, LABELS
+from .frf import DOFS, LABELS, static_preload
 from .metrics.tracking import tracking_metrics
 from .parallel import map_jobs
 from .signals.at2 import G
@@ -54,9 +54,13 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
     Parameters
     ----------
     spec : .ssd path; x, y : AT2 records for X and Y (Z: the system's vertical_ratio x X)
-    params : further "comp.name=value" overrides; stop_time : [s] (default: the system's)
+    params : further "comp.name=value" overrides (a perturbed plant starts at its static preload,
+        :func:`shakefmu.frf.static_preload`); stop_time : [s] (default: the system's)
     """
     from .cosim.execution import run_system
+    from .cosim.ssp import read_ssd
+    if params:
+        params = list(params) + static_preload(read_ssd(spec), params)
     cols = [f"ref.a_ref_{d}" for d in DOFS] + [f"platform.a_{d}" for d in DOFS] + [f"platform.xa[{i + 1}]"
                                                                                    for i in range(8)]
     params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0", *params]

@@ -287,11 +287,6 @@ def model_of(system):
     return SixDofModel(plat, actuator_params(**act, stroke=plat.stroke)), par
 
 
-def _overrides(params):
-    from .cosim.execution import parse_param
-    return [parse_param(p) if isinstance(p, str) else p for p in params]
-
-
 def _component_values(system, comp, overrides):
     vals = dict(system.parameter_values(comp))
     vals.update({p.name: p.value for p in overrides if p.component == comp})
@@ -311,9 +306,10 @@ def plant_of(system, params=()):
     """The plant a 6-DOF system runs, with ``params`` ("comp.name=value") applied: (SixDofModel of the
     platform and act1, the eight actuators' ActuatorParams)."""
     from .control.sixdof import SixDofModel
+    from .cosim.execution import parse_params
     from .models.hydraulics import ActuatorParams
     from .models.sixdof import SixDofParams
-    ov = _overrides(params)
+    ov = parse_params(params)
     plat = _fill(SixDofParams, _component_values(system, "platform", ov))
     acts = [_fill(ActuatorParams, _component_values(system, a, ov)) for a in actuator_names(system)]
     for a in acts:
@@ -324,9 +320,10 @@ def plant_of(system, params=()):
 def static_preload(system, params=()):
     """``act<i>.pL0`` overrides that hold the platform of ``system`` (with ``params``) at rest: a plant
     with another payload starts from its own equilibrium. Actuators whose pL0 is given keep it."""
+    from .cosim.execution import parse_params
     from .cosim.ssp import Parameter
     from .models.sixdof import SixDofPlatform
-    ov = _overrides(params)
+    ov = parse_params(params)
     model, acts = plant_of(system, ov)
     forces = SixDofPlatform(model.plat).static_forces()
     given = {p.component for p in ov if p.name == "pL0"}

@@ -31,8 +31,8 @@ Two studies add their own keys:
 
 A 6-DOF task plays the record as X and the other horizontal component of its station as Y (Z:
 the system's vertical ratio of X), and starts every actuator at the static load pressure of the
-plant it runs (:func:`shakefmu.frf.static_preload`): a payload other than the design's starts from
-its own equilibrium. The designs (the ``ctrl`` parameters) stay as the system sets them.
+plant it runs (:func:`shakefmu.frf.static_preload`, applied by the earthquake run and the FRF
+measurement alike): a payload other than the design's starts from its own equilibrium. The designs (the ``ctrl`` parameters) stay as the system sets them.
 
 Every (system, record, variation) is one task with a stable id. Tasks run on a dask cluster: a
 LocalCluster of ``workers`` processes by default, or an existing scheduler. Each task loads its
@@ -365,7 +365,6 @@ def frf_metrics(m, prefix=""):
 
 def _run_sixdof(task, system, params):
     from . import compare6, frf
-    params = params + frf.static_preload(system, params)
     x, y = compare6.pair_for(task.record)
     out = compare6.run_metrics(task.system, x, y, params, task.stop_time)
     opts = task.options.get("frf")

@@ -39,6 +39,11 @@ def parse_param(text):
     return Parameter(comp, name, v, "Real", "", "--param")
 
 
+def parse_params(params):
+    """Parameters from ``comp.name=value`` strings (see :func:`parse_param`); Parameter objects pass."""
+    return [parse_param(p) if isinstance(p, str) else p for p in params]
+
+
 def _retype(p, fmu_types):
     """An Integer literal given for a Real parameter is a Real."""
     t = fmu_types.get((p.component, p.name))
@@ -79,7 +84,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     system = read_ssd(spec)
     if build:
         ensure_system_built(system)
-    overrides = [parse_param(p) if isinstance(p, str) else p for p in params]
+    overrides = parse_params(params)
     from fmpy import read_model_description
     types = {}
     grounds = []

@@ -109,8 +109,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     for c in system.components:
         if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
             overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
-    from ..cosim.execution import parse_param
-    overrides += [parse_param(p) if isinstance(p, str) else p for p in params]
+    from ..cosim.execution import parse_params
+    overrides += parse_params(params)
 
     def drive(n, t, master):
         if n % dec == 0:
