@@ -1,5 +1,4 @@
 """Shared fixtures: the FMUs are built once per test session into a temporary folder."""
-import os
 import subprocess
 import sys
 from pathlib import Path

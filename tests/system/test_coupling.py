@@ -1,5 +1,4 @@
 """The actuator-platform FMU pair against Nakata eqs. (12)-(13) and the coupling analysis (DESIGN.md s4)."""
-import math
 
 import control
 import numpy as np

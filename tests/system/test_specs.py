@@ -4,7 +4,6 @@ import subprocess
 import sys
 
 import pytest
-from lxml import etree
 
 from conftest import ROOT
 from shakefmu.cosim.master import Master
