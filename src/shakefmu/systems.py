@@ -178,7 +178,9 @@ def sixdof_plant():
 def _sixdof(name, controller, fmu_dir, description):
     from dataclasses import replace
 
+    from .design.sixdof import blend_crossover
     from .fmus.sixdof_common import ACTUATOR_MODEL, DOFS, PLATFORM_ARRAYS, PLATFORM_SCALARS
+    from .models.sensors import NOISE_A, NOISE_X
     from .models.sixdof import SixDofPlatform
     plat, act = sixdof_plant()
     s = System(name=name, step=SIXDOF_STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=20.0,
@@ -209,6 +211,9 @@ def _sixdof(name, controller, fmu_dir, description):
     for a, f in zip(acts, SixDofPlatform(plat).static_forces()):
         s.parameters += _params(a, "HydraulicActuator", _dataclass_values(replace(act, pL0=float(f / act.A))))
     s.parameters += _params("ctrl", controller, {**plat_vals, **{n: getattr(act, n) for n, *_ in ACTUATOR_MODEL}})
+    # both controllers feed back the same displacement estimate, crossing over where the platform's
+    # two sensors are equally noisy
+    s.parameters += _params("ctrl", controller, {"f_blend": blend_crossover(NOISE_X, NOISE_A)})
     s.parameters += _params("ref", "SixDofMotion", {"record_x": SIXDOF_X, "record_y": SIXDOF_Y,
                                                     "vertical_ratio": SIXDOF_VERTICAL_RATIO})
     return s

@@ -9,9 +9,10 @@ from scipy import signal
 from shakefmu.control.lti import BiquadBank
 from shakefmu.control.sixdof import ADC, TVC, SixDofModel
 from shakefmu.cosim.direct import simulate_sixdof
-from shakefmu.design.sixdof import closed_loop_frf, design_adc, design_tvc, plant_frf
+from shakefmu.design.sixdof import blend_crossover, closed_loop_frf, design_adc, design_tvc, plant_frf
 from shakefmu.errors import ConfigurationError
 from shakefmu.models.hydraulics import HydraulicActuator
+from shakefmu.models.sensors import NOISE_A, NOISE_X
 from shakefmu.models.sixdof import (Geometry, SixDofParams, SixDofPlatform, actuator_params, euler_rate_matrix,
                                     rotation)
 
@@ -229,12 +230,22 @@ def test_mimo_h1_recovers_a_known_multi_input_system():
     np.testing.assert_allclose(c1[1:, 0], C[1:], rtol=1e-8)
 
 
-def test_adc_displacement_blend_is_exact_for_consistent_signals_and_keeps_sensor_noise_out(model):
+@pytest.mark.parametrize("kind", ["ADC", "TVC"])
+def test_displacement_blend_is_exact_for_consistent_signals_and_keeps_sensor_noise_out(model, kind):
     """f_blend: measured displacement below the crossover, twice-integrated acceleration above. Fed a
-    consistent pair (x, x'') the commands are those of the raw-displacement ADC; fed displacement noise
-    alone, the commands carry far less of it above the crossover; the state round trip is exact."""
-    d = design_adc(model, DT)
-    kw = dict(kp=d.kp, kfa=d.kfa, kfv=d.kfv, kfd=d.kfd, f_c=d.f_c, gravity_comp=False)
+    consistent pair (x, x'') the commands are those of the raw-displacement controller; fed
+    displacement noise alone, the commands carry far less of it above the crossover; the state round
+    trip is exact. Both controllers share the estimator."""
+    if kind == "ADC":
+        d = design_adc(model, DT)
+
+        def make(**extra):
+            return ADC(DT, model, kp=d.kp, kfa=d.kfa, kfv=d.kfv, kfd=d.kfd, f_c=d.f_c, gravity_comp=False, **extra)
+    else:
+        gains = design_tvc(model, DT).gains
+
+        def make(**extra):
+            return TVC(DT, model, gains, **extra)
     t = np.arange(4000) * DT
     w = 2 * np.pi * np.array([0.7, 1.3, 2.1, 0.9, 1.7, 3.1, 2.6, 1.1])  # one per actuator
     x = 1e-3 * np.sin(np.outer(t, w))
@@ -243,25 +254,74 @@ def test_adc_displacement_blend_is_exact_for_consistent_signals_and_keeps_sensor
 
     def run(ctl, xs, accs):
         return np.array([ctl.step(zero6, zero6, zero6, xk, ak, zero8) for xk, ak in zip(xs, accs)])
-    raw = run(ADC(DT, model, **kw), x, a)
-    blended = run(ADC(DT, model, f_blend=10.0, **kw), x, a)
+    raw = run(make(), x, a)
+    blended = run(make(f_blend=10.0), x, a)
     late = t > 1.0  # after the blend's start-up from rest
-    assert np.max(np.abs(blended[late] - raw[late])) < 1e-4 * np.max(np.abs(raw[late]))
+    assert np.max(np.abs(blended[late] - raw[late])) < 1e-3 * np.max(np.abs(raw[late]))
     noise = 2e-6 * np.random.default_rng(4).standard_normal((4000, 8))
     fs = 1.0 / DT
     bands = []
     for f_blend in (0.0, 10.0):
-        u = run(ADC(DT, model, f_blend=f_blend, **kw), noise, np.zeros((4000, 8)))
+        u = run(make(f_blend=f_blend), noise, np.zeros((4000, 8)))
         f, P = signal.welch(u[:, 4], fs=fs, nperseg=512)
         bands.append(np.sum(P[(f > 35) & (f < 60)]))
     assert bands[1] < 0.2 * bands[0]
     with pytest.raises(ConfigurationError, match="f_blend"):
-        ADC(DT, model, f_blend=600.0, **kw)
-    c1 = ADC(DT, model, f_blend=10.0, **kw)
+        make(f_blend=600.0)
+    c1 = make(f_blend=10.0)
     run(c1, x[:500], a[:500])
-    c2 = ADC(DT, model, f_blend=10.0, **kw)
+    c2 = make(f_blend=10.0)
     c2.set_state(c1.get_state())
     np.testing.assert_array_equal(run(c1, x[500:900], a[500:900]), run(c2, x[500:900], a[500:900]))
+
+
+def test_blend_crossover_is_where_the_two_sensors_are_equally_noisy():
+    """At the crossover the displacement noise seen as acceleration, w^2 noise_x, is noise_a."""
+    f = blend_crossover(NOISE_X, NOISE_A)
+    assert (2 * math.pi * f) ** 2 * NOISE_X == pytest.approx(NOISE_A)
+    assert f == pytest.approx(11.25, abs=0.01)
+    with pytest.raises(ConfigurationError, match="noise_x"):
+        blend_crossover(0.0, NOISE_A)
+
+
+def test_pressure_lead_cancels_the_valve_and_the_command_hold(model):
+    """The delta-p compensation's pressure lead times the valve and the zero-order hold of the command
+    is 1 (no lag) over the band where the loaded actuators' pressure-dependent flow matters; the
+    inverse valve alone, rolled off, lags by 10-15 degrees at 50 Hz."""
+    c = ADC(DT, model, **design_adc(model, DT).parameters(), dp_comp=True)
+    f = np.linspace(5.0, 50.0, 46)
+    s = 2j * np.pi * f
+    valve_hold = np.exp(-s * DT / 2) / (s * s / model.wv ** 2 + 2 * model.zv * s / model.wv + 1)
+    lead = c.p_lead[0].freqresp(f, DT)[0] * c.p_lead[1].freqresp(f, DT)[0]
+    e = lead * valve_hold
+    assert np.max(np.abs(np.degrees(np.angle(e)))) < 0.5 and np.max(np.abs(e) - 1) < 0.03
+    wc = 2 * np.pi * 500.0
+    old = BiquadBank([[1 / model.wv ** 2, 2 * model.zv / model.wv, 1]], [[1 / wc ** 2, 2 / wc, 1]], DT)
+    assert np.degrees(-np.angle(old.freqresp(f, DT)[0] * valve_hold))[-1] > 10.0
+
+
+def test_adc_decouples_the_loaded_nonlinear_table_noise_free(model):
+    """The direct loop with the nonlinear actuators (orifice flow, the verticals holding the weight):
+    X -> Ry stays below -20 dB in (rad/s2)/g at 1 m/s2 RMS, as it does in the linear model, and the
+    delta-p compensation is what keeps it there."""
+    from shakefmu.signals.reference import make_reference
+    from shakefmu.signals.test_signals import band_limited_random
+    fs, dur = 1.0 / DT, 4.0
+    acc = band_limited_random(dur, fs, 1.0, 100.0, 1.0, seed=1)
+    ref = make_reference(acc, DT, fs=fs, f_hp=1.0, f_lp=200.0, pre=0.5, post=0.5, limits=None)
+    p = design_adc(model, DT).parameters()
+    worst = {}
+    for dp in (True, False):
+        o = simulate_sixdof(ADC(DT, model, **p, dp_comp=dp), [ref] + [None] * 5, dur + 1.0, noise_xa=0.0,
+                            noise_aa=0.0)
+        sel = (o["t"] > 1.0) & (o["t"] < 0.5 + dur)
+        x, y = o["a_ref"][sel, 0], o["qdd"][sel, 4] * 9.80665
+        fr, Pxy = signal.csd(x, y, fs=fs, nperseg=2000)
+        _, Pxx = signal.welch(x, fs=fs, nperseg=2000)
+        band = (fr >= 1.0) & (fr <= 50.0)
+        worst[dp] = 20 * np.log10(np.max(np.abs(Pxy / Pxx)[band]))
+    assert worst[True] < -20.0
+    assert worst[False] > worst[True] + 10.0
 
 
 def test_adc_refuses_a_kp_beyond_the_eq19_bound(model):

@@ -29,6 +29,10 @@ mapped to the valves by :math:`u_a = J u`; :math:`\dot q = J^+\hat{\dot l}` with
 velocities blended from differentiated displacement and integrated acceleration (complementary
 filter, crossover ``f_cf``), :math:`\ddot q = J^+\ddot l_a`.
 
+Both can feed back, instead of the raw measured displacement, a complementary estimate that takes
+the twice-integrated accelerometer above a crossover ``f_blend`` (the same estimator for both, so
+the comparison stays one of control laws).
+
 The model both use is the one of the plant's parameter sets (:class:`SixDofModel`): the work-ready
 Jacobian is constant over the small stroke (ADC eq. 3).
 """
@@ -141,27 +145,52 @@ class _SixDofController:
     """Common part: forward kinematics, reference, delta-p compensation, saturation and outputs."""
 
     NAME = "6-DOF controller"
-    #: roll-off of the pressure lead of the delta-p compensation [Hz]
-    DP_LEAD_FC = 500.0
+    #: roll-off of the pressure lead of the delta-p compensation, as a fraction of the sample rate [1]
+    DP_LEAD_FC = 0.45
 
-    def __init__(self, dt, model, f0, zeta0, u_max, dp_comp):
+    def __init__(self, dt, model, f0, zeta0, u_max, dp_comp, f_blend=0.0):
         self.dt = positive(self.NAME, "dt", dt, "s")
         self.model = model
         self.ref = InputFilter(dt, f0, zeta0)
         self.u_max = positive(self.NAME, "u_max", u_max, "V")
+        self.f_blend = nonnegative(self.NAME, "f_blend", f_blend, "Hz")
+        if self.f_blend >= 0.25 / dt:
+            raise ConfigurationError(f"{self.NAME}: f_blend = {self.f_blend:g} Hz must be below a quarter of the "
+                                     f"sample rate ({0.25 / dt:g} Hz)")
+        self.blend = None
+        if self.f_blend > 0:
+            w = 2.0 * math.pi * self.f_blend
+            den = [1.0, 1.4 * w, w * w]
+            name = f"{self.NAME} displacement estimate"
+            self.blend = (BiquadBank([[1.4 * w, w * w]] * 8, [den] * 8, dt, name),
+                          BiquadBank([[1.0]] * 8, [den] * 8, dt, name))
+            self._blend_primed = False
         self.dp = DeltaPCompensation(model.act.Ps, model.act.Pr) if dp_comp else None
         if self.dp is not None:
-            # the load pressure the flow will meet once the spool has followed the command: the
-            # measured one through the inverse valve dynamics (rolled off at DP_LEAD_FC). Without it
-            # the valve's lag leaves the pressure-dependent flow of the loaded actuators (the holding
-            # opening of the verticals) uncompensated near the oil-column modes -- a per-actuator
-            # damping the modal model cannot represent, seen as X -> Ry coupling
-            w, wc = model.wv, 2.0 * math.pi * self.DP_LEAD_FC
-            self.p_lead = BiquadBank([[1.0 / w ** 2, 2.0 * model.zv / w, 1.0]] * 8,
-                                     [[1.0 / wc ** 2, 2.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead")
+            # The flow the command meets is set by the load pressure once the spool has followed it:
+            # the measured pressure is led by the inverse valve dynamics and by the delays of the
+            # command hold (T/2) and of the roll-off that makes the lead proper (3/w_c),
+            # V(s)^-1 (1 + tau s) / (1 + s/w_c)^3. Left to the valve's lag, the pressure-dependent flow
+            # of the loaded actuators (the holding opening of the verticals) is a per-actuator damping
+            # the modal model cannot represent, seen as X -> Ry coupling: -9 dB noise-free at 1 m/s2
+            # with the inverse valve alone rolled off at 500 Hz, -25 dB with the delays led too.
+            w, wc = model.wv, 2.0 * math.pi * self.DP_LEAD_FC / dt
+            tau = 0.5 * dt + 3.0 / wc
+            self.p_lead = (BiquadBank([[1.0 / w ** 2, 2.0 * model.zv / w, 1.0]] * 8,
+                                      [[1.0 / wc ** 2, 2.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead"),
+                           BiquadBank([[tau, 1.0]] * 8, [[1.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead"))
             self._p_primed = False
         self.q = np.zeros(6)
         self.u = np.zeros(8)
+
+    def _displacement(self, xa_m, aa_m):
+        """The actuator displacements fed back [m]: measured, or blended with the accelerometers."""
+        if self.blend is None:
+            return xa_m
+        if not self._blend_primed:
+            self.blend[0].prime(xa_m)
+            self._blend_primed = True
+        return self.blend[0].step(xa_m) + self.blend[1].step(aa_m)
 
     def _pose(self, xa_m):
         self.q = self.model.geo.forward(self.model.geo.l0 + xa_m, self.q, iters=3)
@@ -170,9 +199,10 @@ class _SixDofController:
     def _finish(self, u, pL):
         if self.dp is not None:
             if not self._p_primed:
-                self.p_lead.prime(pL)
+                for b in self.p_lead:
+                    b.prime(pL)
                 self._p_primed = True
-            r = np.clip(self.p_lead.step(pL) / self.dp.dp, -self.dp.r_max, self.dp.r_max)
+            r = np.clip(self.p_lead[1].step(self.p_lead[0].step(pL)) / self.dp.dp, -self.dp.r_max, self.dp.r_max)
             u = u / np.sqrt(1.0 - np.where(u >= 0.0, r, -r))
         self.u = np.clip(u, -self.u_max, self.u_max)
         return self.u
@@ -180,7 +210,9 @@ class _SixDofController:
     def _state(self):
         s = {"q": self.q.tolist(), "u": self.u.tolist(), "ref": self.ref.get_state()}
         if self.dp is not None:
-            s.update(p_lead=self.p_lead.get_state(), p_primed=self._p_primed)
+            s.update(p_lead=[b.get_state() for b in self.p_lead], p_primed=self._p_primed)
+        if self.blend is not None:
+            s.update(blend=[b.get_state() for b in self.blend], blend_primed=self._blend_primed)
         return s
 
     def _set(self, s):
@@ -188,8 +220,13 @@ class _SixDofController:
         self.u = np.array(s["u"], float)
         self.ref.set_state(s["ref"])
         if self.dp is not None:
-            self.p_lead.set_state(s["p_lead"])
+            for b, st in zip(self.p_lead, s["p_lead"]):
+                b.set_state(st)
             self._p_primed = bool(s["p_primed"])
+        if self.blend is not None:
+            for b, st in zip(self.blend, s["blend"]):
+                b.set_state(st)
+            self._blend_primed = bool(s["blend_primed"])
 
 
 class ADC(_SixDofController):
@@ -211,24 +248,15 @@ class ADC(_SixDofController):
         ``x = ((2 z w s + w^2) x_m + a_m) / (s^2 + 2 z w s + w^2)``, z = 0.7 -- fed back instead of the
         raw displacement (0: the raw displacement, as in the paper). Exact for consistent signals, so
         the design and the linear model stand; it keeps the displacement sensor's noise out of the
-        loop above the crossover, where the accelerometer is the better sensor.
+        loop above the crossover, where the accelerometer is the better sensor
+        (:func:`shakefmu.design.sixdof.blend_crossover`).
     """
 
     NAME = "ADC"
 
     def __init__(self, dt, model, kp, kfa, kfv, kfd=1.0, f0=0.0, zeta0=0.7, f_c=400.0, gravity_comp=True,
                  u_max=10.0, dp_comp=False, f_blend=0.0):
-        super().__init__(dt, model, f0, zeta0, u_max, dp_comp)
-        self.f_blend = nonnegative("ADC", "f_blend", f_blend, "Hz")
-        if self.f_blend >= 0.25 / dt:
-            raise ConfigurationError(f"ADC: f_blend = {self.f_blend:g} Hz must be below a quarter of the sample rate "
-                                     f"({0.25 / dt:g} Hz)")
-        self.blend = None
-        if self.f_blend > 0:
-            w = 2.0 * math.pi * self.f_blend
-            den = [1.0, 1.4 * w, w * w]
-            self.blend = (BiquadBank([[1.4 * w, w * w]] * 8, [den] * 8, dt, "ADC displacement estimate"),
-                          BiquadBank([[1.0]] * 8, [den] * 8, dt, "ADC displacement estimate"))
+        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend)
         self.kp = positive("ADC", "kp", kp, "1/s")
         bound = model.adc_bound()
         if self.kp >= bound:
@@ -260,11 +288,7 @@ class ADC(_SixDofController):
     def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
         """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
         r, rd, rdd = self.ref.step(a_ref, v_ref, d_ref)
-        if self.blend is not None:
-            if not self._primed:
-                self.blend[0].prime(xa_m)
-            xa_m = self.blend[0].step(xa_m) + self.blend[1].step(aa_m)
-        q = self._pose(xa_m)
+        q = self._pose(self._displacement(xa_m, aa_m))
         um_prime = self.Pinv @ (self.kp * (self.kfd * r - q) + self.kfv * rd + self.kfa * rdd)
         u = self.JP @ self.Gc.step(um_prime)
         if self.gravity_comp:
@@ -280,8 +304,6 @@ class ADC(_SixDofController):
     def get_state(self):
         s = self._state()
         s.update(Gc=self.Gc.get_state(), Gd=self.Gd.get_state(), primed=self._primed)
-        if self.blend is not None:
-            s.update(blend=[b.get_state() for b in self.blend])
         return s
 
     def set_state(self, s):
@@ -289,9 +311,6 @@ class ADC(_SixDofController):
         self.Gc.set_state(s["Gc"])
         self.Gd.set_state(s["Gd"])
         self._primed = bool(s["primed"])
-        if self.blend is not None:
-            for b, st in zip(self.blend, s["blend"]):
-                b.set_state(st)
 
 
 @dataclass
@@ -330,12 +349,14 @@ class TVC(_SixDofController):
         integrated acceleration above) [Hz]
     u_max : valve command limit [V]
     dp_comp : load-pressure compensation of the valve flow
+    f_blend : crossover of the displacement estimate fed back [Hz], as for :class:`ADC` (0: the raw
+        displacement)
     """
 
     NAME = "TVC"
 
-    def __init__(self, dt, model, gains, f0=0.0, zeta0=0.7, f_cf=5.0, u_max=10.0, dp_comp=False):
-        super().__init__(dt, model, f0, zeta0, u_max, dp_comp)
+    def __init__(self, dt, model, gains, f0=0.0, zeta0=0.7, f_cf=5.0, u_max=10.0, dp_comp=False, f_blend=0.0):
+        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend)
         g = gains.arrays()
         if np.any(g["kbf"] < 0) or np.any(g["kbv"] < 0) or np.any(g["kba"] < 0):
             raise ConfigurationError(f"TVC: feedback gains must be >= 0, got kbf {g['kbf'].tolist()}, "
@@ -349,7 +370,7 @@ class TVC(_SixDofController):
     def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
         """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
         r, rd, rdd = self.ref.step(a_ref, v_ref, d_ref)
-        q = self._pose(xa_m)
+        q = self._pose(self._displacement(xa_m, aa_m))
         Jp = self.model.Jp
         qd = Jp @ (self.Vx.step(xa_m) + self.Va.step(aa_m))
         qdd = Jp @ aa_m

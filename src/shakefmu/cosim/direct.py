@@ -7,7 +7,7 @@ the product (their results agree with this loop to within the sensor-noise draw 
 import numpy as np
 
 from ..models.hydraulics import ActuatorParams, HydraulicActuator
-from ..models.sensors import Sensor
+from ..models.sensors import NOISE_A, NOISE_X, Sensor
 from ..models.specimen import ShearBuilding
 from ..models.uniaxial import UniaxialParams, UniaxialPlatform
 
@@ -75,7 +75,7 @@ def simulate_uniaxial(controller, ref, t_end, act=None, plat=None, specimen=None
 
 
 def simulate_sixdof(controller, refs, t_end, plat=None, act=None, step=2.5e-4, decimation=2,
-                    noise_xa=2.0e-6, noise_aa=0.01, seed=1, record_every=1):
+                    noise_xa=NOISE_X, noise_aa=NOISE_A, seed=1, record_every=1):
     """Run the 6-DOF table (platform + eight actuators) under ``controller`` without FMI.
 
     Parameters

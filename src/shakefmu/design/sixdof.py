@@ -31,9 +31,26 @@ import math
 import numpy as np
 
 from ..control.sixdof import TVCGains
+from ..models._check import positive
 from .margins import fast_margins, frd_margins
 
 DOFS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
+
+
+def blend_crossover(noise_x, noise_a):
+    """Crossover [Hz] of the complementary displacement estimate: where the displacement sensor's
+    noise, seen as acceleration (w^2 x), equals the accelerometer's, ``sqrt(noise_a / noise_x) / 2 pi``.
+
+    Each sensor is then used where its noise is the lower one (both white, sampled at the same rate).
+
+    Parameters
+    ----------
+    noise_x : displacement sensor noise RMS [m]
+    noise_a : accelerometer noise RMS [m/s2]
+    """
+    positive("blend_crossover", "noise_x", noise_x, "m")
+    positive("blend_crossover", "noise_a", noise_a, "m/s2")
+    return math.sqrt(noise_a / noise_x) / (2.0 * math.pi)
 
 
 def _valve(m, s):
@@ -230,5 +247,5 @@ def closed_loop_frf(model, f, dt, adc=None, tvc=None, plant=None, acts=None):
     return out
 
 
-__all__ = ["DOFS", "ADCDesign", "TVCDesign", "design_adc", "design_tvc", "dof_model", "plant_frf",
+__all__ = ["DOFS", "blend_crossover", "ADCDesign", "TVCDesign", "design_adc", "design_tvc", "dof_model", "plant_frf",
            "closed_loop_frf"]

@@ -22,9 +22,7 @@ class ADC(SixDofControllerSlave):
          Var("kfv", "parameter", "1", "velocity command feed-forward", 0.64),
          Var("kfd", "parameter", "1", "displacement command gain", 1.0),
          Var("f_c", "parameter", "Hz", "roll-off that makes G_c and G_d proper", 200.0),
-         Var("gravity_comp", "parameter", "", "gravity and Coriolis compensation (eqs. 9-10)", True, "Boolean"),
-         Var("f_blend", "parameter", "Hz", "crossover of the complementary displacement estimate (measured "
-             "displacement below, integrated acceleration above; 0: the raw displacement)", 0.0)]
+         Var("gravity_comp", "parameter", "", "gravity and Coriolis compensation (eqs. 9-10)", True, "Boolean")]
         + SixDofControllerSlave.ROWS
     )
 

@@ -97,7 +97,9 @@ class SixDofControllerSlave(SampledControllerSlave):
     ROWS = (platform_rows() + actuator_rows()
             + [Var("f0", "parameter", "Hz", "TVC input filter frequency (0: use the reference triple as given)", 0.0),
                Var("zeta0", "parameter", "1", "TVC input filter damping", 0.7),
-               Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", True, "Boolean")]
+               Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", True, "Boolean"),
+               Var("f_blend", "parameter", "Hz", "crossover of the complementary displacement estimate (measured "
+                   "displacement below, integrated acceleration above; 0: the raw displacement)", 0.0)]
             + task_rows("a_ref", "input", ("m/s2", "rad/s2"), "reference acceleration", "a_ref")
             + task_rows("v_ref", "input", ("m/s", "rad/s"), "reference velocity", "v_ref")
             + task_rows("d_ref", "input", ("m", "rad"), "reference displacement / angle", "d_ref")

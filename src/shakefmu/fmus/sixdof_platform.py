@@ -5,7 +5,7 @@ from pythonfmu import DefaultExperiment
 from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, array
 from shakefmu.fmus.sixdof_common import element_properties, output_rows, platform_params, platform_rows, task_rows
-from shakefmu.models.sensors import SensorBank
+from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
 from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model
 
 _D = SixDofParams()
@@ -28,8 +28,8 @@ class SixDofPlatform(ShakeSlave):
                                      ("c_stop", "N.s/m", "end-stop contact damping"),
                                      ("g", "m/s2", "gravitational acceleration (along -z)"),
                                      ("h_max", "s", "largest internal integration step")])
-        + [Var("noise_xa", "parameter", "m", "actuator displacement sensor noise (RMS)", 2.0e-6),
-           Var("noise_aa", "parameter", "m/s2", "actuator accelerometer noise (RMS)", 0.01),
+        + [Var("noise_xa", "parameter", "m", "actuator displacement sensor noise (RMS)", NOISE_X),
+           Var("noise_aa", "parameter", "m/s2", "actuator accelerometer noise (RMS)", NOISE_A),
            Var("seed", "parameter", "", "noise seed", 1, "Integer"),
            Var("halt_on_end_stop", "parameter", "", "an end-stop hit ends the run with an error (else a warning)",
                True, "Boolean")]

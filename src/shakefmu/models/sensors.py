@@ -3,6 +3,9 @@ import numpy as np
 
 from ._check import nonnegative
 
+#: sensor noise of the shipped tables (RMS, white at the plant rate): displacement [m], acceleration [m/s2]
+NOISE_X, NOISE_A = 2.0e-6, 0.01
+
 
 class Sensor:
     """A transducer that adds zero-mean Gaussian noise and rounds to a resolution.
