@@ -26,6 +26,8 @@ DOFS = ("x", "y", "z", "rx", "ry", "rz")
 LABELS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
 #: band of the coupling figure of merit [Hz] (the issue's and the paper's 1-50 Hz)
 COUPLING_BAND = (1.0, 50.0)
+#: coherence below which a coupling maximum is flagged as mostly not the input's doing [1]
+WEAK_COHERENCE = 0.5
 
 
 def _unit_scale(k):
@@ -88,6 +90,20 @@ class FrfMatrix:
                     out[i][j] = float(np.max(20 * np.log10(np.abs(self.H[sel, i, j]))))
         return out
 
+    def coupling_coherence(self, band=COUPLING_BAND):
+        """6x6 nested list: the coherence at the frequency of each coupling maximum [1] (None as in
+        :meth:`coupling_max_db`). Low coherence there means the maximum is mostly response to something
+        other than the input -- sensor noise, distortion -- which averaging lowers only slowly."""
+        sel = (self.f >= band[0]) & (self.f <= band[1])
+        out = [[None] * 6 for _ in range(6)]
+        for i in range(6):
+            for j in self.excited:
+                if i != j:
+                    k = int(np.argmax(np.abs(self.H[sel, i, j])))
+                    c = float(self.coh[sel, i, j][k])
+                    out[i][j] = c if math.isfinite(c) else None
+        return out
+
     def diagonal_deviation_db(self, band=COUPLING_BAND):
         """Per excited DOF, the largest |20 log10 |h_jj|| over ``band`` [dB] (flatness of tracking)."""
         sel = (self.f >= band[0]) & (self.f <= band[1])
@@ -103,6 +119,7 @@ class FrfMatrix:
                 "bandwidth_beyond_band": self.bandwidth_censored(),
                 "coupling_max_db": self.coupling_max_db(),
                 "coupling_band_hz": list(COUPLING_BAND),
+                "coupling_coherence_at_max": self.coupling_coherence(),
                 "diagonal_max_deviation_db": self.diagonal_deviation_db(),
                 "diagonal_coherence_min": [float(np.min(self.coh[coh_band, j, j])) if j in self.excited else None
                                            for j in range(6)],
@@ -394,11 +411,21 @@ def report(m):
     for j in m.excited:
         lines.append(f"  {LABELS[j]:<3} {'>' if cens[j] else ' '}{bw[j]:6.1f} Hz   {dev[j]:5.2f} dB   "
                      f"coherence >= {np.nanmin(m.coh[(m.f >= 1) & (m.f <= 50), j, j]):.3f}")
-    c = m.coupling_max_db()
+    c, coh = m.coupling_max_db(), m.coupling_coherence()
     lines.append(f"{m.controller}: coupling, max over 1-50 Hz of 20 log10 |h_ij| [dB] (row: out, column: in)")
-    lines.append("       " + "".join(f"{lab + ' in':>7}" for lab in LABELS))
+    lines.append("       " + "".join(f"{lab + ' in':>8}" for lab in LABELS))
+    weak = False
     for i in range(6):
-        lines.append(f"  {LABELS[i] + ' out':<6}" + "".join(f" {_fmt(c[i][j])}" for j in range(6)))
+        cells = []
+        for j in range(6):
+            mark = " "
+            if coh[i][j] is not None and coh[i][j] < WEAK_COHERENCE:
+                mark, weak = "~", True
+            cells.append(f" {_fmt(c[i][j])}{mark}")
+        lines.append(f"  {LABELS[i] + ' out':<6}" + "".join(cells))
+    if weak:
+        lines.append(f"  ~ coherence < {WEAK_COHERENCE:g} at the maximum: mostly response to sensor noise or "
+                     "distortion, not to the input")
     return "\n".join(lines)
 
 

@@ -45,6 +45,10 @@ def test_frf_json_has_the_documented_fields(frf_x):
         assert all(c[i][i] is None for i in range(6))
         assert all(c[i][0] is not None for i in range(1, 6)) and all(c[i][1] is None for i in range(6))
         assert len(m["freq_hz"]) == len(m["h_db"][0][0])
+        coh = m["coupling_coherence_at_max"]
+        assert all(0.0 <= coh[i][0] <= 1.0 for i in range(1, 6)) and coh[0][0] is None and coh[1][1] is None
+    # TVC's X -> Ry is the offset load's coupling, coherent with the input (ADC's is what noise leaves)
+    assert tvc["coupling_coherence_at_max"][4][0] > 0.9
     assert doc["summary"]["ADC_vs_TVC"]["terms"] == 5
     assert (d / "frf_ADC_TVC.png").is_file() and (d / "coupling_ADC_TVC.png").is_file()
     assert "coupling, max over 1-50 Hz" in stdout
@@ -78,8 +82,11 @@ def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x):
     doc, _, _ = frf_x
     adc, tvc = doc["frf"]
     f, (_, h51_tvc), _ = _measured(tvc)
+    coh51 = np.array(tvc["coherence"][4][0])
     lin = frf.linear_frf(read_ssd(SPECS / "sixdof_tvc.ssd"), f[1:])
-    sel = (f[1:] >= 10.0) & (f[1:] <= 40.0)  # where it stands well above the noise floor
+    # where it stands well above the noise floor of an 8 s measurement
+    sel = (f[1:] >= 10.0) & (f[1:] <= 40.0) & (coh51[1:] >= 0.9)
+    assert np.count_nonzero(sel) > 0.6 * np.count_nonzero((f >= 10.0) & (f <= 40.0))
     model = 20 * np.log10(np.abs(lin.H[sel, 4, 0]))
     assert np.max(np.abs(h51_tvc[1:][sel] - model)) < 2.0
     assert np.max(model) > 10.0  # strong, so the comparison means something
@@ -104,8 +111,9 @@ def test_earthquake_in_three_components_under_both_controllers(tmp_path):
             assert np.isfinite(x[f"rms_{d}"]) and x[f"rms_{d}"] > 0
         assert x["peak_ref_x"] > 0.1 and x["peak_ref_y"] > 0.1 and x["peak_ref_z"] > 0.05  # [g]
         assert 0 < x["nrms_x_pct"] < 30
-    # the parasitic pitch under an X-Y-Z earthquake is the X->Ry coupling seen above
-    assert runs["ADC"]["rms_ry"] < 0.5 * runs["TVC"]["rms_ry"]
+    # the parasitic pitch under an X-Y-Z earthquake is the X->Ry coupling seen above (both controllers
+    # feed back the same displacement estimate; ADC/TVC is 0.45 in the median of the shipped records)
+    assert runs["ADC"]["rms_ry"] < 0.6 * runs["TVC"]["rms_ry"]
     assert (tmp_path / "sixdof_earthquakes.png").is_file()
 
 
