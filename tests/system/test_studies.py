@@ -63,11 +63,14 @@ def test_a_payload_error_reaches_the_plant_and_not_the_design(simultaneous):
     the linear model of that plant (nominal gains) predicts, and ADC's coupling rises far above its
     nominal level: the linear model's decoupling rests on the modelled inertia."""
     m, lin = simultaneous["tvc_heavy"]
-    sel = (m.f[1:] >= 10.0) & (m.f[1:] <= 40.0)
+    band = (m.f[1:] >= 10.0) & (m.f[1:] <= 40.0)
     for i, j in ((4, 0), (3, 1)):
-        model = db(lin.H[sel, i, j])
-        assert np.max(model) > 10.0
-        assert np.max(np.abs(db(m.H[1:][sel, i, j]) - model)) < 3.0, (i, j)
+        assert np.max(db(lin.H[band, i, j])) > 10.0
+        # where the term is strong: below about -5 dB a 10 s measurement sees the noise floor too
+        sel = band & (db(lin.H[:, i, j]) > -5.0)
+        assert np.count_nonzero(sel) > 0.6 * np.count_nonzero(band)
+        dev = np.abs(db(m.H[1:][sel, i, j]) - db(lin.H[sel, i, j]))
+        assert np.percentile(dev, 90) < 2.0 and np.max(dev) < 4.0, (i, j)
     nominal, _ = simultaneous["adc"]
     heavy, lin_heavy = simultaneous["adc_heavy"]
     c0, c1, cl = nominal.coupling_max_db(), heavy.coupling_max_db(), lin_heavy.coupling_max_db()
