@@ -80,29 +80,29 @@ class FrfMatrix:
         top = float(self.f[self.f <= self.band[1]][-1])
         return [b is not None and b >= top for b in bw]
 
-    def coupling_max_db(self, band=COUPLING_BAND):
-        """6x6 nested list: max over ``band`` of 20 log10 |h_ij| [dB], diagonal and unexcited columns None."""
+    def _off_diagonal(self, band, value):
+        """6x6 nested list of ``value(h, coh)`` over ``band`` for each measured off-diagonal term; the
+        diagonal and unexcited columns None."""
         sel = (self.f >= band[0]) & (self.f <= band[1])
         out = [[None] * 6 for _ in range(6)]
         for i in range(6):
             for j in self.excited:
                 if i != j:
-                    out[i][j] = float(np.max(20 * np.log10(np.abs(self.H[sel, i, j]))))
+                    out[i][j] = value(self.H[sel, i, j], self.coh[sel, i, j])
         return out
+
+    def coupling_max_db(self, band=COUPLING_BAND):
+        """6x6 nested list: max over ``band`` of 20 log10 |h_ij| [dB], diagonal and unexcited columns None."""
+        return self._off_diagonal(band, lambda h, coh: float(np.max(20 * np.log10(np.abs(h)))))
 
     def coupling_coherence(self, band=COUPLING_BAND):
         """6x6 nested list: the coherence at the frequency of each coupling maximum [1] (None as in
         :meth:`coupling_max_db`). Low coherence there means the maximum is mostly response to something
         other than the input -- sensor noise, distortion -- which averaging lowers only slowly."""
-        sel = (self.f >= band[0]) & (self.f <= band[1])
-        out = [[None] * 6 for _ in range(6)]
-        for i in range(6):
-            for j in self.excited:
-                if i != j:
-                    k = int(np.argmax(np.abs(self.H[sel, i, j])))
-                    c = float(self.coh[sel, i, j][k])
-                    out[i][j] = c if math.isfinite(c) else None
-        return out
+        def at_max(h, coh):
+            c = float(coh[int(np.argmax(np.abs(h)))])
+            return c if math.isfinite(c) else None
+        return self._off_diagonal(band, at_max)
 
     def diagonal_deviation_db(self, band=COUPLING_BAND):
         """Per excited DOF, the largest |20 log10 |h_jj|| over ``band`` [dB] (flatness of tracking)."""

@@ -298,7 +298,6 @@ class ADC(_SixDofController):
                 self.Gd.prime(h_a)
                 self._primed = True
             u = u + self.Gd.step(h_a)
-        self._primed = True
         return self._finish(u, pL)
 
     def get_state(self):
