@@ -13,7 +13,7 @@ from ..models.uniaxial import UniaxialParams, UniaxialPlatform
 
 
 def simulate_uniaxial(controller, ref, t_end, act=None, plat=None, specimen=None, step=2.5e-4, decimation=2,
-                      noise_xa=2.0e-6, noise_at=0.01, seed=1, preview=0.0, with_pressure=False):
+                      noise_xa=NOISE_X, noise_at=NOISE_A, seed=1, preview=0.0, with_pressure=False):
     """Run the table under ``controller`` on a reference.
 
     Parameters

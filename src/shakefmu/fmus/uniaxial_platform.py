@@ -5,7 +5,7 @@ from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var
-from shakefmu.models.sensors import Sensor
+from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
 
 _D = UniaxialParams()
@@ -33,8 +33,8 @@ class UniaxialPlatform(ShakeSlave):
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
-        + [Var("noise_xa", "parameter", "m", "displacement sensor noise (RMS)", 2.0e-6),
-           Var("noise_at", "parameter", "m/s2", "accelerometer noise (RMS)", 0.01),
+        + [Var("noise_xa", "parameter", "m", "displacement sensor noise (RMS)", NOISE_X),
+           Var("noise_at", "parameter", "m/s2", "accelerometer noise (RMS)", NOISE_A),
            Var("res_xa", "parameter", "m", "displacement quantization step (0 = none)", 0.0),
            Var("res_at", "parameter", "m/s2", "acceleration quantization step (0 = none)", 0.0),
            Var("seed", "parameter", "", "noise seed", 1, "Integer"),
