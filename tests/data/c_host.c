@@ -4,7 +4,8 @@
  *   loads BINARY with dlopen, and CYCLES times: instantiates INSTANCES instances, initializes them,
  *   sets the inputs, runs STEPS steps of H seconds, prints the outputs of every instance
  *   ("out <cycle> <instance> <value> ..." with %.17g), frees them. Prints "us_per_step <x>" and
- *   "maxrss_kb <peak resident memory>".
+ *   "maxrss_kb <peak resident memory>". Every message the FMU logs goes to stderr ("log [name] status
+ *   S category: text"); with C_HOST_LOGGING set, instances are created with loggingOn.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -25,8 +26,8 @@ typedef struct {
 
 static void logger(void *env, const char *name, int status, const char *cat, const char *msg, ...)
 {
-    (void)env; (void)cat;
-    if (status >= 2) fprintf(stderr, "[%s] status %d: %s\n", name, status, msg);
+    (void)env;
+    fprintf(stderr, "log [%s] status %d %s: %s\n", name, status, cat, msg);
 }
 
 typedef C (*inst_t)(const char *, int, const char *, const char *, const Callbacks *, int, int);
@@ -72,7 +73,7 @@ int main(int argc, char **argv)
         for (int j = 0; j < ninst; ++j) {
             char name[32];
             snprintf(name, sizeof name, "i%d", j);
-            c[j] = inst(name, 1, guid, res, &cb, 0, 0);
+            c[j] = inst(name, 1, guid, res, &cb, 0, getenv("C_HOST_LOGGING") != NULL);
             if (!c[j]) { fprintf(stderr, "instantiate failed (cycle %d)\n", k); return 4; }
             if (setup(c[j], 0, 0.0, 0.0, 0, 0.0) > 1 || enter(c[j]) > 1 || exit_(c[j]) > 1) {
                 fprintf(stderr, "initialization failed\n"); return 5;

@@ -176,7 +176,13 @@ class FMUInstance:
                 self.set_value(name, value, where)
             self.fmu.enterInitializationMode()
             n_before = len(self.messages)
-            self.fmu.exitInitializationMode()
+            try:
+                self.fmu.exitInitializationMode()
+            except FMICallException:
+                # a shakefmu FMU returns the error it logged: its parameters (below); anything else
+                # is a failed call
+                if not any(st >= 3 for st, _ in self.messages[n_before:]):
+                    raise
             errs = [m for st, m in self.messages[n_before:] if st >= 3]
             if errs:
                 self._initialized = True  # it is in slave-initialized state: terminate on close

@@ -490,14 +490,16 @@ class Master:
                             _take_inputs(r, vals)
                             _advance(r, t, h)
                             _read_outputs(r, vals)
-                else:  # every input from the values at the start of the tick
+                else:  # every input from the values at the start of the tick; a component's
+                    # outputs are passed on when its step ends, at the time they belong to (as libcosim)
                     due = [r for r in rows if n % r[0] == 0]
                     for r in due:
                         _take_inputs(r, vals)
                     for r in due:
                         _advance(r, t, h)
-                    for r in due:
-                        _read_outputs(r, vals)
+                    for r in rows:
+                        if (n + 1) % r[0] == 0:
+                            _read_outputs(r, vals)
                 if ft:
                     _refresh(ft, vals)
                 if not isfinite(sum(vals)):

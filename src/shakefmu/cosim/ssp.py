@@ -402,6 +402,17 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
     common_step : optional one step for every component [s]: the archive then declares Jacobi at
         that step (what the benchmarks and the cross-master tests compare), not the system's rates
 
+    Notes
+    -----
+    Other masters (libcosim, fmpy.ssp) exchange by Jacobi; a Gauss-Seidel system, packed at its own
+    rates, would lose the oil column's damping there (a Jacobi plant joint at 0.25 ms keeps a
+    quarter of it, :mod:`shakefmu.design.coupling`). So an archive packed at the system's rates is a
+    Jacobi system: every FMU that declares ``extrapolate_inputs`` gets it bound on (each plant-joint
+    input held at its extrapolation to the middle of the step, which gives the joint back its
+    damping to 0.1 %), and shakefmu's own annotation says Jacobi too, so that every master runs
+    the archive the same way. ``common_step`` archives keep the FMUs' default (no extrapolation):
+    they are for comparing masters, at a step where plain Jacobi is stable.
+
     Returns
     -------
     Path of the archive (validated against the SSP 1.0 XSDs before it is written).
@@ -421,6 +432,8 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
             cs.set("algorithm", "jacobi")
             for r in cs.findall("sfm:Rate", NS):
                 cs.remove(r)
+    else:
+        jacobi_bindings = _to_jacobi(system, root)
     files = {}  # archive name -> file on disk
     for c in system.components:
         if not c.path.is_file():
@@ -436,6 +449,9 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
     params = {c.name: {} for c in system.components}
     for p in system.parameters:  # in binding order: a later value of the same name wins, as in read_ssd
         params[p.component][p.name] = p
+    if common_step is None:
+        for p in jacobi_bindings:  # the system's own values win
+            params[p.component].setdefault(p.name, p)
     step_hint = []
     for ce in root.iter(_q("ssd", "Component")):
         c = by_comp[ce.get("name")]
@@ -484,6 +500,58 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
                 z.write(src, name)
     os.replace(tmp, out)  # never a half-written archive under the final name
     return out
+
+
+#: the FMU parameter that extrapolates plant-joint inputs (shakefmu.fmi.runtime.extrapolation_row)
+EXTRAPOLATION = "extrapolate_inputs"
+#: an archive's base step is the system's step over this: the exchange delay a Jacobi master puts
+#: into the control loop (one step) is then a tenth of the 2 kHz control period
+JACOBI_REFINE = 5
+
+
+def _to_jacobi(system, root):
+    """Turn a system (and its SSD ``root``) into the Jacobi system an archive holds; return the
+    parameter bindings that go with it.
+
+    A Jacobi master passes every output on one step late. On the plant joint the FMUs make up for
+    it (``extrapolate_inputs``); in the control loop it is a delay of one step between the
+    controller's sample and the valve, so the plant joint and the controllers are stepped at the
+    system's step / :data:`JACOBI_REFINE`, the controllers sampling at their own period (``Ts``) and
+    the platforms drawing their sensor noise on their own period's grid (``noise_dt``), as in the
+    system: the control law, the noise and the plant physics stay the system's.
+    """
+    base = system.step / JACOBI_REFINE
+    binds = []
+    for c in system.components:
+        names = _parameter_names(c.path)
+        period = c.decimation * system.step
+        fast = EXTRAPOLATION in names or "Ts" in names
+        c.decimation = 1 if fast else c.decimation * JACOBI_REFINE
+        if EXTRAPOLATION in names:
+            binds.append(Parameter(c.name, EXTRAPOLATION, True, "Boolean", origin="Jacobi archive"))
+        for n in ("Ts", "noise_dt"):
+            if n in names:
+                binds.append(Parameter(c.name, n, period, "Real", "s", origin="Jacobi archive"))
+    system.step, system.algorithm = base, "jacobi"
+    for cs in root.iterfind("ssd:Annotations/ssc:Annotation/sfm:CoSimulation", NS):
+        cs.set("step", repr(base))
+        cs.set("algorithm", "jacobi")
+        for r in cs.findall("sfm:Rate", NS):
+            cs.remove(r)
+        for c in system.components:
+            if c.decimation != 1:
+                etree.SubElement(cs, _q("sfm", "Rate"), component=c.name, decimation=str(c.decimation))
+    return binds
+
+
+def _parameter_names(fmu):
+    """Names of the parameters an FMU declares."""
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(str(fmu))
+    except Exception as e:
+        raise SpecError(f"cannot read the model description of {fmu}: {e}") from None
+    return {v.name for v in md.modelVariables if v.causality == "parameter"}
 
 
 def fmpy_parameter_set(ssp):

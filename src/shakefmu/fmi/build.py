@@ -38,6 +38,15 @@ BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py", "fmus/
 RECORDS = PKG / "data" / "records"
 #: the C launcher that fronts pythonfmu's binary on Linux (see launcher())
 LAUNCHER_C = PKG / "fmi" / "launcher.c"
+#: the one platform an FMU's binaries are built and run for
+PLATFORM = "linux64"
+#: what every FMU needs on the machine that runs it, appended to its modelDescription description.
+#: needsExecutionTool is "false": the FMU loads its Python runtime itself (FMI 2.0 section 4.3.1:
+#: an execution tool is a simulation tool the FMU couples to, which must already run; a runtime
+#: library the FMU loads on its own, like a DLL it depends on, is not one)
+REQUIREMENT = ("Runs on Linux x86-64 with a CPython >= 3.10 that has numpy and scipy, no tool: in a Python host "
+               "the host's own; in a C host $SHAKEFMU_PYTHON (a python executable or a libpython), else the "
+               "Python it was built with, else python3 on PATH; the choice is logged at instantiation.")
 
 
 def _bundle_files():
@@ -150,8 +159,9 @@ def rewrite_model_description(xml_bytes, table, default_experiment=None, descrip
         ie = ET.SubElement(ms, "InitialUnknowns")
         for v in initial:
             ET.SubElement(ie, "Unknown", {"index": str(index[v.name])})
+    root.find("CoSimulation").set("needsExecutionTool", "false")
     if description:
-        root.set("description", description)
+        root.set("description", f"{description}. {REQUIREMENT}")
     if version:
         root.set("version", version)
     root.set("generationTool", f"shakefmu {__version__} (pythonfmu)")
@@ -161,11 +171,14 @@ def rewrite_model_description(xml_bytes, table, default_experiment=None, descrip
 
 def _rewrite_zip(path, md_bytes, model_name, launcher=None):
     """Write the post-processed modelDescription; with ``launcher`` ((binary, launcher.txt) bytes),
-    the Linux binary becomes the launcher and pythonfmu's moves beside it as ``<id>_pythonfmu.so``."""
+    the Linux binary becomes the launcher and pythonfmu's moves beside it as ``<id>_pythonfmu.so``.
+    Binaries of other platforms (pythonfmu's stock win64 DLL, never run with these FMUs) are left out."""
     tmp = path.with_suffix(".tmp")
-    wrapper = f"binaries/linux64/{model_name}.so"
+    wrapper = f"binaries/{PLATFORM}/{model_name}.so"
     with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
+            if item.filename.startswith("binaries/") and not item.filename.startswith(f"binaries/{PLATFORM}/"):
+                continue
             data = md_bytes if item.filename == "modelDescription.xml" else zin.read(item.filename)
             if launcher and item.filename == wrapper:
                 zout.writestr(f"binaries/linux64/{model_name}_pythonfmu.so", data)
@@ -180,48 +193,38 @@ _launcher_cache = {}
 
 
 def launcher():
-    """(binary, launcher.txt) of the C launcher (:file:`launcher.c`) for this Python, or None.
+    """(binary, launcher.txt) of the C launcher (:file:`launcher.c`), or None.
 
     The launcher lets plain C FMI hosts load the FMUs (pythonfmu's own binary needs the host to be
-    Python, or libpython preloaded). It is compiled once per process with the system C compiler;
-    without one, or for a Python without a shared libpython, the FMUs keep pythonfmu's binary and
-    a warning says what a C host then needs.
+    Python, or libpython preloaded): it finds a Python runtime when the FMU is instantiated, so
+    nothing of the build machine is needed at run time. ``launcher.txt`` names the build's Python
+    only as a hint, tried after ``$SHAKEFMU_PYTHON`` and before ``python3`` on PATH. The launcher
+    uses no Python header, so one binary serves any CPython >= 3.10. It is compiled once per
+    process with the system C compiler; without one the FMUs keep pythonfmu's binary and a warning
+    says what a C host then needs.
     """
     if "result" in _launcher_cache:
         return _launcher_cache["result"]
     import shutil as _sh
-    import subprocess
-    import sysconfig
     result, why = None, ""
     cc = _sh.which(os.environ["CC"]) if os.environ.get("CC") else (_sh.which("cc") or _sh.which("gcc"))
-    include = sysconfig.get_paths().get("include", "")
-    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
     if not sys.platform.startswith("linux"):
         why = "not on Linux"
-    elif not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        why = "this Python has no shared libpython (built without --enable-shared)"
     elif not cc:
         why = f"no C compiler ({'$CC=' + os.environ['CC'] if os.environ.get('CC') else 'cc or gcc'} not found)"
-    elif not os.path.isfile(os.path.join(include, "Python.h")):
-        why = f"no Python.h in {include}"
     else:
         with tempfile.TemporaryDirectory(prefix="shakefmu_launcher_") as td:
             so = Path(td) / "launcher.so"
             try:
-                r = subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{include}", str(LAUNCHER_C), "-o", str(so),
-                                    "-ldl", "-lpthread"], capture_output=True, text=True, timeout=120)
+                r = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-Wno-format-truncation", "-fvisibility=hidden", str(LAUNCHER_C),
+                                    "-o", str(so), "-ldl", "-lpthread"], capture_output=True, text=True, timeout=120)
                 err = r.stderr.strip()[-400:] if r.returncode else ""
             except (OSError, subprocess.SubprocessError) as e:
                 err = str(e)
             if err:
                 why = f"{cc} failed: {err}"
             else:
-                import numpy
-                import scipy
-                paths = dict.fromkeys(str(Path(m.__file__).resolve().parents[1]) for m in (numpy, scipy))
-                cfg = [f"libpython={os.path.join(libdir, soname)}", f"home={sys.base_prefix}"]
-                cfg += [f"path={p}" for p in paths]
-                result = (so.read_bytes(), ("\n".join(cfg) + "\n").encode())
+                result = (so.read_bytes(), f"python={sys.executable}\n".encode())
     if result is None:
         log.warning("FMUs keep pythonfmu's own Linux binary (%s): a C host must then preload libpython "
                     "(LD_PRELOAD) and set PYTHONHOME/PYTHONPATH", why)

@@ -6,27 +6,49 @@
  * PyGILState_Ensure/Release around every call, which on a thread without a Python thread state
  * creates and destroys one each time (tens of microseconds a call).
  *
- * This library exports the 34 fmi2 functions and, on the first call:
- *   1. if no Python runtime is in the process yet (a C host), loads the libpython named in
- *      resources/launcher.txt with RTLD_GLOBAL (so numpy's extension modules resolve too),
- *      initializes it with that file's home and module path, and releases the GIL;
- *      inside a Python host (fmpy, a Python program) it uses the host's interpreter as it is;
+ * This library exports the fmi2 functions and, on the first call:
+ *   1. inside a Python host (fmpy, PyFMI, libcosimpy, a Python program) uses the host's interpreter;
+ *      in a C host it finds a Python runtime, in this order:
+ *        a. $SHAKEFMU_PYTHON: a python executable, or a libpython*.so (then its standard library
+ *           is looked for above it, and PYTHONPATH must reach numpy/scipy if they are elsewhere);
+ *           when set, it is the only candidate;
+ *        b. the Python the FMU was built with (resources/launcher.txt, "python=..."), if it exists;
+ *        c. python3 on PATH;
+ *      each executable is asked (a child process) for its version (>= 3.10), its shared libpython
+ *      and module path, and whether numpy and scipy are there; the first that has all is loaded
+ *      with RTLD_GLOBAL (so numpy's extension modules resolve too) and started with that home and
+ *      module path, without signal handlers; then the GIL is released;
  *   2. loads pythonfmu's wrapper, <name>_pythonfmu.so beside this file, and forwards every call.
+ * Which runtime was taken, or every candidate tried and what it lacked, is reported through the
+ * logger the importer passes to fmi2Instantiate (and to stderr when it fails).
+ *
+ * Only the stable C API is used, resolved at run time (no Python.h): the launcher is not tied to
+ * the Python version it was compiled with.
+ *
+ * Each instance's calls are forwarded with a logger of the launcher's in front of the importer's:
+ * a call returns at least the worst status its instance logged during it (pythonfmu can return
+ * only ok or discard from Python; an error it logs is returned as fmi2Error).
+ *
  * Each host thread that calls in without a Python thread state gets one kept for it, so the
  * wrapper's GIL handling is an uncontended lock, not a thread-state construction.
- *
- * resources/launcher.txt (written at build time, key=value per line):
- *   libpython=/abs/path/libpython3.X.so.1.0
- *   home=/prefix/of/that/python           (its standard library)
- *   path=/dir/with/numpy/and/scipy         (zero or more lines, prepended to sys.path)
  */
 #define _GNU_SOURCE
-#include <Python.h>
 #include <dlfcn.h>
+#include <errno.h>
+#include <limits.h>
 #include <pthread.h>
+#include <spawn.h>
+#include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <wchar.h>
+
+extern char **environ;
 
 typedef void *fmi2Component;
 typedef void *fmi2ComponentEnvironment;
@@ -41,128 +63,360 @@ typedef char fmi2Byte;
 typedef int fmi2Status;
 typedef int fmi2Type;
 typedef int fmi2StatusKind;
+#define fmi2OK 0
 #define fmi2Error 3
 
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
 #define EXPORT __attribute__((visibility("default")))
+#define MIN_MINOR 10 /* CPython 3.10 or newer */
 
 static pthread_once_t once = PTHREAD_ONCE_INIT;
 static int ready = 0;
-static char failure[1024] = "";
+static char report[8192] = "";  /* which runtime was taken, or why none was */
 
 /* the Python C API, resolved at run time: this library is not linked against libpython */
+typedef int PyGILState_STATE;
 static int (*p_Py_IsInitialized)(void);
 static PyGILState_STATE (*p_PyGILState_Ensure)(void);
-static PyThreadState *(*p_PyGILState_GetThisThreadState)(void);
-static PyThreadState *(*p_PyEval_SaveThread)(void);
+static void *(*p_PyGILState_GetThisThreadState)(void);
+static void *(*p_PyEval_SaveThread)(void);
 
-#define FMI_FUNCTIONS(X) \
-    X(fmi2Status, fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat)) \
-    X(fmi2Status, fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tol_on, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_on, fmi2Real t1), (c, tol_on, tol, t0, stop_on, t1)) \
-    X(fmi2Status, fmi2EnterInitializationMode, (fmi2Component c), (c)) \
-    X(fmi2Status, fmi2ExitInitializationMode, (fmi2Component c), (c)) \
-    X(fmi2Status, fmi2Terminate, (fmi2Component c), (c)) \
-    X(fmi2Status, fmi2Reset, (fmi2Component c), (c)) \
-    X(fmi2Status, fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
-    X(fmi2Status, fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
-    X(fmi2Status, fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s)) \
-    X(fmi2Status, fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s)) \
-    X(fmi2Status, fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *n), (c, s, n)) \
-    X(fmi2Status, fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
-    X(fmi2Status, fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (c, b, n, s)) \
-    X(fmi2Status, fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (c, u, nu, z, nz, dv, dz)) \
-    X(fmi2Status, fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (c, vr, n, o, v)) \
-    X(fmi2Status, fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (c, vr, n, o, v)) \
-    X(fmi2Status, fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior), (c, t, h, noprior)) \
-    X(fmi2Status, fmi2CancelStep, (fmi2Component c), (c)) \
-    X(fmi2Status, fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (c, k, v)) \
-    X(fmi2Status, fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (c, k, v)) \
-    X(fmi2Status, fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (c, k, v)) \
-    X(fmi2Status, fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v)) \
-    X(fmi2Status, fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (c, k, v))
-
-#define DECLARE(ret, name, params, args) static ret (*p_##name) params;
-FMI_FUNCTIONS(DECLARE)
-static const char *(*p_fmi2GetTypesPlatform)(void);
-static const char *(*p_fmi2GetVersion)(void);
-static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const void *, fmi2Boolean,
-                                          fmi2Boolean);
-static void (*p_fmi2FreeInstance)(fmi2Component);
-
-static void (*p_finalize)(void);
-static void release_wrapper(void) { p_finalize(); }
-
-static void fail(const char *what, const char *detail)
+static void say(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static void say(const char *fmt, ...)
 {
-    snprintf(failure, sizeof failure, "shakefmu launcher: %s%s%s", what, detail ? ": " : "", detail ? detail : "");
-    fprintf(stderr, "%s\n", failure);
+    size_t n = strlen(report);
+    if (n >= sizeof report - 1) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(report + n, sizeof report - n, fmt, ap);
+    va_end(ap);
 }
 
-static char *trim(char *s)
+/* -- finding a Python runtime ----------------------------------------------------------------- */
+
+/* What a candidate executable says of itself (one key=value per line). */
+static const char PROBE[] =
+    "import os, sys, sysconfig, importlib.util as u\n"
+    "print('version=%d.%d.%d' % sys.version_info[:3])\n"
+    "lib = sysconfig.get_config_var('INSTSONAME') or sysconfig.get_config_var('LDLIBRARY') or ''\n"
+    "print('shared=%s' % (sysconfig.get_config_var('Py_ENABLE_SHARED') or 0))\n"
+    "print('libpython=' + os.path.join(sysconfig.get_config_var('LIBDIR') or '', lib))\n"
+    "home = sys.base_prefix\n"
+    "print('home=' + (home if sys.base_exec_prefix == home else home + ':' + sys.base_exec_prefix))\n"
+    "print('executable=' + sys.executable)\n"
+    "[print('missing=' + m) for m in ('numpy', 'scipy') if u.find_spec(m) is None]\n"
+    "[print('path=' + p) for p in sys.path]\n";
+
+#define MAXPATHS 64
+typedef struct {
+    char exe[PATH_MAX];
+    char libpython[PATH_MAX];
+    char home[2 * PATH_MAX + 2];
+    char version[32];
+    int npaths;
+    char *paths[MAXPATHS];
+} Runtime;
+
+static void runtime_clear(Runtime *r)
 {
-    size_t n = strlen(s);
-    while (n && (s[n - 1] == '\n' || s[n - 1] == '\r' || s[n - 1] == ' ')) s[--n] = '\0';
-    return s;
+    for (int i = 0; i < r->npaths; ++i) free(r->paths[i]);
+    memset(r, 0, sizeof *r);
 }
 
-/* Start the Python runtime named in launcher.txt (only when the host has none). */
-static int start_python(const char *config_file)
+/* Run `exe -c PROBE`; fill r and return 1 if the runtime is usable, else 0 with the reason in why. */
+static int probe(const char *exe, Runtime *r, char *why, size_t nwhy)
 {
-    FILE *f = fopen(config_file, "r");
-    if (!f) { fail("cannot read", config_file); return 0; }
-    char line[4096], lib[4096] = "", home[4096] = "";
-    char paths[16][4096];
-    int np = 0;
-    while (fgets(line, sizeof line, f)) {
-        trim(line);
-        if (!strncmp(line, "libpython=", 10)) snprintf(lib, sizeof lib, "%s", line + 10);
-        else if (!strncmp(line, "home=", 5)) snprintf(home, sizeof home, "%s", line + 5);
-        else if (!strncmp(line, "path=", 5) && np < 16) snprintf(paths[np++], sizeof paths[0], "%s", line + 5);
+    int fd[2];
+    if (pipe(fd)) { snprintf(why, nwhy, "cannot make a pipe: %s", strerror(errno)); return 0; }
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+    posix_spawn_file_actions_addclose(&fa, fd[0]);
+    posix_spawn_file_actions_addclose(&fa, fd[1]);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", 0, 0);
+    char *argv[] = {(char *)exe, "-c", (char *)PROBE, NULL};
+    pid_t pid;
+    int rc = posix_spawn(&pid, exe, &fa, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    close(fd[1]);
+    if (rc) { close(fd[0]); snprintf(why, nwhy, "cannot run it: %s", strerror(rc)); return 0; }
+    FILE *f = fdopen(fd[0], "r");
+    char line[PATH_MAX + 32];
+    int shared = 0;
+    char missing[64] = "";
+    memset(r, 0, sizeof *r);
+    snprintf(r->exe, sizeof r->exe, "%s", exe);
+    while (f && fgets(line, sizeof line, f)) {
+        size_t n = strlen(line);
+        while (n && (line[n - 1] == '\n' || line[n - 1] == '\r')) line[--n] = '\0';
+        if (!strncmp(line, "version=", 8)) snprintf(r->version, sizeof r->version, "%s", line + 8);
+        else if (!strncmp(line, "shared=", 7)) shared = atoi(line + 7);
+        else if (!strncmp(line, "libpython=", 10)) snprintf(r->libpython, sizeof r->libpython, "%s", line + 10);
+        else if (!strncmp(line, "home=", 5)) snprintf(r->home, sizeof r->home, "%s", line + 5);
+        else if (!strncmp(line, "executable=", 11) && line[11]) snprintf(r->exe, sizeof r->exe, "%s", line + 11);
+        else if (!strncmp(line, "missing=", 8)) {
+            size_t m = strlen(missing);
+            snprintf(missing + m, sizeof missing - m, "%s%s", m ? " and " : "", line + 8);
+        } else if (!strncmp(line, "path=", 5) && r->npaths < MAXPATHS) r->paths[r->npaths++] = strdup(line + 5);
     }
-    fclose(f);
-    if (!dlopen(lib, RTLD_NOW | RTLD_GLOBAL)) { fail("cannot load libpython", dlerror()); return 0; }
+    if (f) fclose(f); else close(fd[0]);
+    int st = 0;
+    while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {}
+    int major = 0, minor = 0;
+    if (!r->version[0] || !WIFEXITED(st) || WEXITSTATUS(st)) {
+        snprintf(why, nwhy, "it did not answer as a CPython does (exit status %d)", WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+    } else if (sscanf(r->version, "%d.%d", &major, &minor) != 2 || major != 3 || minor < MIN_MINOR) {
+        snprintf(why, nwhy, "Python %s (3.%d or newer is needed)", r->version, MIN_MINOR);
+    } else if (!shared) {
+        snprintf(why, nwhy, "Python %s has no shared libpython (built without --enable-shared)", r->version);
+    } else if (access(r->libpython, R_OK)) {
+        snprintf(why, nwhy, "Python %s: its libpython %s is not there", r->version, r->libpython);
+    } else if (missing[0]) {
+        snprintf(why, nwhy, "Python %s lacks %s", r->version, missing);
+    } else {
+        return 1;
+    }
+    runtime_clear(r);
+    return 0;
+}
+
+/* python3 on PATH, as a path (empty if none). */
+static void which_python3(char *out, size_t n)
+{
+    out[0] = '\0';
+    const char *path = getenv("PATH");
+    if (!path) return;
+    char *copy = strdup(path), *save = NULL;
+    for (char *d = strtok_r(copy, ":", &save); d; d = strtok_r(NULL, ":", &save)) {
+        char p[PATH_MAX];
+        snprintf(p, sizeof p, "%s/python3", *d ? d : ".");
+        if (!access(p, X_OK)) { snprintf(out, n, "%s", p); break; }
+    }
+    free(copy);
+}
+
+static int is_libpython(const char *p)
+{
+    const char *base = strrchr(p, '/');
+    base = base ? base + 1 : p;
+    return !strncmp(base, "libpython", 9) || strstr(base, ".so") != NULL;
+}
+
+/* The standard library's prefix above a libpython: the first <d>/lib/python3.X/os.py up the tree. */
+static int home_of_libpython(const char *lib, const char *version, char *home, size_t n)
+{
+    int major = 0, minor = 0;
+    if (sscanf(version, "%d.%d", &major, &minor) != 2) return 0;
+    char d[PATH_MAX];
+    if (!realpath(lib, d)) snprintf(d, sizeof d, "%s", lib);
+    for (int up = 0; up < 5; ++up) {
+        char *slash = strrchr(d, '/');
+        if (!slash) return 0;
+        *slash = '\0';
+        char os_py[PATH_MAX + 64];
+        snprintf(os_py, sizeof os_py, "%s/lib/python%d.%d/os.py", d[0] ? d : "", major, minor);
+        if (!access(os_py, R_OK)) { snprintf(home, n, "%s", d[0] ? d : "/"); return 1; }
+    }
+    return 0;
+}
+
+static int resolve_api(void)
+{
     p_Py_IsInitialized = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     p_PyEval_SaveThread = dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
-    if (!p_Py_IsInitialized || !p_PyEval_SaveThread) { fail("not a libpython", lib); return 0; }
-    if (p_Py_IsInitialized()) return 1;
-    void (*cfg_init)(PyConfig *) = dlsym(RTLD_DEFAULT, "PyConfig_InitPythonConfig");
-    PyStatus (*set_str)(PyConfig *, wchar_t **, const char *) = dlsym(RTLD_DEFAULT, "PyConfig_SetBytesString");
-    PyStatus (*init)(const PyConfig *) = dlsym(RTLD_DEFAULT, "Py_InitializeFromConfig");
-    void (*cfg_clear)(PyConfig *) = dlsym(RTLD_DEFAULT, "PyConfig_Clear");
-    int (*is_exc)(PyStatus) = dlsym(RTLD_DEFAULT, "PyStatus_Exception");
-    int (*run)(const char *) = dlsym(RTLD_DEFAULT, "PyRun_SimpleString");
-    if (!cfg_init || !set_str || !init || !cfg_clear || !is_exc || !run) {
-        fail("libpython lacks the PyConfig API (Python >= 3.8 is needed)", lib);
+    p_PyGILState_Ensure = dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    p_PyGILState_GetThisThreadState = dlsym(RTLD_DEFAULT, "PyGILState_GetThisThreadState");
+    return p_Py_IsInitialized && p_PyEval_SaveThread && p_PyGILState_Ensure && p_PyGILState_GetThisThreadState;
+}
+
+/* A Python string literal of any text: its UTF-8 bytes in hex. */
+static void py_literal(char *out, size_t n, const char *s)
+{
+    size_t k = (size_t)snprintf(out, n, "bytes.fromhex('");
+    for (const unsigned char *c = (const unsigned char *)s; *c && k + 3 < n; ++c) k += (size_t)snprintf(out + k, n - k, "%02x", *c);
+    snprintf(out + k, n > k ? n - k : 0, "').decode('utf-8', 'surrogateescape')");
+}
+
+/* Load and start the runtime r (r->exe may be empty: a bare libpython). */
+static int start(Runtime *r)
+{
+    if (!dlopen(r->libpython, RTLD_NOW | RTLD_GLOBAL)) {
+        say("cannot load %s: %s", r->libpython, dlerror());
         return 0;
     }
-    PyConfig config;
-    cfg_init(&config);
-    config.install_signal_handlers = 0; /* the host owns the signals */
-    if (home[0] && is_exc(set_str(&config, &config.home, home))) { fail("bad Python home", home); return 0; }
-    if (is_exc(set_str(&config, &config.program_name, "shakefmu-fmu"))) { fail("bad program name", NULL); return 0; }
-    PyStatus st = init(&config);
-    cfg_clear(&config);
-    if (is_exc(st)) { fail("Python did not start", st.err_msg); return 0; }
-    for (int i = np - 1; i >= 0; --i) {
-        char code[4400];
-        snprintf(code, sizeof code, "import sys; sys.path.insert(0, %s%s%s)", "r'''", paths[i], "'''");
-        run(code);
+    if (!resolve_api()) { say("%s is not a libpython", r->libpython); return 0; }
+    if (p_Py_IsInitialized()) return 1;
+    const char *(*get_version)(void) = dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    wchar_t *(*decode)(const char *, size_t *) = dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
+    void (*set_home)(const wchar_t *) = dlsym(RTLD_DEFAULT, "Py_SetPythonHome");
+    void (*set_program)(const wchar_t *) = dlsym(RTLD_DEFAULT, "Py_SetProgramName");
+    void (*init)(int) = dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+    int (*run)(const char *) = dlsym(RTLD_DEFAULT, "PyRun_SimpleString");
+    if (!init || !run || !decode) { say("%s lacks Py_InitializeEx / PyRun_SimpleString", r->libpython); return 0; }
+    if (!r->version[0] && get_version) sscanf(get_version(), "%31s", r->version);
+    if (!r->home[0] && !home_of_libpython(r->libpython, r->version, r->home, sizeof r->home)) {
+        say("cannot find the standard library (lib/python%s/os.py) above %s", r->version, r->libpython);
+        return 0;
+    }
+    /* decoded strings stay alive: Python keeps the pointers until it finalizes */
+    int env_home = 0;
+    if (set_home) set_home(decode(r->home, NULL));
+    else { setenv("PYTHONHOME", r->home, 1); env_home = 1; } /* once the setters are gone */
+    if (set_program && r->exe[0]) set_program(decode(r->exe, NULL));
+    init(0); /* no signal handlers: the host owns the signals */
+    if (env_home) unsetenv("PYTHONHOME");
+    if (r->npaths) {
+        size_t cap = 64;
+        for (int i = 0; i < r->npaths; ++i) cap += 2 * strlen(r->paths[i]) + 64;
+        char *code = malloc(cap), lit[2 * PATH_MAX + 64];
+        size_t k = (size_t)snprintf(code, cap, "import sys\nsys.path[:] = [");
+        for (int i = 0; i < r->npaths; ++i) {
+            py_literal(lit, sizeof lit, r->paths[i]);
+            k += (size_t)snprintf(code + k, cap - k, "%s, ", lit);
+        }
+        snprintf(code + k, cap - k, "]\n");
+        int bad = run(code);
+        free(code);
+        if (bad) { say("could not set the module path of Python %s", r->version); return 0; }
+    }
+    if (run("import importlib.util as _u\n"
+            "if _u.find_spec('numpy') is None or _u.find_spec('scipy') is None:\n"
+            "    raise ImportError('numpy and scipy are needed')\n")) {
+        say("Python %s (%s) started but finds no numpy or scipy (set PYTHONPATH to where they are)", r->version,
+            r->libpython);
+        return 0;
     }
     p_PyEval_SaveThread(); /* give the GIL back: every call takes it as it needs */
     return 1;
 }
 
+/* Find, check and start a Python runtime in a C host. */
+static int start_python(const char *config_file)
+{
+    char built[PATH_MAX] = "", why[1024], onpath[PATH_MAX];
+    FILE *f = fopen(config_file, "r");
+    if (f) {
+        char line[PATH_MAX + 16];
+        while (fgets(line, sizeof line, f)) {
+            size_t n = strlen(line);
+            while (n && (line[n - 1] == '\n' || line[n - 1] == '\r')) line[--n] = '\0';
+            if (!strncmp(line, "python=", 7)) snprintf(built, sizeof built, "%s", line + 7);
+        }
+        fclose(f);
+    }
+    Runtime r;
+    memset(&r, 0, sizeof r);
+    const char *env = getenv("SHAKEFMU_PYTHON");
+    if (env && env[0]) {
+        if (is_libpython(env)) {
+            snprintf(r.libpython, sizeof r.libpython, "%s", env);
+            if (access(env, R_OK)) { say("no Python runtime: SHAKEFMU_PYTHON=%s: no such file", env); return 0; }
+            if (start(&r)) {
+                say("Python runtime: %s (SHAKEFMU_PYTHON), home %s", env, r.home);
+                return 1;
+            }
+            return 0;
+        }
+        if (!probe(env, &r, why, sizeof why)) {
+            say("no Python runtime: SHAKEFMU_PYTHON=%s: %s", env, why);
+            return 0;
+        }
+        int ok = start(&r);
+        if (ok) say("Python runtime: %s %s (SHAKEFMU_PYTHON), %s", r.exe, r.version, r.libpython);
+        runtime_clear(&r);
+        return ok;
+    }
+    const char *cands[2] = {built, onpath};
+    const char *labels[2] = {"the Python the FMU was built with", "python3 on PATH"};
+    which_python3(onpath, sizeof onpath);
+    char tried[4096] = "";
+    for (int i = 0; i < 2; ++i) {
+        size_t t = strlen(tried);
+        if (!cands[i][0]) {
+            snprintf(tried + t, sizeof tried - t, "; %s: %s", labels[i], i ? "none found" : "not recorded");
+            continue;
+        }
+        if (access(cands[i], X_OK)) {
+            snprintf(tried + t, sizeof tried - t, "; %s (%s): not on this machine", labels[i], cands[i]);
+            continue;
+        }
+        if (!probe(cands[i], &r, why, sizeof why)) {
+            snprintf(tried + t, sizeof tried - t, "; %s (%s): %s", labels[i], cands[i], why);
+            continue;
+        }
+        int ok = start(&r);
+        if (ok) say("Python runtime: %s %s (%s), %s%s", r.exe, r.version, labels[i], r.libpython, tried);
+        runtime_clear(&r);
+        return ok;
+    }
+    say("no usable Python runtime (CPython >= 3.%d with a shared libpython, numpy and scipy; set SHAKEFMU_PYTHON to "
+        "one)%s", MIN_MINOR, tried);
+    return 0;
+}
+
+/* -- pythonfmu's wrapper ------------------------------------------------------------------------ */
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions host, mine;
+    fmi2Status worst; /* the worst status logged during the current call */
+} Instance;
+
+#define FMI_FUNCTIONS(X) \
+    X(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (on, n, cat)) \
+    X(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tol_on, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_on, fmi2Real t1), (tol_on, tol, t0, stop_on, t1)) \
+    X(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (vr, n, v)) \
+    X(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (vr, n, v)) \
+    X(fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (vr, n, v)) \
+    X(fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (vr, n, v)) \
+    X(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (vr, n, v)) \
+    X(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (vr, n, v)) \
+    X(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (vr, n, v)) \
+    X(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (vr, n, v)) \
+    X(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (s)) \
+    X(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (s)) \
+    X(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (s)) \
+    X(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *n), (s, n)) \
+    X(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (s, b, n)) \
+    X(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s), (b, n, s)) \
+    X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (u, nu, z, nz, dv, dz)) \
+    X(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (vr, n, o, v)) \
+    X(fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (vr, n, o, v)) \
+    X(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior), (t, h, noprior)) \
+    X(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (k, v)) \
+    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (k, v)) \
+    X(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (k, v)) \
+    X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (k, v)) \
+    X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (k, v))
+#define FMI_FUNCTIONS0(X) \
+    X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) X(fmi2CancelStep)
+
+#define DECLARE(name, params, args) static fmi2Status (*p_##name) params;
+#define DECLARE0(name) static fmi2Status (*p_##name)(fmi2Component);
+FMI_FUNCTIONS(DECLARE)
+FMI_FUNCTIONS0(DECLARE0)
+static const char *(*p_fmi2GetTypesPlatform)(void);
+static const char *(*p_fmi2GetVersion)(void);
+static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *,
+                                          fmi2Boolean, fmi2Boolean);
+static void (*p_fmi2FreeInstance)(fmi2Component);
+
+static void (*p_finalize)(void);
+static void release_wrapper(void) { p_finalize(); }
+
 static void load(void)
 {
     Dl_info me;
-    if (!dladdr((void *)&load, &me) || !me.dli_fname) { fail("cannot find its own file", NULL); return; }
-    char dir[4096], base[4096], path[8320];
+    if (!dladdr((void *)&load, &me) || !me.dli_fname) { say("the FMU binary cannot find its own file"); return; }
+    char dir[PATH_MAX], base[PATH_MAX], path[2 * PATH_MAX + 64];
     snprintf(dir, sizeof dir, "%s", me.dli_fname);
     char *slash = strrchr(dir, '/');
     snprintf(base, sizeof base, "%s", slash ? slash + 1 : dir);
@@ -170,33 +424,38 @@ static void load(void)
     char *dot = strrchr(base, '.');
     if (dot) *dot = '\0';
 
-    if (!dlsym(RTLD_DEFAULT, "Py_IsInitialized")) { /* a C host: no Python in the process yet */
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) { /* a Python host: its interpreter */
+        const char *(*get_version)(void) = dlsym(RTLD_DEFAULT, "Py_GetVersion");
+        char v[32] = "?";
+        if (get_version) sscanf(get_version(), "%31s", v);
+        say("Python runtime: the host's own (Python %s)", v);
+    } else { /* a C host: no Python in the process yet */
         snprintf(path, sizeof path, "%s/../../resources/launcher.txt", dir);
-        if (!start_python(path)) return;
+        if (!start_python(path)) { fprintf(stderr, "shakefmu launcher: %s\n", report); return; }
     }
-    p_Py_IsInitialized = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    p_PyGILState_Ensure = dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
-    p_PyGILState_GetThisThreadState = dlsym(RTLD_DEFAULT, "PyGILState_GetThisThreadState");
-    p_PyEval_SaveThread = dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    if (!resolve_api()) { say("; the Python C API is incomplete in this process"); return; }
 
     snprintf(path, sizeof path, "%s/%s_pythonfmu.so", dir, base);
     void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!h) { fail("cannot load pythonfmu's wrapper", dlerror()); return; }
+    if (!h) { say("; cannot load pythonfmu's wrapper: %s", dlerror()); return; }
     /* pythonfmu's wrapper releases its interpreter bookkeeping (a global shared_ptr) from a library
      * destructor that runs after that global was destroyed, a use-after-free that corrupts the heap
      * at exit. Released from here first, while it is alive: this handler, registered after the
      * wrapper's globals, runs before their destructors (at exit, or when the host unloads this). */
     p_finalize = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
     if (p_finalize) atexit(release_wrapper);
-#define RESOLVE(ret, name, params, args) \
-    if (!(p_##name = (ret(*) params)dlsym(h, #name))) { fail("wrapper lacks", #name); return; }
+#define RESOLVE(name, params, args) \
+    if (!(p_##name = (fmi2Status(*) params)dlsym(h, #name))) { say("; wrapper lacks %s", #name); return; }
+#define RESOLVE0(name) \
+    if (!(p_##name = (fmi2Status(*)(fmi2Component))dlsym(h, #name))) { say("; wrapper lacks %s", #name); return; }
     FMI_FUNCTIONS(RESOLVE)
+    FMI_FUNCTIONS0(RESOLVE0)
     p_fmi2GetTypesPlatform = (const char *(*)(void))dlsym(h, "fmi2GetTypesPlatform");
     p_fmi2GetVersion = (const char *(*)(void))dlsym(h, "fmi2GetVersion");
     p_fmi2Instantiate = dlsym(h, "fmi2Instantiate");
     p_fmi2FreeInstance = dlsym(h, "fmi2FreeInstance");
     if (!p_fmi2GetTypesPlatform || !p_fmi2GetVersion || !p_fmi2Instantiate || !p_fmi2FreeInstance) {
-        fail("wrapper lacks the fmi2 lifecycle functions", path);
+        say("; wrapper lacks the fmi2 lifecycle functions (%s)", path);
         return;
     }
     ready = 1;
@@ -210,7 +469,7 @@ static int enter(void)
     pthread_once(&once, load);
     if (!ready) return 0;
     if (!thread_has_state) {
-        if (p_PyGILState_GetThisThreadState && !p_PyGILState_GetThisThreadState()) {
+        if (!p_PyGILState_GetThisThreadState()) {
             p_PyGILState_Ensure();
             p_PyEval_SaveThread();
         }
@@ -219,21 +478,87 @@ static int enter(void)
     return 1;
 }
 
-#define FORWARD(ret, name, params, args) \
-    EXPORT ret name params { return enter() ? p_##name args : fmi2Error; }
+/* The importer's logger, behind one that notes the worst status of the call. */
+static void note(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                 fmi2String message, ...)
+{
+    Instance *I = env;
+    if (status > I->worst) I->worst = status;
+    if (!I->host.logger) return;
+    /* pythonfmu passes its text as the format, with no arguments: forward it with '%' escaped */
+    char buf[8192];
+    size_t k = 0;
+    for (const char *m = message ? message : ""; *m && k + 2 < sizeof buf; ++m) {
+        if (*m == '%') buf[k++] = '%';
+        buf[k++] = *m;
+    }
+    buf[k] = '\0';
+    I->host.logger(I->host.componentEnvironment, name, status, category, buf);
+}
+
+static void log_to(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status, const char *category,
+                   const char *text)
+{
+    if (!cb || !cb->logger) return;
+    char buf[sizeof report * 2];
+    size_t k = 0;
+    for (const char *m = text; *m && k + 2 < sizeof buf; ++m) {
+        if (*m == '%') buf[k++] = '%';
+        buf[k++] = *m;
+    }
+    buf[k] = '\0';
+    cb->logger(cb->componentEnvironment, name, status, category, buf);
+}
+
+#define WORSE(a, b) ((a) > (b) ? (a) : (b))
+#define FORWARD(name, params, args) \
+    EXPORT fmi2Status name params \
+    { \
+        Instance *I = c; \
+        if (!I || !enter()) return fmi2Error; \
+        I->worst = fmi2OK; \
+        fmi2Status st = p_##name(I->inner, UNPACK args); \
+        return WORSE(st, I->worst); \
+    }
+#define UNPACK(...) __VA_ARGS__
+#define FORWARD0(name) \
+    EXPORT fmi2Status name(fmi2Component c) \
+    { \
+        Instance *I = c; \
+        if (!I || !enter()) return fmi2Error; \
+        I->worst = fmi2OK; \
+        fmi2Status st = p_##name(I->inner); \
+        return WORSE(st, I->worst); \
+    }
 FMI_FUNCTIONS(FORWARD)
+FMI_FUNCTIONS0(FORWARD0)
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return enter() ? p_fmi2GetTypesPlatform() : "default"; }
 EXPORT const char *fmi2GetVersion(void) { return enter() ? p_fmi2GetVersion() : "2.0"; }
 
 EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
-                                     const void *callbacks, fmi2Boolean visible, fmi2Boolean logging)
+                                     const fmi2CallbackFunctions *callbacks, fmi2Boolean visible, fmi2Boolean logging)
 {
-    if (!enter()) return NULL; /* the reason is on stderr: the host's logger is not known yet */
-    return p_fmi2Instantiate(name, type, guid, resources, callbacks, visible, logging);
+    if (!enter()) {
+        log_to(callbacks, name, fmi2Error, "logStatusError", report);
+        return NULL;
+    }
+    if (logging) log_to(callbacks, name, fmi2OK, "logAll", report);
+    Instance *I = calloc(1, sizeof *I);
+    if (!I) return NULL;
+    if (callbacks) I->host = *callbacks;
+    I->mine = I->host;
+    I->mine.logger = note;
+    I->mine.componentEnvironment = I;
+    I->inner = p_fmi2Instantiate(name, type, guid, resources, &I->mine, visible, logging);
+    if (!I->inner) { free(I); return NULL; }
+    return I;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c)
 {
-    if (enter()) p_fmi2FreeInstance(c);
+    Instance *I = c;
+    if (!I || !enter()) return;
+    p_fmi2FreeInstance(I->inner);
+    free(I);
 }

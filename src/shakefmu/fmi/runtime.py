@@ -8,9 +8,10 @@ Error policy: a bad parameter or a failed step is logged through the FMU logger 
 a message that names the component, parameter or time, and every later ``do_step`` refuses with
 that message. No Python exception ever crosses into pythonfmu's C++ wrapper: 0.7 turns one into
 ``fmi2Fatal`` through an exception path that corrupts the host's heap, and it has no way to
-return ``fmi2Error`` from Python (``do_step() -> False`` becomes ``fmi2Discard``). Hosts learn of a
-bad parameter from the error logged during ``fmi2ExitInitializationMode`` (shakefmu's master
-stops there) or from the first refused step.
+return ``fmi2Error`` from Python (``do_step() -> False`` becomes ``fmi2Discard``). The FMU's binary
+(the launcher, :file:`launcher.c`) returns from every call at least the worst status logged during
+it, so the error logged by ``fmi2ExitInitializationMode`` or a refused ``fmi2DoStep`` is returned
+as ``fmi2Error``: the status an FMU logs is the status it returns.
 """
 from dataclasses import dataclass
 import functools
@@ -80,6 +81,14 @@ def array(name, n, causality, unit, description, start, attr=None, type="Real"):
                 attr=f"{attr}[{i}]") for i in range(n)]
 
 
+def extrapolation_row():
+    """The parameter of an FMU whose plant-joint inputs can be extrapolated (``EXTRAPOLATED``)."""
+    return Var("extrapolate_inputs", "parameter", "",
+               "hold each plant-joint input at its linear extrapolation to the middle of the step, from its "
+               "values at the last two communication points (for Jacobi masters; off under Gauss-Seidel)",
+               False, "Boolean")
+
+
 def reference_rows(f0, f1, amplitude_unit, amplitude_description):
     """The parameters both reference sources (GroundMotion, SixDofMotion) share: record scaling and
     processing (shakefmu.signals.reference) and the test-signal settings."""
@@ -112,6 +121,12 @@ class ShakeSlave(Fmi2Slave):
     #: output attribute -> (source, k): the value is ``source(self)[k]``; one get_real call evaluates
     #: each source once, however many of its elements it asks for (see sixdof_common.element_properties)
     ELEMENTS = {}
+    #: continuous inputs from the other side of a plant joint (force <-> motion). Under a Jacobi
+    #: master every input is the other FMU's output of the previous communication point; held over
+    #: the step it lags by half a step on each side of the joint, which costs the oil column its
+    #: damping (shakefmu.design.coupling). With ``extrapolate_inputs`` on, each is held at its linear
+    #: extrapolation to the middle of the step instead, which removes that lag to first order.
+    EXTRAPOLATED = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -146,6 +161,10 @@ class ShakeSlave(Fmi2Slave):
                         if attrs.get(var.name) in self.ELEMENTS}
         self._rset = {vr: var.setter for vr, var in self.vars.items()
                       if isinstance(var, Real) and var.setter is not None}
+        rows = {v.name: v for v in self.VARIABLES}
+        self._xio = [self._accessors(rows[n]) for n in self.EXTRAPOLATED]
+        self._xprev = None  # (time, input values) at the previous communication point
+        self._xend = None   # the inputs extrapolated to the end of the last step, until new ones are set
 
     def _register(self, v):
         getter, setter = self._accessors(v)
@@ -171,6 +190,18 @@ class ShakeSlave(Fmi2Slave):
     def get_real(self, vrs):
         if not self._ready:
             self._provisional_setup()
+        if self._xend is not None:  # outputs at the end of an extrapolated step (see _extrapolated_step)
+            io, now = self._xio, [g() for g, _ in self._xio]
+            for (_, s), u in zip(io, self._xend):
+                s(u)
+            try:
+                return self._get_real(vrs)
+            finally:
+                for (_, s), u in zip(io, now):
+                    s(u)
+        return self._get_real(vrs)
+
+    def _get_real(self, vrs):
         try:
             if not self._rgroup:
                 return [float(g()) for g in map(self._rget.__getitem__, vrs)]
@@ -190,6 +221,7 @@ class ShakeSlave(Fmi2Slave):
             return super().get_real(vrs)
 
     def set_real(self, vrs, values):
+        self._xend = None
         if self._in_init:
             self._note_set()
         try:
@@ -259,6 +291,7 @@ class ShakeSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         in_init, stale = self._in_init, self._stale
         self._in_init = False
+        self._xprev = self._xend = None
         if in_init and self._ready and not stale:
             return  # built in initialization mode from these very parameters
         self._ready = False
@@ -289,7 +322,10 @@ class ShakeSlave(Fmi2Slave):
         current_time = round(current_time * 1e9) / 1e9
         step_size = round(step_size * 1e9) / 1e9 or step_size
         try:
-            self.step(current_time, step_size)
+            if self._xio and self.extrapolate_inputs:
+                self._extrapolated_step(current_time, step_size)
+            else:
+                self.step(current_time, step_size)
             finite = self.is_finite()
         except ShakefmuError as e:
             self.error(f"t={current_time:.6g} s: {e}")
@@ -302,13 +338,50 @@ class ShakeSlave(Fmi2Slave):
             return False
         return True
 
+    def noise_draws(self, t_end):
+        """How many new sensor-noise samples a step that ends at ``t_end`` [s] draws: one per step, or
+        with ``noise_dt`` > 0 one per grid point passed (the count drawn so far is ``self.noise_index``,
+        part of the adapter's model state)."""
+        dt = self.noise_dt
+        if dt <= 0.0:
+            self.noise_index += 1
+            return 1
+        target = int(math.floor(t_end / dt + 1e-6))
+        n = max(0, target - self.noise_index)
+        self.noise_index += n
+        return n
+
+    def _extrapolated_step(self, t, h):
+        """:meth:`step` with the ``EXTRAPOLATED`` inputs held at u_k + (h/2) (u_k - u_k-1)/(t_k - t_k-1).
+        Until new inputs are set, outputs are evaluated with the inputs extrapolated to the end of the
+        step (an output fed through from an input then belongs to the step's end, as its state does);
+        the inputs themselves read back as set."""
+        io = self._xio
+        now = [g() for g, _ in io]
+        prev = self._xprev
+        end = None
+        if prev is not None and t > prev[0]:
+            r = h / (t - prev[0])
+            for (_, s), u, p in zip(io, now, prev[1]):
+                s(u + 0.5 * r * (u - p))
+            end = [u + r * (u - p) for u, p in zip(now, prev[1])]
+        try:
+            self.step(t, h)
+        finally:
+            for (_, s), u in zip(io, now):
+                s(u)
+        self._xprev = (t, now)
+        self._xend = end
+
     def _get_fmu_state(self):
         values = {}
         for v in self.VARIABLES:
             if v.causality in ("parameter", "input"):
                 values[v.name] = self.vars_by_name_get(v)
         return {"values": values, "ready": self._ready, "failed": self._failed, "warned": sorted(self._warned),
-                "model": self.get_model_state() if self._ready else None}
+                "model": self.get_model_state() if self._ready else None,
+                "xprev": None if self._xprev is None else (self._xprev[0], list(self._xprev[1])),
+                "xend": None if self._xend is None else list(self._xend)}
 
     def vars_by_name_get(self, v):
         g, _ = self._accessors(v)
@@ -320,12 +393,29 @@ class ShakeSlave(Fmi2Slave):
                 self._accessors(v)[1](state["values"][v.name])
         self._warned = set(state["warned"])
         self._failed = state["failed"]
+        x = state.get("xprev")
+        self._xprev = None if x is None else (x[0], list(x[1]))
+        self._xend = None if state.get("xend") is None else list(state["xend"])
         if state["ready"]:
             if not self._ready:
                 self.setup()
                 self._ready = True
             self.set_model_state(state["model"])
 
+
+def noise_period_row():
+    """The parameter that puts a platform's sensor noise on a time grid (:meth:`ShakeSlave.noise_draws`)."""
+    return Var("noise_dt", "parameter", "s", "period of the sensor-noise samples on a grid from t = 0; 0: one "
+               "sample per communication step. A fixed period keeps the noise sequence the same at any step",
+               0.0)
+
+
+#: the sample-period row every controller adapter carries (SampledControllerSlave)
+SAMPLE_PERIOD_VARIABLES = [
+    Var("Ts", "parameter", "s", "control period; 0: the communication step. With Ts > 0 the controller "
+        "samples at the multiples of Ts and holds its outputs in between, so a master may step it faster "
+        "(a Jacobi master then passes the command on after one short step, not one control period)", 0.0),
+]
 
 #: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve)
 DELTA_P_VARIABLES = [
@@ -378,7 +468,10 @@ class SampledControllerSlave(ShakeSlave):
     def setup(self):
         self.ctrl = None
         self.dt = None
-        self.make_controller(self.PROBE_DT)  # refuse bad parameters while initializing
+        if not (self.Ts >= 0.0 and math.isfinite(self.Ts)):
+            raise ConfigurationError(f"{self.NAME}: parameter 'Ts' must be >= 0 s (0: the communication step), "
+                                     f"got {self.Ts}")
+        self.make_controller(self.Ts or self.PROBE_DT)  # refuse bad parameters while initializing
 
     def make_controller(self, h):
         """Return the controller for the control period ``h`` [s]."""
@@ -400,6 +493,18 @@ class SampledControllerSlave(ShakeSlave):
         return DeltaPCompensation(self.Ps, self.Pr)
 
     def step(self, t, h):
+        Ts = self.Ts
+        if Ts > 0.0:
+            if self.ctrl is None:
+                ratio = Ts / h
+                if abs(ratio - round(ratio)) > 1e-6 or ratio < 1.0 - 1e-9:
+                    raise ConfigurationError(f"{self.NAME}: the control period Ts={Ts} s must be a whole multiple "
+                                             f"of the communication step ({h} s)")
+                self._make(Ts)
+            k = t / Ts
+            if abs(k - round(k)) <= 1e-6:  # a sampling instant (time is rounded to the nanosecond)
+                self.sample()
+            return
         if self.ctrl is None:
             self._make(h)
         elif abs(h - self.dt) > 1e-9 * self.dt:  # hosts that count time in ns round the step

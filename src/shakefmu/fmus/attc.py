@@ -3,7 +3,7 @@ from pythonfmu import DefaultExperiment
 
 from shakefmu.control.attc import ATTC as Controller
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import DELTA_P_VARIABLES, SampledControllerSlave, Var, array
+from shakefmu.fmi.runtime import DELTA_P_VARIABLES, SAMPLE_PERIOD_VARIABLES, SampledControllerSlave, Var, array
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.models.uniaxial import UniaxialParams, nakata_polynomials
 
@@ -48,6 +48,7 @@ class ATTC(SampledControllerSlave):
            Var("r_kf", "parameter", "m2", "Kalman displacement-noise variance", 4e-12),
            Var("u_max", "parameter", "V", "command limit", 10.0)]
         + DELTA_P_VARIABLES
+        + SAMPLE_PERIOD_VARIABLES
         + [Var("v_ref", "input", "m/s", "reference table velocity (preview)", 0.0),
            Var("d_ref", "input", "m", "reference table displacement (preview)", 0.0),
            Var("xa_m", "input", "m", "measured actuator displacement", 0.0),

@@ -3,7 +3,7 @@ from pythonfmu import DefaultExperiment
 
 from shakefmu.control.dfcs import DFCS as Controller
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import DELTA_P_VARIABLES, SampledControllerSlave, Var, array
+from shakefmu.fmi.runtime import DELTA_P_VARIABLES, SAMPLE_PERIOD_VARIABLES, SampledControllerSlave, Var, array
 
 N_COEF = 12
 
@@ -26,6 +26,7 @@ class DFCS(SampledControllerSlave):
          Var("n_num", "parameter", "", "number of shaping numerator coefficients used", 1, "Integer"),
          Var("n_den", "parameter", "", "number of shaping denominator coefficients used", 1, "Integer")]
         + DELTA_P_VARIABLES
+        + SAMPLE_PERIOD_VARIABLES
         + array("num", N_COEF, "parameter", "", "shaping numerator coefficient, descending powers of s", [1.0] + [0.0] * (N_COEF - 1))
         + array("den", N_COEF, "parameter", "", "shaping denominator coefficient, descending powers of s", [1.0] + [0.0] * (N_COEF - 1))
         + [Var("x_ref", "input", "m", "reference displacement", 0.0),

@@ -3,7 +3,7 @@ from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
 
-from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row
 from shakefmu.models.hydraulics import ActuatorParams, HydraulicActuator as Model
 
 _D = ActuatorParams()
@@ -32,11 +32,13 @@ class HydraulicActuator(ShakeSlave):
     author = "shakefmu"
     description = "Servo valve + double-acting hydraulic actuator; force out, piston motion in"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
+    EXTRAPOLATED = ("xa", "va")  # the platform's side of the joint, not the sampled command u
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
         + [Var("valve_order", "parameter", "", "servo valve model order (1 or 2)", _D.valve_order, "Integer"),
            Var("linear", "parameter", "", "linear flow and constant volumes (Nakata eqs. 1-2)", _D.linear, "Boolean"),
+           extrapolation_row(),
            Var("u", "input", "V", "valve command", 0.0),
            Var("xa", "input", "m", "actuator (piston) displacement", 0.0),
            Var("va", "input", "m/s", "actuator (piston) velocity", 0.0),

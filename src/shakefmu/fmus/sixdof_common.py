@@ -5,7 +5,7 @@ signal arrays with per-DOF units.
 Bundled into the 6-DOF FMUs, so it imports relatively (the bundle is not named shakefmu)."""
 import numpy as np
 
-from ..fmi.runtime import SampledControllerSlave, Var, array
+from ..fmi.runtime import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave, Var, array
 from ..models.sixdof import SixDofParams, actuator_params
 
 DOFS = ("x", "y", "z", "rx", "ry", "rz")
@@ -100,6 +100,7 @@ class SixDofControllerSlave(SampledControllerSlave):
                Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", True, "Boolean"),
                Var("f_blend", "parameter", "Hz", "crossover of the complementary displacement estimate (measured "
                    "displacement below, integrated acceleration above; 0: the raw displacement)", 0.0)]
+            + SAMPLE_PERIOD_VARIABLES
             + task_rows("a_ref", "input", ("m/s2", "rad/s2"), "reference acceleration", "a_ref")
             + task_rows("v_ref", "input", ("m/s", "rad/s"), "reference velocity", "v_ref")
             + task_rows("d_ref", "input", ("m", "rad"), "reference displacement / angle", "d_ref")

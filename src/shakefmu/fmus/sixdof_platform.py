@@ -3,7 +3,7 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var, array
+from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, noise_period_row
 from shakefmu.fmus.sixdof_common import element_properties, output_rows, platform_params, platform_rows, task_rows
 from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
 from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model
@@ -22,6 +22,7 @@ class SixDofPlatform(ShakeSlave):
     description = ("6-DOF table: Newton-Euler rigid body on eight actuators; actuator forces in, pose, "
                    "task-space motion and actuator kinematics out")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=2.5e-4)
+    EXTRAPOLATED = _F
 
     VARIABLES = (
         platform_rows(extra_scalars=[("k_stop", "N/m", "end-stop contact stiffness"),
@@ -31,8 +32,10 @@ class SixDofPlatform(ShakeSlave):
         + [Var("noise_xa", "parameter", "m", "actuator displacement sensor noise (RMS)", NOISE_X),
            Var("noise_aa", "parameter", "m/s2", "actuator accelerometer noise (RMS)", NOISE_A),
            Var("seed", "parameter", "", "noise seed", 1, "Integer"),
+           noise_period_row(),
            Var("halt_on_end_stop", "parameter", "", "an end-stop hit ends the run with an error (else a warning)",
                True, "Boolean")]
+        + [extrapolation_row()]
         + array("F", 8, "input", "N", "actuator force (positive extends the actuator)", _F0)
         + task_rows("q", "output", ("m", "rad"), "control point position / platform angle", "o_q")
         + task_rows("v", "output", ("m/s", "rad/s"), "control point velocity / angular velocity", "o_v")
@@ -54,6 +57,7 @@ class SixDofPlatform(ShakeSlave):
         self.s_aa = SensorBank(8, self.noise_aa, 0.0, int(self.seed) + 7919, "SixDofPlatform accelerometers")
         self.s_xa.sample()
         self.s_aa.sample()
+        self.noise_index = 0
 
     def _o(self):
         return self.model.outputs(self.F)
@@ -83,16 +87,19 @@ class SixDofPlatform(ShakeSlave):
             if self.halt_on_end_stop:
                 raise LimitError(msg + "; set halt_on_end_stop=false to run on")
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many", msg)
-        self.s_xa.sample()
-        self.s_aa.sample()
+        for _ in range(self.noise_draws(t + h)):
+            self.s_xa.sample()
+            self.s_aa.sample()
 
     def get_model_state(self):
-        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "aa": self.s_aa.get_state()}
+        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "aa": self.s_aa.get_state(),
+                "noise_index": self.noise_index}
 
     def set_model_state(self, s):
         self.model.set_state(s["plant"])
         self.s_xa.set_state(s["xa"])
         self.s_aa.set_state(s["aa"])
+        self.noise_index = int(s["noise_index"])
 
 
 element_properties(SixDofPlatform, "o_q", 6, lambda s: s.model.x[:6])

@@ -2,7 +2,7 @@
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import ShakeSlave, Var, array
+from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row
 from shakefmu.models.specimen import MAX_STOREYS, ShearBuilding, SpecimenParams
 
 _D = SpecimenParams()
@@ -15,12 +15,14 @@ class Specimen(ShakeSlave):
     author = "shakefmu"
     description = "Linear shear-building specimen; table acceleration in, base shear out"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
+    EXTRAPOLATED = ("at",)
 
     VARIABLES = (
         [Var("n_storeys", "parameter", "", "number of storeys used (1..5)", 1, "Integer")]
         + array("m", MAX_STOREYS, "parameter", "kg", "storey mass", _pad(_D.m))
         + array("k", MAX_STOREYS, "parameter", "N/m", "storey stiffness", _pad(_D.k))
         + array("c", MAX_STOREYS, "parameter", "N.s/m", "storey damping", _pad(_D.c))
+        + [extrapolation_row()]
         + [Var("at", "input", "m/s2", "table acceleration", 0.0),
            Var("Fs", "output", "N", "base shear of the specimen on the table", attr="o_fs"),
            Var("d_top", "output", "m", "top storey displacement relative to the table", attr="o_dtop")]

@@ -4,7 +4,7 @@ from dataclasses import fields
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var
+from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, noise_period_row
 from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
 
@@ -30,6 +30,7 @@ class UniaxialPlatform(ShakeSlave):
     author = "shakefmu"
     description = "Uniaxial table + base support; actuator force in, motion and measurements out"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
+    EXTRAPOLATED = ("Fa", "Fs")
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
@@ -38,8 +39,10 @@ class UniaxialPlatform(ShakeSlave):
            Var("res_xa", "parameter", "m", "displacement quantization step (0 = none)", 0.0),
            Var("res_at", "parameter", "m/s2", "acceleration quantization step (0 = none)", 0.0),
            Var("seed", "parameter", "", "noise seed", 1, "Integer"),
+           noise_period_row(),
            Var("halt_on_end_stop", "parameter", "", "an end-stop hit ends the run with an error (else a warning)",
                True, "Boolean"),
+           extrapolation_row(),
            Var("Fa", "input", "N", "actuator force on the table", 0.0),
            Var("Fs", "input", "N", "specimen base shear on the table", 0.0),
            Var("xt", "output", "m", "table displacement", attr="o_xt"),
@@ -62,6 +65,7 @@ class UniaxialPlatform(ShakeSlave):
         self.s_at = Sensor(self.noise_at, self.res_at, int(self.seed) + 7919, "UniaxialPlatform accelerometer")
         self.s_xa.sample()
         self.s_at.sample()
+        self.noise_index = 0
 
     def _m(self, name):
         return getattr(self.model, name) if self._ready else 0.0
@@ -99,16 +103,19 @@ class UniaxialPlatform(ShakeSlave):
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many",
                            f"t={t + h:.4f} s: end stop hit (actuator displacement {m.xa:.4f} m, "
                            f"stroke +-{m.stop.half_stroke:.4f} m)")
-        self.s_xa.sample()
-        self.s_at.sample()
+        for _ in range(self.noise_draws(t + h)):
+            self.s_xa.sample()
+            self.s_at.sample()
 
     def get_model_state(self):
-        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "at": self.s_at.get_state()}
+        return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "at": self.s_at.get_state(),
+                "noise_index": self.noise_index}
 
     def set_model_state(self, s):
         self.model.set_state(s["plant"])
         self.s_xa.set_state(s["xa"])
         self.s_at.set_state(s["at"])
+        self.noise_index = int(s["noise_index"])
 
     def is_finite(self):
         return self.model.is_finite()
