@@ -9,8 +9,10 @@ import numpy as np
 from shakefmu.cosim.ssp import Component, Connection, Parameter, System
 
 
-def plant_pair(fmu_dir, step, algorithm="gauss-seidel", linear=True, ct=None, noise=False, stop=1.0):
-    """Actuator + platform joined by force and piston motion; actuator.u left free."""
+def plant_pair(fmu_dir, step, algorithm="gauss-seidel", linear=True, ct=None, noise=False, stop=1.0,
+               extrapolate=False):
+    """Actuator + platform joined by force and piston motion; actuator.u left free; ``extrapolate``
+    turns on both FMUs' ``extrapolate_inputs``."""
     comps = [Component("platform", "UniaxialPlatform.fmu", fmu_dir / "UniaxialPlatform.fmu"),
              Component("actuator", "HydraulicActuator.fmu", fmu_dir / "HydraulicActuator.fmu")]
     cons = [Connection(("actuator", "Fa"), ("platform", "Fa")),
@@ -21,6 +23,8 @@ def plant_pair(fmu_dir, step, algorithm="gauss-seidel", linear=True, ct=None, no
               Parameter("platform", "halt_on_end_stop", False, "Boolean")]
     if ct is not None:
         params.append(Parameter("platform", "ct", float(ct), "Real"))
+    if extrapolate:
+        params += [Parameter(c, "extrapolate_inputs", True, "Boolean") for c in ("platform", "actuator")]
     if not noise:
         params += [Parameter("platform", "noise_xa", 0.0), Parameter("platform", "noise_at", 0.0)]
     return System("pair", comps, cons, params, step=step, algorithm=algorithm,

@@ -178,17 +178,33 @@ def _drive(f, ins, k):
     f.setReal([v[0] for v in ins], vals)
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_state_get_set_and_serialize_roundtrip(fmu_dir, name):
+#: the options the Jacobi archives bind, whose state must round-trip too: the extrapolated inputs'
+#: history, a controller sampling at its own period, sensor noise on a time grid
+_ARCHIVE_OPTIONS = {
+    "HydraulicActuator": [("extrapolate_inputs", True, "")],
+    "Specimen": [("extrapolate_inputs", True, "")],
+    "UniaxialPlatform": [("extrapolate_inputs", True, ""), ("noise_dt", 1e-3, "")],
+    "SixDofPlatform": [("extrapolate_inputs", True, ""), ("noise_dt", 5e-4, "")],
+    "ATTC": [("Ts", 1.5e-3, "")], "DFCS": [("Ts", 1.5e-3, "")], "ADC": [("Ts", 1.5e-3, "")],
+    "TVC": [("Ts", 1.5e-3, "")],
+}
+_ROUNDTRIP = [(n, []) for n in NAMES] + sorted(_ARCHIVE_OPTIONS.items())
+
+
+@pytest.mark.parametrize("name,options", _ROUNDTRIP,
+                         ids=[n + ("-archive" if o else "") for n, o in _ROUNDTRIP])
+def test_state_get_set_and_serialize_roundtrip(fmu_dir, name, options):
     """Every FMU, every internal state (filters, Kalman estimate, integrators, noise generators,
-    reference time): get state -> run -> set state -> run again is bit for bit the first run, and so
-    is a serialized, deserialized state."""
+    reference time, extrapolated inputs' history): get state -> run -> set state -> run again is bit
+    for bit the first run, and so is a serialized, deserialized state."""
     from shakefmu.cosim.fmu import FMUInstance
     path = fmu_dir / f"{name}.fmu"
     md = read_model_description(str(path))
     h = float(md.defaultExperiment.stepSize)
+    if options and name in ("ATTC", "DFCS", "ADC", "TVC"):
+        h = 5e-4  # a third of Ts: samples and holds both in the runs
     with FMUInstance("s", path) as inst:
-        inst.initialize(0.0, [])
+        inst.initialize(0.0, options)
         f = inst.fmu
         ins = [(v.valueReference, _SCALE.get(v.unit or "", 0.1), float(v.start or 0.0))
                for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
@@ -266,3 +282,91 @@ def test_fmpy_simulate_with_an_input_file(fmu_dir, tmp_path, name, signal, out):
     d = read_csv(res)
     before, after = d[out][d["time"] <= 0.009], d[out][d["time"] >= 0.04]
     assert np.all(before == before[0]) and np.all(np.abs(after - before[0]) > 0), (before[:3], after[:3])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_needs_no_execution_tool_and_ships_only_the_binaries_it_runs(fmu_dir, name):
+    """A self-loading Python runtime is not an execution tool; what the FMU does need is said in
+    its description; only the platform that was built and run is in binaries/."""
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    assert md.coSimulation.needsExecutionTool is False
+    assert "CPython >= 3.10" in md.description and "numpy and scipy" in md.description
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        platforms = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") > 1}
+    assert platforms == {"linux64"}
+
+
+def test_a_refused_step_returns_the_status_it_logs(fmu_dir):
+    """An end-stop hit: the error the FMU logs is the status fmi2DoStep returns (pythonfmu alone
+    would return discard); a bad parameter makes fmi2ExitInitializationMode return the error too."""
+    from fmpy.fmi1 import FMICallException
+    from shakefmu.cosim.fmu import FMUInstance
+    path = fmu_dir / "UniaxialPlatform.fmu"
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    with FMUInstance("plat", path) as p:
+        p.initialize(0.0, [])
+        _, _, do_step = p.raw_calls()
+        p.fmu.setReal([vr["Fa"]], [2.0e4])
+        for k in range(4000):
+            st = do_step(p.fmu.component, k * 2.5e-4, 2.5e-4, 1)
+            if st != 0:
+                break
+        assert st == 3 and 0 < k < 3999, (st, k)
+        logged = [st for st, m in p.messages if "end stop hit" in m]
+        assert logged == [3], p.messages[-3:]
+    with FMUInstance("act", fmu_dir / "HydraulicActuator.fmu") as a:
+        a.fmu.setupExperiment(startTime=0.0)
+        a.fmu.setReal([a.vars["beta"].valueReference], [-1.0])
+        a.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException) as e:
+            a.fmu.exitInitializationMode()
+        assert e.value.status == 3 and any(st == 3 and "beta" in m for st, m in a.messages)
+
+
+def _outputs(fmu, ins, outs, h, n, options, t_read):
+    """Step ``fmu`` (inputs ``ins`` as a function of time) at ``h`` for ``n`` steps; the outputs at
+    the times ``t_read``."""
+    from shakefmu.cosim.fmu import FMUInstance
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    got = {}
+    with FMUInstance("x", fmu) as f:
+        f.initialize(0.0, options)
+        for k in range(n):
+            t = k * h
+            f.fmu.setReal([vr[i] for i in ins], [fn(t) for fn in ins.values()])
+            f.fmu.doStep(t, h)
+            tk = round((k + 1) * h, 9)
+            if tk in t_read:
+                got[tk] = f.fmu.getReal([vr[o] for o in outs])
+    return [got[t] for t in sorted(t_read)]
+
+
+def test_a_controller_with_its_own_period_stepped_faster_samples_as_at_its_period(fmu_dir):
+    """Ts: ATTC stepped at 0.1 ms with Ts = 0.5 ms computes, at every 0.5 ms, the command it computes
+    stepped at 0.5 ms (bit for bit), and holds it in between."""
+    ins = {"v_ref": lambda t: 0.05 * np.sin(9.0 * t), "d_ref": lambda t: 0.004 * np.sin(7.0 * t),
+           "xa_m": lambda t: 0.003 * np.sin(7.0 * t + 0.2)}
+    grid = {round(k * 5e-4, 9) for k in range(1, 200)}
+    outs = ["u", "x_est"]
+    slow = _outputs(fmu_dir / "ATTC.fmu", ins, outs, 5e-4, 200, [], grid)
+    fast = _outputs(fmu_dir / "ATTC.fmu", ins, outs, 1e-4, 1000, [("Ts", 5e-4, "")], grid)
+    between = _outputs(fmu_dir / "ATTC.fmu", ins, outs, 1e-4, 1000, [("Ts", 5e-4, "")],
+                       {round(k * 5e-4 + 3e-4, 9) for k in range(199)})
+    after = _outputs(fmu_dir / "ATTC.fmu", ins, outs, 1e-4, 1000, [("Ts", 5e-4, "")],
+                     {round(k * 5e-4 + 1e-4, 9) for k in range(199)})
+    assert len(set(slow)) > 100
+    assert fast == slow
+    assert between == after == slow[:-1]  # sampled at t_k, out after the step from t_k, held till t_k+1
+
+
+def test_sensor_noise_on_a_time_grid_does_not_depend_on_the_step(fmu_dir):
+    """noise_dt: the platform stepped at 0.05 ms with noise_dt = 0.25 ms measures with the noise
+    sequence it has stepped at 0.25 ms (the same draws at the same grid times)."""
+    ins = {"Fa": lambda t: 0.0, "Fs": lambda t: 0.0}  # at rest: the measurement is the noise
+    grid = {round(k * 2.5e-4, 9) for k in range(1, 400)}
+    a = _outputs(fmu_dir / "UniaxialPlatform.fmu", ins, ["xa_m", "at_m"], 2.5e-4, 400, [], grid)
+    b = _outputs(fmu_dir / "UniaxialPlatform.fmu", ins, ["xa_m", "at_m"], 5e-5, 2000,
+                 [("noise_dt", 2.5e-4, "")], grid)
+    assert a == b and len(set(a)) > 300

@@ -48,8 +48,8 @@ def test_pair_reproduces_nakata_eq12_eq13(fmu_dir):
         assert np.max(np.abs(20 * np.log10(np.abs(meas[lo] / cont[lo])))) < 0.5
 
 
-def _free_response(fmu_dir, h, algorithm, duration):
-    sysm = plant_pair(fmu_dir, h, algorithm=algorithm, stop=duration)
+def _free_response(fmu_dir, h, algorithm, duration, extrapolate=False):
+    sysm = plant_pair(fmu_dir, h, algorithm=algorithm, stop=duration, extrapolate=extrapolate)
     pulse = int(round(0.002 / h))
 
     def kick(n, t, m):
@@ -92,6 +92,26 @@ def test_jacobi_needs_a_smaller_step(fmu_dir):
     f_cs, z_cs = oil_mode(prony_modes(fa[pulse + 50: pulse + 2000], h, 6))
     f_an, z_an = coupled_oil_column(ActuatorParams(linear=True), UniaxialParams(), h, "jacobi")
     assert z_cs > 0 and z_cs == pytest.approx(z_an, rel=0.05)
+
+
+@pytest.mark.parametrize("h", [5e-4, 2.5e-4])
+def test_jacobi_with_extrapolated_inputs_keeps_oil_column_damping(fmu_dir, h):
+    """What the SSP archives do for Jacobi masters: both FMUs hold their plant-joint input at its
+    extrapolation to the middle of the step. The co-simulated pair has the damping the exact
+    analysis of that scheme gives, and that is the monolithic damping within 1 %, where plain
+    Jacobi keeps a quarter of it (0.25 ms) or goes unstable (0.5 ms)."""
+    a, p = ActuatorParams(linear=True), UniaxialParams()
+    f_mono, z_mono = oil_column_mode(linear_ss(a, p))
+    f_an, z_an = coupled_oil_column(a, p, h, "jacobi-extrapolated")
+    assert z_an == pytest.approx(z_mono, rel=0.01) and f_an == pytest.approx(f_mono, rel=0.01)
+    assert coupled_oil_column(a, p, h, "jacobi")[1] < 0.3 * z_mono
+    fa, pulse = _free_response(fmu_dir, h, "jacobi", 0.6, extrapolate=True)
+    f_cs, z_cs = oil_mode(prony_modes(fa[pulse + 20:], h, 6))
+    assert z_cs == pytest.approx(z_an, rel=0.02)
+    assert f_cs == pytest.approx(f_an, rel=0.005)
+    # and off, the same FMUs give plain Jacobi's damping: the parameter is what changes it
+    fa0, _ = _free_response(fmu_dir, h, "jacobi", 0.6)
+    assert oil_mode(prony_modes(fa0[pulse + 20: pulse + 400], h, 6))[1] < 0.5 * z_cs
 
 
 def test_shipped_spec_declares_the_order_that_works():

@@ -84,7 +84,11 @@ def test_in_process_run_is_the_fmi_run_bit_for_bit(tmp_path, fmu_dir, name, stop
     assert np.max(np.abs(a.data)) > 0  # something moved
 
 
-def test_archive_is_valid_ssp_and_runs_as_the_spec_does(uniaxial, tmp_path):
+def test_archive_is_valid_ssp_and_a_jacobi_system(uniaxial, tmp_path):
+    """What an archive holds: the system as a Jacobi system at a fifth of its step, the plant-joint
+    FMUs extrapolating their inputs, the controllers sampling at their own period and the platform's
+    noise on its own period's grid, as component-level bindings (all libcosim reads)."""
+    from shakefmu.cosim.ssp import JACOBI_REFINE
     ssp = pack_ssp(uniaxial, tmp_path)
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
@@ -95,9 +99,77 @@ def test_archive_is_valid_ssp_and_runs_as_the_spec_does(uniaxial, tmp_path):
     # libcosim reads component-level bindings only: none is left at system level
     assert root.find("ssd:System/ssd:ParameterBindings", NS) is None
     assert len(root.findall("ssd:System/ssd:Elements/ssd:Component/ssd:ParameterBindings", NS)) == 4
-    a = run(uniaxial, 0.1)
-    b = run(tmp_path / "x" / "SystemStructure.ssd", 0.1)
-    assert a.columns == b.columns and np.array_equal(a.data, b.data)
+    spec, arch = read_ssd(uniaxial), read_ssd(tmp_path / "x" / "SystemStructure.ssd")
+    assert arch.algorithm == "jacobi" and arch.step == pytest.approx(spec.step / JACOBI_REFINE)
+    rate = {c.name: c.decimation * arch.step for c in arch.components}
+    assert rate["platform"] == rate["actuator"] == rate["ctrl"] == arch.step
+    assert rate["ground"] == pytest.approx(2 * spec.step)  # a table look-up keeps its own rate
+    got = {(p.component, p.name): p.value for p in arch.parameters}
+    assert got[("platform", "extrapolate_inputs")] is True and got[("actuator", "extrapolate_inputs")] is True
+    assert got[("ctrl", "Ts")] == pytest.approx(2 * spec.step)
+    assert got[("platform", "noise_dt")] == pytest.approx(spec.step)
+    hints = [float(e.get("value")) for e in root.iter("{http://opensimulationplatform.com/SSP/OSPAnnotations}"
+                                                        "StepSizeHint")]
+    assert sorted(hints) == sorted(rate.values())
+
+
+def _plant_and_command(col):
+    """The signals the archive must reproduce: table/platform and actuator accelerations, actuator
+    forces, valve commands."""
+    c, v = col.split(".")
+    return c not in ("ground", "ref") and (v in ("at", "Fa", "u") or v.startswith(("a_", "u[", "aa[")))
+
+
+#: what the archive as built gives against the shipped Gauss-Seidel system over the first 5 s of
+#: its input, worst plant or command signal, relative to its peak (README, "Other masters"): 2 %,
+#: except where the table is still at sensor-noise level and the loop feeds that noise back.
+#: There the shipped system is itself converged no closer: the same system at a fifth of its
+#: step (same controller, same noise) differs from it by 4.3 % (DFCS) and 2.3 % (TVC's forces)
+ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.05, "uniaxial_dfcs_payload": 0.05, "sixdof_tvc": 0.25}
+ARCHIVE_RUN = 5.0
+
+
+@pytest.mark.parametrize("name", [n for n, _ in SYSTEMS])
+def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_path, name):
+    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s of the
+    system's shipped input: every real finite; the same as shakefmu's master on that archive
+    (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    spec = spec_copy(tmp_path, fmu_dir, name)
+    zipfile.ZipFile(pack_ssp(spec, tmp_path)).extractall(tmp_path / "x")
+    arch = read_ssd(tmp_path / "x" / "SystemStructure.ssd")
+    h = arch.step
+    n = int(round(ARCHIVE_RUN / h))
+    ex = CosimExecution.from_ssp_file(str(tmp_path / "x"), step_size=int(round(h * 1e9)))
+    obs = CosimObserver.create_time_series(buffer_size=n + 10)
+    ex.add_observer(obs)
+    refs = {}
+    for sl in ex.slave_infos():
+        for v in ex.slave_variables(sl.index):
+            if v.causality == 2 and v.type == 0:
+                refs[f"{sl.name.decode()}.{v.name.decode()}"] = (sl.index, v.reference)
+                obs.start_time_series(sl.index, v.reference, CosimVariableType.REAL)
+    assert ex.simulate_until(int(round(ARCHIVE_RUN * 1e9)))
+    ours = MemoryRecorder()
+    assert Master(arch, observers=[ours], refresh_feedthrough=False).run(ARCHIVE_RUN).complete
+    for col, (idx, vr) in refs.items():
+        t_ns, _, vals = obs.time_series_real_samples(idx, vr, from_step=1, sample_count=n)
+        vals = np.asarray(vals)
+        assert vals.size and np.all(np.isfinite(vals)), col
+        k = np.round(np.asarray(t_ns) * 1e-9 / h).astype(int)
+        peak = max(np.max(np.abs(ours[col])), 1e-300)
+        assert np.max(np.abs(vals - ours[col][k])) <= AGREE * peak, col
+    gs = run(spec, ARCHIVE_RUN)
+    every = int(round(read_ssd(spec).step / h))
+    assert "identify" in name or moved(gs), "the run is too short to matter"
+    cols = [c for c in gs.columns if _plant_and_command(c)]
+    assert len(cols) >= 3
+    err = {c: np.max(np.abs(ours[c][::every] - gs[c])) / np.max(np.abs(gs[c])) for c in cols}
+    worst = max(err, key=err.get)
+    assert err[worst] <= ARCHIVE_VS_SPEC.get(name, 0.02), (worst, err[worst])
 
 
 @pytest.mark.parametrize("name,length", SYSTEMS, ids=[n for n, _ in SYSTEMS])
