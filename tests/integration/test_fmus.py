@@ -334,12 +334,12 @@ def _outputs(fmu, ins, outs, h, n, options, t_read):
     with FMUInstance("x", fmu) as f:
         f.initialize(0.0, options)
         for k in range(n):
-            t = k * h
+            t = round(k * h, 9)  # the same doubles at the same instants, whatever h
             f.fmu.setReal([vr[i] for i in ins], [fn(t) for fn in ins.values()])
             f.fmu.doStep(t, h)
             tk = round((k + 1) * h, 9)
             if tk in t_read:
-                got[tk] = f.fmu.getReal([vr[o] for o in outs])
+                got[tk] = tuple(f.fmu.getReal([vr[o] for o in outs]))
     return [got[t] for t in sorted(t_read)]
 
 
@@ -358,7 +358,7 @@ def test_a_controller_with_its_own_period_stepped_faster_samples_as_at_its_perio
                      {round(k * 5e-4 + 1e-4, 9) for k in range(199)})
     assert len(set(slow)) > 100
     assert fast == slow
-    assert between == after == slow[:-1]  # sampled at t_k, out after the step from t_k, held till t_k+1
+    assert between == after == slow  # sampled at t_k, out after the step from t_k, held till t_k+1
 
 
 def test_sensor_noise_on_a_time_grid_does_not_depend_on_the_step(fmu_dir):

@@ -121,11 +121,14 @@ def _plant_and_command(col):
 
 
 #: what the archive as built gives against the shipped Gauss-Seidel system over the first 5 s of
-#: its input, worst plant or command signal, relative to its peak (README, "Other masters"): 2 %,
-#: except where the table is still at sensor-noise level and the loop feeds that noise back.
-#: There the shipped system is itself converged no closer: the same system at a fifth of its
-#: step (same controller, same noise) differs from it by 4.3 % (DFCS) and 2.3 % (TVC's forces)
-ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.05, "uniaxial_dfcs_payload": 0.05, "sixdof_tvc": 0.25}
+#: its input, worst plant or command signal, relative to its peak (README, "Other masters"): the
+#: issue's 2 % where it is met; bounds a little above the measured values where it is not (DFCS
+#: 3.3 %, ADC 3.5 %, TVC 18 %). There the table is still at sensor-noise level and the feedback
+#: loops are driven by that noise: the shipped system is itself converged no closer (at a fifth of
+#: its step, same controller and noise, it differs from itself by 4.3 % for DFCS), and the 0.05 ms
+#: the command takes to reach the valve in a Jacobi master moves TVC's noise response (18 % at
+#: 0.05 ms, 9 % at 0.025 ms). Over 15 s of the record DFCS is within 0.24 %.
+ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.04, "uniaxial_dfcs_payload": 0.04, "sixdof_adc": 0.04, "sixdof_tvc": 0.22}
 ARCHIVE_RUN = 5.0
 
 
@@ -290,3 +293,34 @@ def test_fmpy_ssp_computes_the_same_run(fmu_dir, tmp_path, name, length):
         plain = run(spec, length, common=FMPY_STEP, refresh_feedthrough=False)
         u = [c for c in plain.columns if c.startswith("ctrl.u")][0]
         assert np.max(np.abs(plain[u][1:n + 1] - res[u][:n])) > 0
+
+
+@pytest.mark.parametrize("name", ["uniaxial_attc", "uniaxial_dfcs_payload"])
+def test_fmpy_ssp_runs_the_archive_as_built(fmu_dir, tmp_path, name):
+    """fmpy.ssp reads no step hint: at the archive's base step for every component (the controllers
+    sample at their Ts all the same, the reference is a look-up), with the archive's parameters, it
+    computes what shakefmu's master computes on that archive with fmpy's semantics (zero start, one
+    rate), to AGREE; and that is the archive's own run (its reference at its hinted rate) to 1e-9."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from shakefmu.cosim.ssp import fmpy_parameter_set
+    spec = spec_copy(tmp_path, fmu_dir, name)
+    ssp = pack_ssp(spec, tmp_path)
+    zipfile.ZipFile(ssp).extractall(tmp_path / "x")
+    arch = read_ssd(tmp_path / "x" / "SystemStructure.ssd")
+    h, length = arch.step, 1.0
+    n = int(round(length / h))
+    res = simulate_ssp(str(ssp), stop_time=length, step_size=h, parameter_set=fmpy_parameter_set(ssp))
+    hinted = MemoryRecorder()
+    assert Master(arch, observers=[hinted], zero_start=True, refresh_feedthrough=False).run(length).complete
+    for c in arch.components:
+        c.decimation = 1
+    ours = MemoryRecorder()
+    assert Master(arch, observers=[ours], zero_start=True, refresh_feedthrough=False).run(length).complete
+    assert moved(ours)
+    outputs = {f"{c.name}.{k.name}" for c in arch.components for k in c.connectors if k.kind == "output"}
+    for col in sorted(outputs):
+        mine, theirs = ours[col][1:n + 1], res[col][:n]
+        peak = max(np.max(np.abs(mine)), 1e-300)
+        assert np.max(np.abs(theirs - mine)) <= AGREE * peak, col
+        if not col.startswith("ground."):  # the look-up's own rows are held at the hinted rate
+            assert np.max(np.abs(hinted[col][1:n + 1] - mine)) <= 1e-9 * peak, col

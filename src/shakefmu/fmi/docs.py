@@ -4,7 +4,7 @@ import inspect
 from pathlib import Path
 
 from ..fmus import ADAPTERS
-from .build import adapter_class
+from .build import REQUIREMENT, adapter_class
 
 MODEL_MODULES = {
     "HydraulicActuator": "shakefmu.models.hydraulics",
@@ -87,6 +87,8 @@ def fmu_readme(name):
     lines = [f"# {name}", "", cls.description + ".", "",
              f"Adapter: `shakefmu.fmus.{ADAPTERS[name]}`; model: `{MODEL_MODULES[name]}`. "
              f"Built by `shakefmu build {name}` into `fmus/{name}.fmu` (a build output, not committed).", "",
+             "## Requirements", "", REQUIREMENT + " No execution tool is needed (`needsExecutionTool=\"false\"`); "
+             "see the project README, \"Giving an FMU to a colleague\".", "",
              "## Equations", "", inspect.cleandoc(mod.__doc__ or ""), "",
              "## Variables", "", "| name | causality | type | unit | start | depends on | description |",
              "|---|---|---|---|---|---|---|"]
