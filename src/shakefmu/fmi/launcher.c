@@ -478,36 +478,29 @@ static int enter(void)
     return 1;
 }
 
-/* The importer's logger, behind one that notes the worst status of the call. */
-static void note(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                 fmi2String message, ...)
-{
-    Instance *I = env;
-    if (status > I->worst) I->worst = status;
-    if (!I->host.logger) return;
-    /* pythonfmu passes its text as the format, with no arguments: forward it with '%' escaped */
-    char buf[8192];
-    size_t k = 0;
-    for (const char *m = message ? message : ""; *m && k + 2 < sizeof buf; ++m) {
-        if (*m == '%') buf[k++] = '%';
-        buf[k++] = *m;
-    }
-    buf[k] = '\0';
-    I->host.logger(I->host.componentEnvironment, name, status, category, buf);
-}
-
+/* Text to a host's logger, which takes it as a printf format: '%' escaped. */
 static void log_to(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status, const char *category,
                    const char *text)
 {
     if (!cb || !cb->logger) return;
     char buf[sizeof report * 2];
     size_t k = 0;
-    for (const char *m = text; *m && k + 2 < sizeof buf; ++m) {
+    for (const char *m = text ? text : ""; *m && k + 2 < sizeof buf; ++m) {
         if (*m == '%') buf[k++] = '%';
         buf[k++] = *m;
     }
     buf[k] = '\0';
     cb->logger(cb->componentEnvironment, name, status, category, buf);
+}
+
+/* The importer's logger, behind one that notes the worst status of the call (pythonfmu passes its
+ * text as the format, with no arguments). */
+static void note(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                 fmi2String message, ...)
+{
+    Instance *I = env;
+    if (status > I->worst) I->worst = status;
+    log_to(&I->host, name, status, category, message);
 }
 
 #define WORSE(a, b) ((a) > (b) ? (a) : (b))
