@@ -142,7 +142,7 @@ def cmd_identify(args):
     from .design.identify import analytic_frfs, identify, plot_identification
     from .systems import IDENTIFIED_DIR
     res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band), kp=args.kp,
-                   seed=args.seed, progress=not args.quiet)
+                   seed=args.seed, progress=not args.quiet, params=args.param)
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
     out = Path(args.out)
@@ -167,6 +167,41 @@ def cmd_identify(args):
     return 0
 
 
+def _design_plant(model, plant_spec):
+    """(plant, where it came from) for the specs a design writes: ``--plant SPEC``, else the plant the
+    identification ran (recorded in the model), else the identification spec the model names."""
+    from .cosim.ssp import read_ssd
+    from .design.identify import plant_parameters
+    if plant_spec:
+        if not Path(plant_spec).is_file():
+            raise ConfigurationError(f"--plant: system spec {plant_spec} not found")
+        return plant_parameters(read_ssd(plant_spec)), f"from {plant_spec} (--plant)"
+    if model.meta.get("plant") is not None:
+        extra = " with " + " ".join(model.meta["params"]) if model.meta.get("params") else ""
+        return model.meta["plant"], f"the identified one ({model.meta.get('spec', '?')}{extra})"
+    spec = model.meta.get("spec")
+    if spec and Path(spec).is_file():
+        return plant_parameters(read_ssd(spec)), f"from the identification spec {spec}"
+    raise ConfigurationError(f"the model names no plant (identification spec {spec!r} not found): pass "
+                             "--plant SPEC, a system spec with the table the model was identified on")
+
+
+def _plant_difference(plant, payload):
+    """What in ``plant`` differs from the shipped table, as one line."""
+    from . import systems
+    shipped = systems._uniaxial("shipped", "DFCS", "../fmus", payload, "")
+    base = {(q.component, q.name): q.value for q in shipped.parameters}
+    diff = []
+    for model, values in sorted(plant.items()):
+        comp = systems.PLANT_COMPONENTS.get(model, model)
+        for k, v in sorted(values.items()):
+            old = base.get((comp, k))
+            if old is None or (old != v and not (isinstance(v, float) and isinstance(old, float)
+                                                 and abs(v - old) <= 1e-12 * abs(old))):
+                diff.append(f"{comp}.{k}={v:g}" if isinstance(v, float) else f"{comp}.{k}={v}")
+    return ("differs from the shipped table in " + ", ".join(diff)) if diff else "the shipped table"
+
+
 def cmd_design(args):
     from .design.attc import design_attc
     from .design.dfcs import design_dfcs
@@ -174,6 +209,8 @@ def cmd_design(args):
     from . import systems
     m = PlantModel.load(args.model)
     payload = bool(m.meta.get("specimen_storeys"))
+    plant, source = _design_plant(m, args.plant)
+    print(f"plant: {source}; {_plant_difference(plant, payload)}")
     a = design_attc(m, dt=systems.STEP * systems.CONTROL_DECIMATION, f_lf=args.f_lf, f_fb=args.f_fb)
     d = design_dfcs(m.tfs()[0], td=m.td, gm_db=args.gm_dfcs)
     print(f"ATTC: G_lf Bessel order {a.lf_order} at {a.f_lf:g} Hz, tau {1e3 * a.tau:.3f} ms, kp {a.kp:.2f} V/m, "
@@ -184,9 +221,9 @@ def cmd_design(args):
     root = _repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     table = {f"uniaxial_attc{'_payload' if payload else ''}":
-             lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m),
+             lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m, plant=plant),
              f"uniaxial_dfcs{'_payload' if payload else ''}":
-             lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m)}
+             lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m, plant=plant)}
     for p in systems.write_specs(out, fmu_dir=args.fmu_dir, systems=table):
         print(p)
     return 0
@@ -398,6 +435,9 @@ def make_parser():
     i.add_argument("--seed", type=int, default=7, help="excitation seed [7]")
     i.add_argument("--out", default="results/identify", help="folder for the model JSON and plot")
     i.add_argument("--save", action="store_true", help="also update the shipped model in the package")
+    i.add_argument("--param", action="append", default=[], metavar="COMP.NAME=VALUE",
+                   help="set a plant parameter (repeatable), e.g. actuator.beta=5e8; the model records the "
+                        "plant, and 'shakefmu design' writes it into the specs it designs")
     i.add_argument("-q", "--quiet", action="store_true")
     i.set_defaults(func=cmd_identify)
     g = sub.add_parser("design", help="design ATTC and DFCS from an identified model; write their SSP specs")
@@ -407,6 +447,8 @@ def make_parser():
     g.add_argument("--f-lf", type=float, default=100.0, help="ATTC low-pass delay frequency [Hz] [100]")
     g.add_argument("--f-fb", type=float, default=1.0, help="ATTC displacement-loop crossover [Hz] [1]")
     g.add_argument("--gm-dfcs", type=float, default=6.0, help="DFCS gain margin [dB] [6]")
+    g.add_argument("--plant", metavar="SPEC", help="system spec whose actuator/platform/specimen the written "
+                   "specs carry (default: the plant the model was identified on)")
     g.set_defaults(func=cmd_design)
     c = sub.add_parser("compare", help="ATTC vs DFCS on earthquake records (Nakata Table 1, Figs. 5-6)")
     c.add_argument("--records", nargs="+", metavar="FILE", help="AT2 files (default: every record shipped)")

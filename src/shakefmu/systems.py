@@ -59,8 +59,29 @@ def identified_model(name):
     return PlantModel.load(path)
 
 
-def _uniaxial(name, controller, fmu_dir, payload, description):
-    """Ground, controller, platform, actuator (and specimen) with the plant parameters set."""
+#: the component each plant FMU is in the uniaxial systems
+PLANT_COMPONENTS = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platform", "Specimen": "specimen"}
+
+
+def _set_plant(s, plant):
+    """Bind ``plant`` ({FMU model name: {parameter: value}}, as :func:`shakefmu.design.identify.plant_parameters`
+    gives it) over the defaults of the uniaxial system ``s``."""
+    for model, values in (plant or {}).items():
+        comp = PLANT_COMPONENTS.get(model)
+        if comp is None or comp not in {c.name for c in s.components}:
+            raise SpecError(f"the plant names a {model} the system {s.name} does not have")
+        table = {v.name for v in adapter_class(model).VARIABLES if v.causality == "parameter"}
+        unknown = sorted(set(values) - table)
+        if unknown:
+            raise SpecError(f"the plant sets {model} parameter(s) {', '.join(unknown)} it does not have")
+        new = _params(comp, model, values)
+        names = {q.name for q in new}
+        s.parameters = [q for q in s.parameters if not (q.component == comp and q.name in names)] + new
+
+
+def _uniaxial(name, controller, fmu_dir, payload, description, plant=None):
+    """Ground, controller, platform, actuator (and specimen) with the plant parameters set: the
+    defaults, then ``plant`` over them."""
     act, plat = ActuatorParams(), UniaxialParams()
     s = System(name=name, step=STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=40.0,
                description=description)
@@ -89,6 +110,7 @@ def _uniaxial(name, controller, fmu_dir, payload, description):
         for i in range(len(sp.m)):
             vals.update({f"m[{i + 1}]": sp.m[i], f"k[{i + 1}]": sp.k[i], f"c[{i + 1}]": sp.c[i]})
         s.parameters += _params("specimen", "Specimen", vals)
+    _set_plant(s, plant)
     return s
 
 
@@ -114,8 +136,9 @@ def uniaxial_identify(fmu_dir="../fmus", payload=False):
     return s
 
 
-def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None):
-    """The uniaxial table under DFCS designed from the identified model (optionally with the specimen).
+def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None, plant=None):
+    """The uniaxial table under DFCS designed from the identified model (optionally with the specimen),
+    on the shipped plant or ``plant`` ({FMU model name: {parameter: value}}).
 
     Returns
     -------
@@ -125,7 +148,7 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None):
     from .design.dfcs import design_dfcs
     model = model or identified_model("uniaxial" + _suffix(payload))
     s = _uniaxial("uniaxial_dfcs" + _suffix(payload), "DFCS", fmu_dir, payload,
-                  "Uniaxial shake table (JHU-like) under displacement feedback with command shaping")
+                  "Uniaxial shake table (JHU-like) under displacement feedback with command shaping", plant)
     s.connections.append(Connection(("ground", "d_pre"), ("ctrl", "x_ref")))
     design = design_dfcs(model.tfs()[0], td=model.td)
     _delta_p(s, "DFCS")
@@ -134,12 +157,13 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None):
     return s
 
 
-def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None):
-    """The uniaxial table under ATTC designed from the identified model (optionally with the specimen)."""
+def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None, plant=None):
+    """The uniaxial table under ATTC designed from the identified model (optionally with the specimen),
+    on the shipped plant or ``plant`` ({FMU model name: {parameter: value}})."""
     from .design.attc import design_attc
     model = model or identified_model("uniaxial" + _suffix(payload))
     s = _uniaxial("uniaxial_attc" + _suffix(payload), "ATTC", fmu_dir, payload,
-                  "Uniaxial shake table (JHU-like) under acceleration trajectory tracking control")
+                  "Uniaxial shake table (JHU-like) under acceleration trajectory tracking control", plant)
     s.connections += [Connection(("ground", "v_pre"), ("ctrl", "v_ref")),
                       Connection(("ground", "d_pre"), ("ctrl", "d_ref"))]
     design = design_attc(model, dt=STEP * CONTROL_DECIMATION)

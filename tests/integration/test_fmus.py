@@ -370,3 +370,32 @@ def test_sensor_noise_on_a_time_grid_does_not_depend_on_the_step(fmu_dir):
     b = _outputs(fmu_dir / "UniaxialPlatform.fmu", ins, ["xa_m", "at_m"], 5e-5, 2000,
                  [("noise_dt", 2.5e-4, "")], grid)
     assert a == b and len(set(a)) > 300
+
+
+def test_a_late_command_is_made_up_for_in_the_next_step(fmu_dir):
+    """extrapolate_inputs on the actuator's sampled command u: a new sample that a Jacobi master
+    delivers one step late is held at u_k + (u_k - u_k-1) for that step, so the valve and the force
+    a few steps on are those of the command applied on time (to second order in the step), where
+    the plain late command leaves a first-order error ten times larger."""
+    from shakefmu.cosim.fmu import FMUInstance
+    path = fmu_dir / "HydraulicActuator.fmu"
+    h, n, k0 = 5e-5, 60, 20
+    outs = ["xv", "Fa"]
+
+    def run(late, options):
+        with FMUInstance("a", path) as f:
+            f.initialize(0.0, options)
+            vr = {k: f.vars[k].valueReference for k in ("u", *outs)}
+            for k in range(n):
+                on = k >= k0 + (1 if late else 0)
+                f.fmu.setReal([vr["u"]], [1.0 if on else 0.2])
+                f.fmu.doStep(round(k * h, 9), h)
+            return np.array(f.fmu.getReal([vr[o] for o in outs]))
+
+    on_time = run(False, [])
+    made_up = run(True, [("extrapolate_inputs", True, "")])
+    plain = run(True, [])
+    err_made_up = np.abs(made_up - on_time) / np.abs(on_time)
+    err_plain = np.abs(plain - on_time) / np.abs(on_time)
+    assert np.all(err_plain > 1e-3), err_plain
+    assert np.all(err_made_up < 0.1 * err_plain), (err_made_up, err_plain)

@@ -14,7 +14,7 @@ from helpers import spec_copy
 from shakefmu.cosim.fmu import FMUInstance
 from shakefmu.cosim.master import Master, _feedthrough
 from shakefmu.cosim.observers import MemoryRecorder
-from shakefmu.cosim.ssp import NS, _schema, pack_ssp, read_ssd
+from shakefmu.cosim.ssp import NS, _schema, _to_jacobi, pack_ssp, read_ssd
 
 STEP = 1e-4
 #: fmpy.ssp counts time by adding up the step: a step exact in binary (122 us, still a stable Jacobi
@@ -165,11 +165,23 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
         k = np.round(np.asarray(t_ns) * 1e-9 / h).astype(int)
         peak = max(np.max(np.abs(ours[col])), 1e-300)
         assert np.max(np.abs(vals - ours[col][k])) <= AGREE * peak, col
+    # the archive's physics is Gauss-Seidel's at the archive's step: the same system, Gauss-Seidel
+    # in its own order, at that step, its controllers at their period and its noise on its grid
+    fine = read_ssd(spec)
+    binds = _to_jacobi(fine, etree.Element("none"))
+    fine.algorithm = "gauss-seidel"
+    fine.parameters += [b for b in binds if b.name != "extrapolate_inputs"]
+    gs_fine = MemoryRecorder()
+    assert Master(fine, observers=[gs_fine]).run(ARCHIVE_RUN).complete
+    cols = [c for c in gs_fine.columns if _plant_and_command(c)]
+    assert len(cols) >= 3
+    err = {c: np.max(np.abs(ours[c] - gs_fine[c])) / np.max(np.abs(gs_fine[c])) for c in cols}
+    worst = max(err, key=err.get)
+    assert err[worst] <= 0.02, (worst, err[worst])
+    # and the shipped system at its own step
     gs = run(spec, ARCHIVE_RUN)
     every = int(round(read_ssd(spec).step / h))
     assert "identify" in name or moved(gs), "the run is too short to matter"
-    cols = [c for c in gs.columns if _plant_and_command(c)]
-    assert len(cols) >= 3
     err = {c: np.max(np.abs(ours[c][::every] - gs[c])) / np.max(np.abs(gs[c])) for c in cols}
     worst = max(err, key=err.get)
     assert err[worst] <= ARCHIVE_VS_SPEC.get(name, 0.02), (worst, err[worst])

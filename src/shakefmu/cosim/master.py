@@ -24,6 +24,7 @@ import time as _time
 
 from ..errors import ConnectionCheckError, SimulationError, SpecError
 from .fmu import FMUInstance
+from .ssp import Parameter
 
 log = logging.getLogger(__name__)
 
@@ -251,6 +252,8 @@ class Master:
             v = f.variable(p.name, f"{p.origin}: parameter of ")
             if v.causality not in ("parameter", "input"):
                 raise SpecError(f"{p.origin}: {p.component}.{p.name} is '{v.causality}', not a parameter")
+            if p.type == "Integer" and v.type == "Real":  # an integer literal for a Real (--param mt=300)
+                p = Parameter(p.component, p.name, float(p.value), "Real", p.unit, p.origin)
             if p.type != v.type and not (p.type == "Real" and v.type == "Integer" and float(p.value).is_integer()):
                 raise SpecError(f"{p.origin}: {p.component}.{p.name} is {v.type}, the value given is {p.type}")
             if p.unit and (v.unit or "") != p.unit:

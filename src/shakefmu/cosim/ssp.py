@@ -406,12 +406,11 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
     -----
     Other masters (libcosim, fmpy.ssp) exchange by Jacobi; a Gauss-Seidel system, packed at its own
     rates, would lose the oil column's damping there (a Jacobi plant joint at 0.25 ms keeps a
-    quarter of it, :mod:`shakefmu.design.coupling`). So an archive packed at the system's rates is a
-    Jacobi system: every FMU that declares ``extrapolate_inputs`` gets it bound on (each plant-joint
-    input held at its extrapolation to the middle of the step, which gives the joint back its
-    damping to 0.1 %), and shakefmu's own annotation says Jacobi too, so that every master runs
-    the archive the same way. ``common_step`` archives keep the FMUs' default (no extrapolation):
-    they are for comparing masters, at a step where plain Jacobi is stable.
+    quarter of it, :mod:`shakefmu.design.coupling`) and the valve command a step (TVC runs away).
+    So an archive packed at the system's rates is a Jacobi system (:func:`_to_jacobi`), and
+    shakefmu's own annotation says Jacobi too, so that every master runs the archive the same way.
+    ``common_step`` archives keep the FMUs' default (no extrapolation): they are for comparing
+    masters, at a step where plain Jacobi is stable.
 
     Returns
     -------
@@ -513,12 +512,14 @@ def _to_jacobi(system, root):
     """Turn a system (and its SSD ``root``) into the Jacobi system an archive holds; return the
     parameter bindings that go with it.
 
-    A Jacobi master passes every output on one step late. On the plant joint the FMUs make up for
-    it (``extrapolate_inputs``); in the control loop it is a delay of one step between the
-    controller's sample and the valve, so the plant joint and the controllers are stepped at the
-    system's step / :data:`JACOBI_REFINE`, the controllers sampling at their own period (``Ts``) and
-    the platforms drawing their sensor noise on their own period's grid (``noise_dt``), as in the
-    system: the control law, the noise and the plant physics stay the system's.
+    A Jacobi master passes every output on one step late. The FMUs make up for it with
+    ``extrapolate_inputs``: on the plant joint each holds its input at its extrapolation to the
+    middle of the step; an actuator holds a command that arrived a step late at u_k + (u_k - u_k-1)
+    for one step. The plant joint and the controllers are stepped at the system's step /
+    :data:`JACOBI_REFINE`, so that what is left of the command's delay is second order in a short
+    step; the controllers sample at their own period (``Ts``) and the platforms draw their sensor
+    noise on their own period's grid (``noise_dt``), as in the system: the control law, the noise
+    and the plant physics stay the system's.
     """
     base = system.step / JACOBI_REFINE
     binds = []

@@ -23,6 +23,7 @@ from scipy import signal
 
 from ..cosim.master import Master
 from ..cosim.observers import MemoryRecorder
+from ..cosim.execution import parse_params
 from ..cosim.ssp import Parameter, read_ssd
 from ..errors import SpecError
 from ..fmi.build import ensure_built
@@ -109,7 +110,6 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     for c in system.components:
         if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
             overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
-    from ..cosim.execution import parse_params
     overrides += parse_params(params)
 
     def drive(n, t, master):
@@ -140,7 +140,9 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, dt
     model.meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
                   "band_hz": list(band), "kp_V_per_m": kp, "seed": seed, "segment_s": nper / fs,
-                  "specimen_storeys": n_storeys}
+                  "specimen_storeys": n_storeys, "params": [f"{q.component}.{q.name}={q.value}"
+                                                             for q in parse_params(params)],
+                  "plant": plant_parameters(system, parse_params(params))}
     log.info("identified %s: delay %.3g ms, xa fit %.3f dB rms, at fit %.3f dB rms, noise xa %.3g m",
              system.name, 1e3 * model.td, model.quality["xa"]["mag_rms_db"], model.quality["at"]["mag_rms_db"],
              noise_xa)
@@ -183,6 +185,24 @@ def plot_identification(path, ident, analytic=None):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: the FMUs whose parameters are the plant (what an identification measures and a design is for)
+PLANT_MODELS = ("HydraulicActuator", "UniaxialPlatform", "Specimen")
+
+
+def plant_parameters(system, overrides=()):
+    """The plant of a uniaxial ``system``: {FMU model name: {parameter: value}} for its actuator,
+    platform and specimen, the system's bindings with ``overrides`` applied (a later value wins)."""
+    # shakefmu's FMUs are named after their model: no FMU need be built to read a plant
+    comps = {c.name: c.path.stem if c.path.stem in PLANT_MODELS or not c.path.is_file() else _model_name(c.path)
+             for c in system.components}
+    plant = {}
+    for p in list(system.parameters) + list(overrides):
+        model = comps.get(p.component)
+        if model in PLANT_MODELS:
+            plant.setdefault(model, {})[p.name] = p.value
+    return plant
 
 
 def plant_polynomials(system):

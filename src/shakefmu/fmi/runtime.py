@@ -127,6 +127,11 @@ class ShakeSlave(Fmi2Slave):
     #: damping (shakefmu.design.coupling). With ``extrapolate_inputs`` on, each is held at its linear
     #: extrapolation to the middle of the step instead, which removes that lag to first order.
     EXTRAPOLATED = ()
+    #: inputs from a sampled controller (piecewise constant). Under a Jacobi master a new sample
+    #: arrives one communication step after it was computed; with ``extrapolate_inputs`` on, the step
+    #: after a change holds u_k + (u_k - u_k-1) (t_k - t_k-1)/h, which gives the command the integral
+    #: over the two steps it has when applied at once (Gauss-Seidel, controller first).
+    LATE = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -163,6 +168,7 @@ class ShakeSlave(Fmi2Slave):
                       if isinstance(var, Real) and var.setter is not None}
         rows = {v.name: v for v in self.VARIABLES}
         self._xio = [self._accessors(rows[n]) for n in self.EXTRAPOLATED]
+        self._lio = [self._accessors(rows[n]) for n in self.LATE]
         self._xprev = None  # (time, input values) at the previous communication point
         self._xend = None   # the inputs extrapolated to the end of the last step, until new ones are set
 
@@ -322,7 +328,7 @@ class ShakeSlave(Fmi2Slave):
         current_time = round(current_time * 1e9) / 1e9
         step_size = round(step_size * 1e9) / 1e9 or step_size
         try:
-            if self._xio and self.extrapolate_inputs:
+            if (self._xio or self._lio) and self.extrapolate_inputs:
                 self._extrapolated_step(current_time, step_size)
             else:
                 self.step(current_time, step_size)
@@ -356,8 +362,9 @@ class ShakeSlave(Fmi2Slave):
         Until new inputs are set, outputs are evaluated with the inputs extrapolated to the end of the
         step (an output fed through from an input then belongs to the step's end, as its state does);
         the inputs themselves read back as set."""
-        io = self._xio
+        io, lio = self._xio, self._lio
         now = [g() for g, _ in io]
+        late = [g() for g, _ in lio]
         prev = self._xprev
         end = None
         if prev is not None and t > prev[0]:
@@ -365,12 +372,15 @@ class ShakeSlave(Fmi2Slave):
             for (_, s), u, p in zip(io, now, prev[1]):
                 s(u + 0.5 * r * (u - p))
             end = [u + r * (u - p) for u, p in zip(now, prev[1])]
+            for (_, s), u, p in zip(lio, late, prev[2]):
+                if u != p:
+                    s(u + (u - p) / r)
         try:
             self.step(t, h)
         finally:
-            for (_, s), u in zip(io, now):
+            for (_, s), u in zip(io + lio, now + late):
                 s(u)
-        self._xprev = (t, now)
+        self._xprev = (t, now, late)
         self._xend = end
 
     def _get_fmu_state(self):
@@ -380,7 +390,7 @@ class ShakeSlave(Fmi2Slave):
                 values[v.name] = self.vars_by_name_get(v)
         return {"values": values, "ready": self._ready, "failed": self._failed, "warned": sorted(self._warned),
                 "model": self.get_model_state() if self._ready else None,
-                "xprev": None if self._xprev is None else (self._xprev[0], list(self._xprev[1])),
+                "xprev": None if self._xprev is None else (self._xprev[0], list(self._xprev[1]), list(self._xprev[2])),
                 "xend": None if self._xend is None else list(self._xend)}
 
     def vars_by_name_get(self, v):
@@ -394,7 +404,7 @@ class ShakeSlave(Fmi2Slave):
         self._warned = set(state["warned"])
         self._failed = state["failed"]
         x = state.get("xprev")
-        self._xprev = None if x is None else (x[0], list(x[1]))
+        self._xprev = None if x is None else (x[0], list(x[1]), list(x[2]))
         self._xend = None if state.get("xend") is None else list(state["xend"])
         if state["ready"]:
             if not self._ready:

@@ -32,7 +32,8 @@ class HydraulicActuator(ShakeSlave):
     author = "shakefmu"
     description = "Servo valve + double-acting hydraulic actuator; force out, piston motion in"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
-    EXTRAPOLATED = ("xa", "va")  # the platform's side of the joint, not the sampled command u
+    EXTRAPOLATED = ("xa", "va")  # the platform's side of the joint
+    LATE = ("u",)  # the valve command of a sampled controller
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]

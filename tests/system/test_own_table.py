@@ -1,0 +1,76 @@
+"""A lab's own table: identify it with --param, design for it, and the written specs hold that plant."""
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+from shakefmu.cosim.ssp import read_ssd
+from shakefmu.design.fit import PlantModel
+
+
+def cli(args, cwd, timeout=900):
+    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args], capture_output=True,
+                          text=True, cwd=cwd, timeout=timeout)
+
+
+@pytest.mark.parametrize("spec,params", [
+    ("uniaxial_identify", ["actuator.beta=5e8", "platform.mt=300", "platform.kb=8e8"]),
+    ("uniaxial_identify_payload", ["actuator.beta=5e8", "specimen.m[1]=400", "specimen.k[1]=252662.7",
+                                   "specimen.c[1]=603.2"]),
+])
+def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, params):
+    """Identify a table unlike the shipped one, design: every plant parameter of both written specs
+    (actuator, platform, specimen) is the identified plant's, the overrides included, and design
+    says which parameters differ from the shipped table."""
+    args = ["identify", ROOT / "system_specs" / f"{spec}.ssd", "--duration", "30", "--out", tmp_path / "id", "-q"]
+    for p in params:
+        args += ["--param", p]
+    r = cli(args, tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    model_json = next((tmp_path / "id").glob("*.json"))
+    plant = PlantModel.load(model_json).meta["plant"]
+    ident = {(c, p.name): p.value for p in read_ssd(ROOT / "system_specs" / f"{spec}.ssd").parameters
+             for c in [p.component] if c in ("actuator", "platform", "specimen")}
+    for p in params:
+        k, v = p.split("=")
+        ident[tuple(k.split(".", 1))] = float(v)
+    comp = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platform", "Specimen": "specimen"}
+    assert {(comp[m], k): v for m, vals in plant.items() for k, v in vals.items()} == pytest.approx(ident)
+    r = cli(["design", model_json, "--out", tmp_path / "specs", "--fmu-dir", ROOT / "fmus"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    for p in params:
+        k, v = p.split("=")
+        assert f"{k}={float(v):g}" in r.stdout, r.stdout
+    written = sorted((tmp_path / "specs").glob("*.ssd"))
+    assert len(written) == 2
+    for ssd in written:
+        got = {(p.component, p.name): p.value for p in read_ssd(ssd).parameters
+               if p.component in ("actuator", "platform", "specimen")}
+        assert got == pytest.approx(ident), ssd.name
+
+
+def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):
+    """--plant SPEC puts that spec's plant in; a model that names no readable plant is refused."""
+    import json
+    model = sorted((ROOT / "src" / "shakefmu" / "data" / "identified").glob("uniaxial.json"))[0]
+    other = tmp_path / "lab.ssd"
+    src = (ROOT / "system_specs" / "uniaxial_identify.ssd").read_text().replace("../fmus/", f"{ROOT}/fmus/")
+    other.write_text(src)
+    ssv = (ROOT / "system_specs" / "uniaxial_identify.ssv").read_text()
+    marker = 'name="actuator.beta">\n      <ssv:Real value="'
+    assert marker in ssv
+    i = ssv.index(marker) + len(marker)
+    (tmp_path / "uniaxial_identify.ssv").write_text(ssv[:i] + "450000000.0" + ssv[ssv.index('"', i):])
+    r = cli(["design", model, "--plant", other, "--out", tmp_path / "specs"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "actuator.beta=4.5e+08" in r.stdout
+    beta = {p.name: p.value for p in read_ssd(tmp_path / "specs" / "uniaxial_attc.ssd").parameters
+            if p.component == "actuator"}["beta"]
+    assert beta == 4.5e8
+    bare = json.loads(model.read_text())
+    bare.setdefault("meta", {})["spec"] = str(tmp_path / "gone.ssd")
+    bare["meta"].pop("plant", None)
+    (tmp_path / "bare.json").write_text(json.dumps(bare))
+    r = cli(["design", tmp_path / "bare.json", "--out", tmp_path / "specs2"], tmp_path)
+    assert r.returncode == 2 and "--plant SPEC" in r.stderr and "Traceback" not in r.stderr, r.stderr
