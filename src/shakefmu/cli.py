@@ -455,7 +455,8 @@ def make_parser():
     c.add_argument("--json", help="write the runs and summary as JSON")
     c.add_argument("--out", default="results/compare", help="folder for plots and series [results/compare]")
     c.add_argument("--specs", help="folder with uniaxial_attc/dfcs(.ssd) (default: system_specs/)")
-    c.add_argument("--payload", action="store_true", help="the table carrying the 250 kg, 3 Hz, 2 %% specimen")
+    c.add_argument("--payload", action="store_true", help="use the _payload systems (uniaxial_attc_payload.ssd, "
+                   "uniaxial_dfcs_payload.ssd; shipped: the 250 kg, 3 Hz, 2 %% specimen)")
     c.add_argument("--seeds", type=int, nargs="+", default=[1], help="sensor-noise seeds (repeatability) [1]")
     c.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
     c.add_argument("--stop-time", type=float, help="cut each run at this time [s]")

@@ -25,10 +25,21 @@ COLUMNS = ("ground.a_ref", "platform.at_m", "ctrl.u", "platform.xa")
 
 
 def spec_for(specs_dir, controller, payload=False):
-    p = Path(specs_dir) / f"uniaxial_{controller.lower()}{'_payload' if payload else ''}.ssd"
-    if not p.is_file():
-        raise ConfigurationError(f"system spec {p} not found (run 'shakefmu specs' or pass --specs)")
-    return p
+    """The ``controller``'s system in ``specs_dir``: ``uniaxial_<controller>[_payload].ssd``, or, when
+    the folder holds one ``uniaxial_<controller>*.ssd`` only (a design's output), that one."""
+    d = Path(specs_dir)
+    base = f"uniaxial_{controller.lower()}"
+    p = d / f"{base}{'_payload' if payload else ''}.ssd"
+    if p.is_file():
+        return p
+    found = sorted(d.glob(f"{base}*.ssd"))
+    if len(found) == 1:
+        log.info("%s: using %s", controller, found[0])
+        return found[0]
+    there = ", ".join(f.name for f in sorted(d.glob("*.ssd"))) or "no .ssd at all"
+    raise ConfigurationError(f"no {controller} system in {d}: looked for {p.name}"
+                             + (f" (several match {base}*.ssd)" if found else "")
+                             + f"; the folder has {there}")
 
 
 def run_metrics(spec, record, params=(), stop_time=None):

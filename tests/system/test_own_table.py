@@ -74,3 +74,19 @@ def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):
     (tmp_path / "bare.json").write_text(json.dumps(bare))
     r = cli(["design", tmp_path / "bare.json", "--out", tmp_path / "specs2"], tmp_path)
     assert r.returncode == 2 and "--plant SPEC" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
+    """compare --specs DIR with a payload design's output and no --payload: the one spec per controller
+    is found; a folder without them names what it looked for and what it has."""
+    from shakefmu.compare import spec_for
+    from shakefmu.errors import ConfigurationError
+    for n in ("uniaxial_attc_payload", "uniaxial_dfcs_payload"):
+        (tmp_path / f"{n}.ssd").write_text("")
+    assert spec_for(tmp_path, "ATTC").name == "uniaxial_attc_payload.ssd"
+    assert spec_for(tmp_path, "DFCS", payload=True).name == "uniaxial_dfcs_payload.ssd"
+    empty = tmp_path / "other"
+    empty.mkdir()
+    (empty / "sixdof_adc.ssd").write_text("")
+    with pytest.raises(ConfigurationError, match=r"looked for uniaxial_attc\.ssd.*has sixdof_adc\.ssd"):
+        spec_for(empty, "ATTC")
