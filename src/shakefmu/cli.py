@@ -102,8 +102,10 @@ def cmd_run(args):
     from .cosim.execution import run_system
     if args.every < 1:
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
+    from .cosim.execution import specimen_params
+    params = (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
-                     params=args.param or (), progress=not args.quiet, columns=args.columns,
+                     params=params, progress=not args.quiet, columns=args.columns,
                      record_every=args.every)
     m = _report(res, plot=args.plot)
     if args.json and m is not None:
@@ -138,11 +140,13 @@ def cmd_demo(args):
 
 
 def cmd_identify(args):
+    from .cosim.execution import specimen_params
     from .cosim.ssp import read_ssd
     from .design.identify import analytic_frfs, identify, plot_identification
     from .systems import IDENTIFIED_DIR
     res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band), kp=args.kp,
-                   seed=args.seed, progress=not args.quiet, params=args.param)
+                   seed=args.seed, progress=not args.quiet,
+                   params=(specimen_params(args.specimen) if args.specimen else []) + args.param)
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
     out = Path(args.out)
@@ -413,6 +417,8 @@ def make_parser():
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
     r.add_argument("--out", help="result CSV (default: results/<system>.csv)")
     r.add_argument("--param", action="append", metavar="COMP.NAME=VALUE", help="parameter override (repeatable)")
+    r.add_argument("--specimen", metavar="MASS,FREQ,ZETA", help="the specimen by mass [kg], fixed-base frequency [Hz] and damping ratio, e.g. 400,4,0.03 "
+                   "(sets specimen.m[1], k[1], c[1]; the system must have a specimen)")
     r.add_argument("--columns", nargs="+", metavar="COMP.VAR", help="record only these (default: all)")
     r.add_argument("--every", type=int, default=1, help="record every n-th step [1]")
     r.add_argument("--plot", help="write a PNG of reference vs measured acceleration")
@@ -435,6 +441,8 @@ def make_parser():
     i.add_argument("--seed", type=int, default=7, help="excitation seed [7]")
     i.add_argument("--out", default="results/identify", help="folder for the model JSON and plot")
     i.add_argument("--save", action="store_true", help="also update the shipped model in the package")
+    i.add_argument("--specimen", metavar="MASS,FREQ,ZETA", help="the specimen by mass [kg], fixed-base frequency [Hz] and damping ratio, e.g. 400,4,0.03 "
+                   "(sets specimen.m[1], k[1], c[1]; the system must have a specimen)")
     i.add_argument("--param", action="append", default=[], metavar="COMP.NAME=VALUE",
                    help="set a plant parameter (repeatable), e.g. actuator.beta=5e8; the model records the "
                         "plant, and 'shakefmu design' writes it into the specs it designs")

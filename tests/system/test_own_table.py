@@ -14,40 +14,57 @@ def cli(args, cwd, timeout=900):
                           text=True, cwd=cwd, timeout=timeout)
 
 
-@pytest.mark.parametrize("spec,params", [
-    ("uniaxial_identify", ["actuator.beta=5e8", "platform.mt=300", "platform.kb=8e8"]),
-    ("uniaxial_identify_payload", ["actuator.beta=5e8", "specimen.m[1]=400", "specimen.k[1]=252662.7",
-                                   "specimen.c[1]=603.2"]),
+import math
+
+#: a 400 kg, 4 Hz, 3 % specimen as the FMU takes it (k = m (2 pi f)^2, c = 2 zeta sqrt(k m))
+_K = 400 * (2 * math.pi * 4) ** 2
+_C = 2 * 0.03 * math.sqrt(_K * 400)
+
+
+@pytest.mark.parametrize("spec,args,expected", [
+    ("uniaxial_identify", ["--param", "actuator.beta=5e8", "--param", "platform.mt=300", "--param", "platform.kb=8e8"],
+     {"actuator.beta": 5e8, "platform.mt": 300.0, "platform.kb": 8e8}),
+    ("uniaxial_identify_payload", ["--param", "actuator.beta=5e8", "--specimen", "400,4,0.03"],
+     {"actuator.beta": 5e8, "specimen.m[1]": 400.0, "specimen.k[1]": _K, "specimen.c[1]": _C}),
 ])
-def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, params):
-    """Identify a table unlike the shipped one, design: every plant parameter of both written specs
-    (actuator, platform, specimen) is the identified plant's, the overrides included, and design
-    says which parameters differ from the shipped table."""
-    args = ["identify", ROOT / "system_specs" / f"{spec}.ssd", "--duration", "30", "--out", tmp_path / "id", "-q"]
-    for p in params:
-        args += ["--param", p]
-    r = cli(args, tmp_path)
+def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, args, expected):
+    """Identify a table unlike the shipped one (--param, and a specimen by mass, frequency and
+    damping), design: every plant parameter of both written specs (actuator, platform, specimen)
+    is the identified plant's, the overrides included, and design says which differ from the
+    shipped table."""
+    r = cli(["identify", ROOT / "system_specs" / f"{spec}.ssd", "--duration", "30", "--out", tmp_path / "id", "-q"]
+            + args, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     model_json = next((tmp_path / "id").glob("*.json"))
     plant = PlantModel.load(model_json).meta["plant"]
-    ident = {(c, p.name): p.value for p in read_ssd(ROOT / "system_specs" / f"{spec}.ssd").parameters
-             for c in [p.component] if c in ("actuator", "platform", "specimen")}
-    for p in params:
-        k, v = p.split("=")
-        ident[tuple(k.split(".", 1))] = float(v)
+    ident = {(p.component, p.name): p.value for p in read_ssd(ROOT / "system_specs" / f"{spec}.ssd").parameters
+             if p.component in ("actuator", "platform", "specimen")}
+    for k, v in expected.items():
+        assert ident.get(tuple(k.split(".", 1))) != pytest.approx(v), f"{k} is the shipped value: no test"
+        ident[tuple(k.split(".", 1))] = v
     comp = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platform", "Specimen": "specimen"}
     assert {(comp[m], k): v for m, vals in plant.items() for k, v in vals.items()} == pytest.approx(ident)
     r = cli(["design", model_json, "--out", tmp_path / "specs", "--fmu-dir", ROOT / "fmus"], tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
-    for p in params:
-        k, v = p.split("=")
-        assert f"{k}={float(v):g}" in r.stdout, r.stdout
+    for k, v in expected.items():
+        assert f"{k}={v:g}" in r.stdout, r.stdout
     written = sorted((tmp_path / "specs").glob("*.ssd"))
     assert len(written) == 2
     for ssd in written:
         got = {(p.component, p.name): p.value for p in read_ssd(ssd).parameters
                if p.component in ("actuator", "platform", "specimen")}
         assert got == pytest.approx(ident), ssd.name
+
+
+def test_a_specimen_by_frequency_and_damping_is_checked():
+    from shakefmu.cosim.execution import specimen_params
+    from shakefmu.errors import ConfigurationError, SpecError
+    assert specimen_params("400,4,0.03") == ["specimen.n_storeys=1", "specimen.m[1]=400.0",
+                                             f"specimen.k[1]={_K!r}", f"specimen.c[1]={_C!r}"]
+    with pytest.raises(SpecError, match="MASS,FREQ,ZETA"):
+        specimen_params("400,4")
+    with pytest.raises(ConfigurationError, match="must be > 0"):
+        specimen_params("400,-4,0.03")
 
 
 def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):

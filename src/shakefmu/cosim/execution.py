@@ -39,6 +39,23 @@ def parse_param(text):
     return Parameter(comp, name, v, "Real", "", "--param")
 
 
+def specimen_params(text, component="specimen"):
+    """``MASS,FREQ,ZETA`` (kg, Hz, 1) -> the one-storey Specimen parameters as ``comp.name=value``
+    strings: k = m (2 pi f)^2, c = 2 zeta sqrt(k m). A lab knows its specimen by mass, frequency and
+    damping; the FMU's parameters (m, k, c) stay the one source of truth."""
+    from ..errors import ConfigurationError
+    from ..models.specimen import SpecimenParams
+    try:
+        mass, freq, zeta = (float(x) for x in str(text).split(","))
+    except ValueError:
+        raise SpecError(f"--specimen {text!r}: expected MASS,FREQ,ZETA (kg, Hz, damping ratio), e.g. 400,4,0.03") from None
+    if not (mass > 0 and freq > 0 and zeta >= 0) or not all(map(math.isfinite, (mass, freq, zeta))):
+        raise ConfigurationError(f"--specimen {text!r}: mass and frequency must be > 0, the damping ratio >= 0")
+    sp = SpecimenParams.single(mass, freq, zeta).validate()
+    return [f"{component}.n_storeys=1", f"{component}.m[1]={sp.m[0]!r}", f"{component}.k[1]={sp.k[0]!r}",
+            f"{component}.c[1]={sp.c[0]!r}"]
+
+
 def parse_params(params):
     """Parameters from ``comp.name=value`` strings (see :func:`parse_param`); Parameter objects pass."""
     return [parse_param(p) if isinstance(p, str) else p for p in params]
