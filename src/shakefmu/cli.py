@@ -142,18 +142,36 @@ def cmd_demo(args):
 def cmd_identify(args):
     from .cosim.execution import specimen_params
     from .cosim.ssp import read_ssd
-    from .design.identify import analytic_frfs, identify, plot_identification
+    from .design.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
     from .systems import IDENTIFIED_DIR
-    res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band), kp=args.kp,
-                   seed=args.seed, progress=not args.quiet,
-                   params=(specimen_params(args.specimen) if args.specimen else []) + args.param)
+    params = (specimen_params(args.specimen) if args.specimen else []) + args.param
+    if args.data:
+        if args.spec or params:
+            raise ConfigurationError("identify --data takes no SPEC, --param or --specimen: the data are the table")
+        try:
+            columns = dict(kv.split("=", 1) for kv in args.columns.split(","))
+        except ValueError:
+            raise ConfigurationError(f"--columns {args.columns!r}: expected u=NAME,xa=NAME,at=NAME") from None
+        u, xa, at, fs = read_data(args.data, columns)
+        res = identify_data(u, xa, at, fs, rest=args.rest, band=tuple(args.band), n_storeys=args.storeys,
+                            noise_xa=args.noise_xa, noise_at=args.noise_at,
+                            meta={"system": Path(args.data).stem, "data": str(args.data), "columns": columns})
+        print(f"{args.data}: {u.size} samples at {fs:g} Hz ({u.size / fs:.1f} s)")
+    else:
+        if not args.spec:
+            raise ConfigurationError("identify: give a system SPEC (.ssd) or --data FILE.csv")
+        res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band),
+                       kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params)
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.json"
     m.save(path)
-    png = plot_identification(out / f"{name}_identification.png", res, analytic_frfs(read_ssd(args.spec)))
+    png = plot_identification(out / f"{name}_identification.png", res,
+                              analytic_frfs(read_ssd(args.spec)) if args.spec else None)
+    if args.save_data:
+        print(f"data: {write_data(args.save_data, res)}")
     q = m.quality
     print(f"identified {m.meta['system']}: {q['bins']} bins in {q['band_hz'][0]:.2f}-{q['band_hz'][1]:.2f} Hz")
     nx, nd = len(m.xa_num) - 1, len(m.xa_den) - 1
@@ -432,7 +450,19 @@ def make_parser():
     d.add_argument("-q", "--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
     i = sub.add_parser("identify", help="identify the table of a system (H1 + coherence, rational fit; Fig. 4)")
-    i.add_argument("spec", help=".ssd with a DFCS controller (e.g. system_specs/uniaxial_identify.ssd)")
+    i.add_argument("spec", nargs="?", help=".ssd with a DFCS controller (e.g. system_specs/uniaxial_identify.ssd)")
+    i.add_argument("--data", metavar="FILE.csv", help="identify from measured data instead: a CSV with the time "
+                   "first, a header row and the columns --columns names (the rate comes from the time column)")
+    i.add_argument("--columns", default="u=u,xa=xa_m,at=at_m", metavar="u=NAME,xa=NAME,at=NAME",
+                   help="with --data: the columns of the valve command [V], the measured actuator displacement "
+                        "[m] and table acceleration [m/s2], sampled together [u=u,xa=xa_m,at=at_m]")
+    i.add_argument("--rest", type=float, default=1.0, help="quiet stretch at the start, where the sensor noise is "
+                   "measured [s] [1]")
+    i.add_argument("--noise-xa", type=float, help="with --data: displacement noise RMS [m] (else measured in --rest)")
+    i.add_argument("--noise-at", type=float, help="with --data: acceleration noise RMS [m/s2] (else measured)")
+    i.add_argument("--storeys", type=int, default=0, help="with --data: specimen storeys on the table [0]")
+    i.add_argument("--save-data", metavar="FILE.csv", help="also write the series identified from as a CSV that "
+                   "--data reads (time, u, xa_m, at_m)")
     i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]")
     i.add_argument("--amplitude", type=float, default=0.5, help="valve excitation RMS [V] [0.5]")
     i.add_argument("--band", type=float, nargs=2, default=[0.1, 30.0], metavar=("F0", "F1"),

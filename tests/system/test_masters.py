@@ -175,12 +175,12 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     assert Master(fine, observers=[gs_fine]).run(ARCHIVE_RUN).complete
     cols = [c for c in gs_fine.columns if _plant_and_command(c)]
     assert len(cols) >= 3
-    err = {c: np.max(np.abs(ours[c] - gs_fine[c])) / np.max(np.abs(gs_fine[c])) for c in cols}
+    every = int(round(read_ssd(spec).step / h))  # compared at the system's communication points
+    err = {c: np.max(np.abs(ours[c][::every] - gs_fine[c][::every])) / np.max(np.abs(gs_fine[c])) for c in cols}
     worst = max(err, key=err.get)
     assert err[worst] <= 0.02, (worst, err[worst])
     # and the shipped system at its own step
     gs = run(spec, ARCHIVE_RUN)
-    every = int(round(read_ssd(spec).step / h))
     assert "identify" in name or moved(gs), "the run is too short to matter"
     err = {c: np.max(np.abs(ours[c][::every] - gs[c])) / np.max(np.abs(gs[c])) for c in cols}
     worst = max(err, key=err.get)

@@ -107,3 +107,40 @@ def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
     (empty / "sixdof_adc.ssd").write_text("")
     with pytest.raises(ConfigurationError, match=r"looked for uniaxial_attc\.ssd.*has sixdof_adc\.ssd"):
         spec_for(empty, "ATTC")
+
+
+def test_identify_from_measured_data_recovers_the_plant(tmp_path):
+    """identify --data on a noisy co-simulated CSV (what a lab's controller would log: command,
+    displacement, acceleration): the same model and fit quality as the co-simulated identification
+    of those very samples, and the known plant (Nakata eqs. 12-13 of the bare table) in magnitude."""
+    import numpy as np
+    from shakefmu.design.identify import analytic_frfs
+    spec = ROOT / "system_specs" / "uniaxial_identify.ssd"
+    r = cli(["identify", spec, "--duration", "60", "--out", tmp_path / "sim", "--save-data", tmp_path / "lab.csv",
+             "-q"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = cli(["identify", "--data", tmp_path / "lab.csv", "--columns", "u=u,xa=xa_m,at=at_m", "--out",
+             tmp_path / "data", "-q"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "122000 samples at 2000 Hz (61.0 s)" in r.stdout, r.stdout  # 1 s rest + 60 s
+    sim, data = PlantModel.load(tmp_path / "sim" / "uniaxial.json"), PlantModel.load(tmp_path / "data" / "lab.json")
+    for k in ("xa", "at"):
+        for q in ("mag_rms_db", "phase_rms_deg"):
+            assert data.quality[k][q] == pytest.approx(sim.quality[k][q], rel=1e-4)
+        assert data.quality[k]["mag_rms_db"] < 0.1 and data.quality[k]["phase_rms_deg"] < 0.7
+    assert data.noise_xa == pytest.approx(sim.noise_xa, rel=1e-9) and data.noise_at == pytest.approx(sim.noise_at, rel=1e-9)
+    f = np.linspace(0.5, 30.0, 300)
+    for fitted, true in zip(data.frf(f), analytic_frfs(read_ssd(spec))):
+        err_db = 20 * np.log10(np.abs(fitted / true(f)))
+        assert np.sqrt(np.mean(err_db ** 2)) < 0.1, np.sqrt(np.mean(err_db ** 2))
+
+
+def test_identify_data_errors_name_the_problem(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,u,x\n0,1,2\n0.001,1,2\n")
+    r = cli(["identify", "--data", bad, "--columns", "u=u,xa=x,at=acc"], tmp_path)
+    assert r.returncode == 2 and "no column 'acc'" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    r = cli(["identify", "--data", bad, "--columns", "u=u"], tmp_path)
+    assert r.returncode == 2 and "must name u, xa and at" in r.stderr, r.stderr
+    r = cli(["identify"], tmp_path)
+    assert r.returncode == 2 and "SPEC" in r.stderr, r.stderr

@@ -17,6 +17,7 @@ fitted delay is the hold's half sample (plus any transport delay).
 from dataclasses import dataclass
 import logging
 import math
+from pathlib import Path
 
 import numpy as np
 from scipy import signal
@@ -123,11 +124,48 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     u_rows, x_rows, a_rows = rec[f"{ctrl}.u"], rec[f"{plat}.xa_m"], rec[f"{plat}.at_m"]
     # row k+1 holds the command computed at t_k from the measurement of row k
     u, xa, at = u_rows[1:], x_rows[:-1], a_rows[:-1]
+    meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
+            "kp_V_per_m": kp, "seed": seed, "params": [f"{q.component}.{q.name}={q.value}" for q in parse_params(params)],
+            "plant": plant_parameters(system, parse_params(params))}
+    return identify_data(u, xa, at, fs, rest=rest, band=band, segment=segment, coh_min=coh_min,
+                         n_storeys=n_storeys, meta=meta)
+
+
+def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh_min=0.8, n_storeys=0,
+                  noise_xa=None, noise_at=None, meta=None):
+    """Identify a table from its measured command and responses (a lab's own data, or a co-simulation's).
+
+    Parameters
+    ----------
+    u : valve command [V], sample k the command that holds from t_k
+    xa : measured actuator displacement [m] at t_k
+    at : measured table acceleration [m/s2] at t_k
+    fs : sample rate [Hz]
+    rest : quiet stretch at the start [s]: the noise levels are measured there, the responses after it
+    band : fit band [Hz]; segment : Welch segment length [s]; coh_min : coherence threshold [1]
+    n_storeys : specimen storeys on the table (each adds a pole/zero pair)
+    noise_xa, noise_at : the sensor noise levels [m, m/s2] when known (else measured in ``rest``)
+    meta : what the model records of where the data came from
+
+    Returns
+    -------
+    Identification
+    """
+    u, xa, at = (np.asarray(x, float) for x in (u, xa, at))
+    if not (u.size == xa.size == at.size):
+        raise SpecError(f"identification data: u, xa and at have {u.size}, {xa.size} and {at.size} samples")
+    if not np.all(np.isfinite(u)) or not np.all(np.isfinite(xa)) or not np.all(np.isfinite(at)):
+        raise SpecError("identification data: non-finite samples")
     n_rest = int(round(rest * fs))
-    noise_xa = float(np.std(xa[:n_rest])) if n_rest > 10 else 0.0
-    noise_at = float(np.std(at[:n_rest])) if n_rest > 10 else 0.0
+    if noise_xa is None:
+        noise_xa = float(np.std(xa[:n_rest])) if n_rest > 10 else 0.0
+    if noise_at is None:
+        noise_at = float(np.std(at[:n_rest])) if n_rest > 10 else 0.0
     sl = slice(n_rest, None)
-    nper = min(int(round(segment * fs)), (u.size - n_rest) // 2)
+    n = u.size - n_rest
+    if n < 256:
+        raise SpecError(f"identification data: {n} samples after the {rest:g} s rest; far too few to identify")
+    nper = min(int(round(segment * fs)), n // 2)
     kw = dict(fs=fs, nperseg=nper, window="hann", noverlap=nper // 2)
     f, Puu = signal.welch(u[sl], **kw)
     _, Pux = signal.csd(u[sl], xa[sl], **kw)
@@ -137,16 +175,56 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     with np.errstate(divide="ignore", invalid="ignore"):
         Hx, Ha = Pux / Puu, Pua / Puu
     model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min)
-    model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, dt
-    model.meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
-                  "band_hz": list(band), "kp_V_per_m": kp, "seed": seed, "segment_s": nper / fs,
-                  "specimen_storeys": n_storeys, "params": [f"{q.component}.{q.name}={q.value}"
-                                                             for q in parse_params(params)],
-                  "plant": plant_parameters(system, parse_params(params))}
+    model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, 1.0 / fs
+    model.meta = {**(meta or {}), "band_hz": list(band), "segment_s": nper / fs, "specimen_storeys": n_storeys}
+    model.meta.setdefault("system", "data")
     log.info("identified %s: delay %.3g ms, xa fit %.3f dB rms, at fit %.3f dB rms, noise xa %.3g m",
-             system.name, 1e3 * model.td, model.quality["xa"]["mag_rms_db"], model.quality["at"]["mag_rms_db"],
-             noise_xa)
+             model.meta["system"], 1e3 * model.td, model.quality["xa"]["mag_rms_db"],
+             model.quality["at"]["mag_rms_db"], noise_xa)
     return Identification(f, Hx, Ha, cx, ca, model, {"u": u, "xa_m": xa, "at_m": at, "fs": fs})
+
+
+def read_data(path, columns):
+    """(u, xa, at, fs) from a CSV with a time column first and a header row; ``columns`` maps
+    ``u``, ``xa`` and ``at`` to its column names. The rate comes from the time column, which must be
+    uniform."""
+    import csv
+    path = Path(path)
+    missing = {"u", "xa", "at"} - set(columns)
+    if missing:
+        raise SpecError(f"--columns must name u, xa and at (missing {', '.join(sorted(missing))}), e.g. "
+                        "u=ctrl.u,xa=platform.xa_m,at=platform.at_m")
+    try:
+        with open(path, newline="") as fh:
+            header = next(csv.reader(fh))
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, StopIteration, ValueError) as e:
+        raise SpecError(f"{path}: not a CSV of numbers with a header row ({e})") from None
+    header = [h.strip() for h in header]
+    if data.shape[1] != len(header):
+        raise SpecError(f"{path}: {len(header)} column names but {data.shape[1]} columns")
+    idx = {}
+    for k in ("u", "xa", "at"):
+        if columns[k] not in header:
+            raise SpecError(f"{path}: no column {columns[k]!r} (for {k}); the columns are {', '.join(header)}")
+        idx[k] = header.index(columns[k])
+    t = data[:, 0]
+    dt = np.diff(t)
+    if t.size < 100 or not np.all(dt > 0):
+        raise SpecError(f"{path}: the first column ({header[0]}) must be an increasing time, 100 samples or more")
+    h = float(np.median(dt))
+    if np.max(np.abs(dt - h)) > 1e-6 * h + 1e-9:
+        raise SpecError(f"{path}: the time column is not uniformly sampled (steps {dt.min():.6g}-{dt.max():.6g} s)")
+    return data[:, idx["u"]], data[:, idx["xa"]], data[:, idx["at"]], 1.0 / h
+
+
+def write_data(path, ident):
+    """The identification's aligned series as the CSV :func:`read_data` reads (time, u, xa_m, at_m)."""
+    d = ident.data
+    t = np.arange(d["u"].size) / d["fs"]
+    np.savetxt(path, np.column_stack([t, d["u"], d["xa_m"], d["at_m"]]), delimiter=",", fmt="%.17g",
+               header="time,u,xa_m,at_m", comments="")
+    return Path(path)
 
 
 def plot_identification(path, ident, analytic=None):
