@@ -62,29 +62,29 @@ def cmd_validate(args):
     return min(problems, 125)
 
 
-def _report(res, plot=None):
-    """Print metrics for a run whose system has a GroundMotion and a platform; write the plot."""
+def _report(res, score=None, seed=None, plot=None):
+    """Print metrics for a run whose system has a GroundMotion and a platform (scored on ``score``,
+    the recorder :func:`shakefmu.cosim.execution.scoring` gave); write the plot."""
     import numpy as np
     from fmpy.util import read_csv
-    from .metrics.tracking import tracking_metrics
+    from .metrics.tracking import table1
     data = read_csv(res.csv)
     names = data.dtype.names
-    ref = next((n for n in names if n.endswith(".a_ref")), None)
-    meas = next((n for n in names if n.endswith(".at_m")), None)
     print(f"results: {res.csv} ({data.size} rows, {res.info.wall_s:.1f} s wall, "
           f"real-time factor {res.info.t_end / max(res.info.wall_s, 1e-9):.2f})")
-    if not (ref and meas):
+    if score is None:
         return None
-    t = data["time"]
-    fs = 1.0 / float(np.median(np.diff(t)))
-    m = tracking_metrics(data[ref], data[meas], fs)
+    ref, meas = score.columns
+    m = table1(score.time, score[ref], score[meas])
+    m["noise_seed"] = seed
+    t = score.time
     lim = {}
     for key, col in (("peak_xa_m", ".xa"), ("peak_va_m_s", ".va"), ("peak_Fa_N", ".Fa")):
         c = next((n for n in names if n.endswith(col)), None)
         if c:
             lim[key] = float(np.max(np.abs(data[c])))
     m.update(lim)
-    print("tracking (measured vs reference table acceleration):")
+    print(f"tracking (measured vs reference table acceleration, at {m['score_rate_hz']:g} Hz, noise seed {seed}):")
     print(f"  time-domain RMS error   {m['rms_time_g']:.4f} g")
     print(f"  frequency-domain RMS    {m['rms_freq_g2hz']:.3e} g^2/Hz")
     print(f"  NRMS                    {m['nrms_pct']:.2f} %")
@@ -93,7 +93,7 @@ def _report(res, plot=None):
         print(f"  {k:<23} {v:.4g}")
     if plot:
         from .plotting import plot_tracking
-        plot_tracking(plot, t, data[ref], data[meas], title=f"{res.system.name}: reference vs measured")
+        plot_tracking(plot, t, score[ref], score[meas], title=f"{res.system.name}: reference vs measured")
         print(f"plot: {plot}")
     return m
 
@@ -102,12 +102,13 @@ def cmd_run(args):
     from .cosim.execution import run_system
     if args.every < 1:
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
-    from .cosim.execution import specimen_params
+    from .cosim.execution import scoring, specimen_params
     params = (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
+    score, seed = scoring(args.spec, params)
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
-                     record_every=args.every)
-    m = _report(res, plot=args.plot)
+                     record_every=args.every, observers=[score] if score else [])
+    m = _report(res, score, seed, plot=args.plot)
     if args.json and m is not None:
         Path(args.json).write_text(json.dumps(m, indent=2) + "\n")
     return 0

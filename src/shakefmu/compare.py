@@ -13,7 +13,7 @@ import numpy as np
 from scipy import signal
 
 from .errors import ConfigurationError, ShakefmuError
-from .metrics.tracking import band_limit, tracking_metrics
+from .metrics.tracking import band_limit, table1, tracking_metrics
 from .parallel import map_jobs
 from .signals.at2 import G
 
@@ -53,17 +53,18 @@ def run_metrics(spec, record, params=(), stop_time=None):
     -------
     (dict of metrics [g, g2/Hz, %, m, V, s], the run's MemoryRecorder)
     """
-    from .cosim.execution import run_system
+    from .cosim.execution import run_system, scoring
+    score, seed = scoring(spec, params)
     res = run_system(spec, record=record, stop_time=stop_time, params=list(params), progress=False, csv=False,
-                     columns=list(COLUMNS), record_every=2, build=False)
+                     columns=list(COLUMNS), record_every=score.every, build=False)
     rec = res.recorder
     t = rec.time
-    fs = 1.0 / float(np.median(np.diff(t)))
-    m = tracking_metrics(rec["ground.a_ref"], rec["platform.at_m"], fs)
+    m = table1(t, rec["ground.a_ref"], rec["platform.at_m"])
     out = {**{k: m[k] for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g")},
            "nrms_raw_pct": m["nrms_raw_pct"], "pga_ref_g": m["pga_ref_g"],
            "peak_xa_m": float(np.max(np.abs(rec["platform.xa"]))), "peak_u_V": float(np.max(np.abs(rec["ctrl.u"]))),
-           "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s)}
+           "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s),
+           "score_rate_hz": m["score_rate_hz"], "noise_seed": seed}
     return out, rec
 
 

@@ -144,3 +144,24 @@ def test_identify_data_errors_name_the_problem(tmp_path):
     assert r.returncode == 2 and "must name u, xa and at" in r.stderr, r.stderr
     r = cli(["identify"], tmp_path)
     assert r.returncode == 2 and "SPEC" in r.stderr, r.stderr
+
+
+def test_run_and_compare_score_a_run_alike(tmp_path):
+    """One scoring path: `run --json` (with or without a thinned CSV) and compare's run_metrics give
+    the same Table-1 numbers for the same run, and say the rate and noise seed they used."""
+    import json
+    from shakefmu.compare import run_metrics
+    spec = ROOT / "system_specs" / "uniaxial_attc.ssd"
+    record = ROOT / "src" / "shakefmu" / "data" / "records" / "kobe_1995_RSN1106_KJM000.AT2"
+    got = []
+    for every in (1, 20):
+        r = cli(["run", spec, "--record", record, "--stop-time", "8", "--every", every, "--out", tmp_path / f"r{every}.csv",
+                 "--json", tmp_path / f"r{every}.json", "-q"], tmp_path)
+        assert r.returncode == 0, r.stderr[-2000:]
+        got.append(json.loads((tmp_path / f"r{every}.json").read_text()))
+    m, _ = run_metrics(spec, record, stop_time=8.0)
+    for g in got:
+        assert g["score_rate_hz"] == m["score_rate_hz"] == 2000.0 and g["noise_seed"] == m["noise_seed"] == 1
+        for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g"):
+            assert g[k] == pytest.approx(m[k], rel=1e-12), k
+    assert m["nrms_pct"] > 0

@@ -56,6 +56,27 @@ def specimen_params(text, component="specimen"):
             f"{component}.c[1]={sp.c[0]!r}"]
 
 
+def scoring(spec, params=()):
+    """What a run of the uniaxial system ``spec`` is scored on: (a recorder of the reference and
+    measured table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE`, and the noise seed
+    the platform runs with), or (None, None) for a system without a GroundMotion and a
+    UniaxialPlatform."""
+    from ..metrics.tracking import SCORE_RATE
+    system = read_ssd(spec)
+    by_model = {c.path.stem: c.name for c in system.components}
+    ground, plat = by_model.get("GroundMotion"), by_model.get("UniaxialPlatform")
+    if not (ground and plat):
+        return None, None
+    every = 1.0 / (SCORE_RATE * system.step)
+    if abs(every - round(every)) > 1e-9 or round(every) < 1:
+        raise SpecError(f"{system.path}: step {system.step:g} s does not divide the {SCORE_RATE:g} Hz scoring rate")
+    seed = system.parameter_values(plat).get("seed", 1)
+    for p in parse_params(params):
+        if p.component == plat and p.name == "seed":
+            seed = p.value
+    return MemoryRecorder([f"{ground}.a_ref", f"{plat}.at_m"], every=int(round(every))), int(seed)
+
+
 def parse_params(params):
     """Parameters from ``comp.name=value`` strings (see :func:`parse_param`); Parameter objects pass."""
     return [parse_param(p) if isinstance(p, str) else p for p in params]
@@ -83,7 +104,7 @@ def record_duration(path, pre=1.0, post=2.0):
 
 
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
-               build=True, columns=None, record_every=1, csv=True):
+               build=True, columns=None, record_every=1, csv=True, observers=()):
     """Run ``spec`` (.ssd) with optional record override and parameter overrides.
 
     Parameters
@@ -97,6 +118,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     columns : recorded ``component.variable`` names (default: all)
     record_every : record every n-th step
     csv : stream the results to ``out`` (else memory only; ``keep_in_memory`` is implied)
+    observers : further observers of the run (e.g. a scoring recorder with its own ``every``)
     """
     system = read_ssd(spec)
     if build:
@@ -147,7 +169,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
             log.info("record length %.6g s rounded down to %.6g s (a whole number of %g s periods)",
                      float(stop_time), system.start_time + whole * k, k)
         stop_time = system.start_time + whole * k
-    observers = []
+    extra, observers = list(observers), []
     rec_csv = None
     if csv:
         out = Path(out) if out else Path("results") / f"{system.name}.csv"
@@ -157,7 +179,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     if keep_in_memory or not csv:
         mem = MemoryRecorder(columns)
         observers.append(mem)
-    master = Master(system, overrides=overrides, observers=observers, progress=progress,
+    master = Master(system, overrides=overrides, observers=observers + extra, progress=progress,
                     record_every=record_every)
     info = master.run(stop_time)
     return RunResult(info, rec_csv.final if rec_csv else None, mem, system)

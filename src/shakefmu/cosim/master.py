@@ -468,6 +468,11 @@ class Master:
         observers = self.observers
         manip = self.manipulators
         every = self.record_every
+        # observers record every record_every ticks, or at their own ``every``
+        by_rate = {}
+        for ob_ in observers:
+            by_rate.setdefault(int(getattr(ob_, "every", None) or every), []).append(ob_)
+        groups = tuple(by_rate.items())
         isfinite = math.isfinite
         ft = self._ft_rows(self.loop_ft_plan)
         bar = None
@@ -509,10 +514,11 @@ class Master:
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
                                           bad[0].split(".")[0], t + h)
-                if (n + 1) % every == 0:
-                    tn = t0 + (n + 1) * h
-                    for ob_ in observers:
-                        ob_.record(tn, vals)
+                for ev, obs in groups:
+                    if (n + 1) % ev == 0:
+                        tn = t0 + (n + 1) * h
+                        for ob_ in obs:
+                            ob_.record(tn, vals)
                 info.t_end = t0 + (n + 1) * h
                 if bar is not None and (n + 1) % chunk == 0:
                     bar.update(chunk)

@@ -95,10 +95,20 @@ class CSVRecorder:
 
 
 class MemoryRecorder:
-    """Keep the recorded ticks in memory (tests, short runs, the API)."""
+    """Keep the recorded ticks in memory (tests, short runs, the API).
 
-    def __init__(self, columns=None):
+    Parameters
+    ----------
+    columns : list of str, optional
+        Subset of ``component.variable`` names to keep.
+    every : int, optional
+        Record every n-th tick, whatever the master's ``record_every`` (e.g. the Table-1 scoring
+        rate of a run whose CSV is thinned).
+    """
+
+    def __init__(self, columns=None, every=None):
         self.want = columns
+        self.every = every
 
     def start(self, columns, t0):
         self.all_columns = list(columns)

@@ -13,6 +13,41 @@ def band_limit(x, fs, f_band=50.0):
     return signal.sosfiltfilt(signal.butter(4, f_band, fs=fs, output="sos"), x)
 
 
+#: the rate the Table-1 metrics are taken at [Hz]: the controllers' (Nakata's 2 kHz), for every
+#: command that scores a run (run, compare, sweep, the API), whatever rate its results are kept at
+SCORE_RATE = 2000.0
+
+
+def table1(time, reference, measured, rate=SCORE_RATE, f_band=50.0):
+    """:func:`tracking_metrics` of a run on its samples at the multiples of 1/``rate`` [s].
+
+    Parameters
+    ----------
+    time : array_like
+        Sample times [s]; must contain every multiple of 1/``rate`` in the run.
+    reference, measured : array_like
+        Reference and measured table acceleration [m/s2] at ``time``.
+    rate : float
+        Scoring rate [Hz].
+
+    Returns
+    -------
+    dict
+        The metrics of :func:`tracking_metrics` and ``score_rate_hz``.
+    """
+    t = np.asarray(time, float)
+    k = np.round(t * rate)
+    on = np.abs(t * rate - k) < 1e-6
+    ks = k[on]
+    if ks.size < 8 or np.any(np.diff(ks) != 1):
+        step = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+        raise ConfigurationError(f"the Table-1 metrics are taken at {rate:g} Hz; these samples are {step:g} s "
+                                 f"apart, not at every multiple of 1/{rate:g} s")
+    m = tracking_metrics(np.asarray(reference, float)[on], np.asarray(measured, float)[on], rate, f_band=f_band)
+    m["score_rate_hz"] = float(rate)
+    return m
+
+
 def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
     """Compare measured with reference table acceleration.
 
