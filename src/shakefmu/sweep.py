@@ -575,6 +575,8 @@ def report(results, out_dir):
         doc["specimen"] = _specimen_report(rows, out, lines)
     elif "coupling_db" in rows[0]:
         doc["robustness"] = _robustness_report(rows, out, lines)
+    elif _attc_dfcs_pairs(rows):
+        doc["drift"] = _drift_report(rows, out, lines)
     else:
         _records_plot(rows, out, results)
         lines += ["| system | " + " | ".join(metrics) + " |", "|---" * (len(metrics) + 1) + "|"]
@@ -673,6 +675,79 @@ def _specimen_report(rows, out, lines):
                           f"{len(pairs)} specimen cases; median {summary[s]['nrms_bare_design_median_pct']:.2f} % -> "
                           f"{summary[s]['nrms_reidentified_median_pct']:.2f} %.", ""]
     return summary
+
+
+def _attc_dfcs_pairs(rows):
+    """{variation: (ATTC row, DFCS row)} when the rows are one ATTC and one DFCS system run on the
+    same variations of a grid (a drift campaign); else {}."""
+    systems = sorted({r["system"] for r in rows})
+    if len(systems) != 2 or not any("attc" in s for s in systems) or not any("dfcs" in s for s in systems):
+        return {}
+    a = next(s for s in systems if "attc" in s)
+    pairs = {}
+    for r in rows:
+        key = (r["record"], json.dumps(json.loads(r["params"]), sort_keys=True))
+        pairs.setdefault(key, {})["attc" if r["system"] == a else "dfcs"] = r
+    pairs = {k: (v["attc"], v["dfcs"]) for k, v in pairs.items() if len(v) == 2}
+    varied = {k for key in pairs for k in json.loads(key[1])}
+    return pairs if len(pairs) >= 2 and varied else {}
+
+
+def _drift_report(rows, out, lines):
+    """How far the table can drift from the model both controllers were designed for before ATTC
+    loses to DFCS: the ATTC/DFCS ratio of the RMS tracking error at every grid point (median over
+    records), as a map over the two parameters varied most (a line for one), with ratio = 1 drawn
+    and the crossings listed."""
+    import numpy as np
+    plt = _plt()
+    pairs = _attc_dfcs_pairs(rows)
+    ratio = {}
+    for (rec, params), (ra, rd) in pairs.items():
+        a, d = _num(ra, "rms_time_g"), _num(rd, "rms_time_g")
+        if a is not None and d:
+            ratio.setdefault(params, []).append(a / d)
+    points = [(json.loads(k), float(np.median(v))) for k, v in ratio.items()]
+    axes_ = sorted({k for p, _ in points for k in p}, key=lambda k: -len({p.get(k) for p, _ in points}))
+    lines += ["## ATTC / DFCS RMS tracking error over the drift grid (median over records; < 1: ATTC better)", "",
+              "| " + " | ".join(axes_) + " | ATTC/DFCS |", "|---" * (len(axes_) + 1) + "|"]
+    for p, r in sorted(points, key=lambda x: [x[0].get(k, 0) for k in axes_]):
+        lines.append("| " + " | ".join(f"{p.get(k, '-'):g}" if isinstance(p.get(k), (int, float)) else str(p.get(k, "-"))
+                                       for k in axes_) + f" | {r:.3f} |")
+    worse = [p for p, r in points if r >= 1.0]
+    lines += ["", f"ATTC better at {len(points) - len(worse)} of {len(points)} grid points"
+              + (": DFCS at least as good at " + "; ".join(", ".join(f"{k}={v:g}" for k, v in p.items()) for p in worse)
+                 if worse else "."), ""]
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    if len(axes_) >= 2:
+        kx, ky = axes_[0], axes_[1]
+        xs = sorted({p[kx] for p, _ in points})
+        ys = sorted({p[ky] for p, _ in points})
+        Z = np.full((len(ys), len(xs)), np.nan)
+        for p, r in points:
+            Z[ys.index(p[ky]), xs.index(p[kx])] = r
+        im = ax.pcolormesh(xs, ys, Z, shading="nearest", cmap="RdYlGn_r", vmin=0.0, vmax=2.0)
+        fig.colorbar(im, ax=ax, label="ATTC / DFCS RMS error")
+        if np.nanmin(Z) < 1.0 < np.nanmax(Z):
+            ax.contour(xs, ys, Z, levels=[1.0], colors="k", linewidths=1.5)
+        for p, r in points:
+            ax.annotate(f"{r:.2f}", (p[kx], p[ky]), ha="center", va="center", fontsize=8)
+        ax.set_xlabel(kx)
+        ax.set_ylabel(ky)
+    else:
+        kx = axes_[0]
+        pts = sorted(points, key=lambda x: x[0][kx])
+        ax.plot([p[kx] for p, _ in pts], [r for _, r in pts], "o-")
+        ax.axhline(1.0, color="k", ls=":")
+        ax.set_xlabel(kx)
+        ax.set_ylabel("ATTC / DFCS RMS error")
+        ax.grid(alpha=0.3)
+    ax.set_title("Drift from the design model, both designs kept: ATTC / DFCS (1 = the line where DFCS catches up)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "report_drift.png", dpi=110)
+    plt.close(fig)
+    return {"points": [{**p, "attc_over_dfcs": r} for p, r in points], "attc_better": len(points) - len(worse),
+            "grid_points": len(points)}
 
 
 def _robustness_report(rows, out, lines):
