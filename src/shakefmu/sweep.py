@@ -707,9 +707,12 @@ def _drift_report(rows, out, lines):
         if a is not None and d:
             ratio.setdefault(params, []).append(a / d)
     points = [(json.loads(k), float(np.median(v))) for k, v in ratio.items()]
-    axes_ = sorted({k for p, _ in points for k in p}, key=lambda k: -len({p.get(k) for p, _ in points}))
+    # the parameters the grid varies, most values first (fixed ones, like the noise seed, are no axis)
+    axes_ = sorted((k for k in {k for p, _ in points for k in p} if len({p.get(k) for p, _ in points}) > 1),
+                   key=lambda k: -len({p.get(k) for p, _ in points}))
     lines += ["## ATTC / DFCS RMS tracking error over the drift grid (median over records; < 1: ATTC better)", "",
               "| " + " | ".join(axes_) + " | ATTC/DFCS |", "|---" * (len(axes_) + 1) + "|"]
+    points = [({k: p[k] for k in axes_ if k in p}, r) for p, r in points]
     for p, r in sorted(points, key=lambda x: [x[0].get(k, 0) for k in axes_]):
         lines.append("| " + " | ".join(f"{p.get(k, '-'):g}" if isinstance(p.get(k), (int, float)) else str(p.get(k, "-"))
                                        for k in axes_) + f" | {r:.3f} |")
@@ -717,6 +720,16 @@ def _drift_report(rows, out, lines):
     lines += ["", f"ATTC better at {len(points) - len(worse)} of {len(points)} grid points"
               + (": DFCS at least as good at " + "; ".join(", ".join(f"{k}={v:g}" for k, v in p.items()) for p in worse)
                  if worse else "."), ""]
+    crossings = []  # one varied parameter: where the ratio crosses 1, interpolated linearly
+    if len(axes_) == 1:
+        pts = sorted(points, key=lambda x: x[0][axes_[0]])
+        for (p0, r0), (p1, r1) in zip(pts, pts[1:]):
+            if (r0 - 1.0) * (r1 - 1.0) < 0:
+                x0, x1 = p0[axes_[0]], p1[axes_[0]]
+                crossings.append(x0 + (1.0 - r0) * (x1 - x0) / (r1 - r0))
+        if crossings:
+            lines += [f"ATTC/DFCS crosses 1 at {axes_[0]} = " + ", ".join(f"{x:.5g}" for x in crossings)
+                      + " (linear between grid points)", ""]
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     if len(axes_) >= 2:
         kx, ky = axes_[0], axes_[1]
@@ -738,6 +751,9 @@ def _drift_report(rows, out, lines):
         pts = sorted(points, key=lambda x: x[0][kx])
         ax.plot([p[kx] for p, _ in pts], [r for _, r in pts], "o-")
         ax.axhline(1.0, color="k", ls=":")
+        for x in crossings:
+            ax.axvline(x, color="r", lw=0.8)
+            ax.annotate(f"{x:.4g}", (x, 1.0), textcoords="offset points", xytext=(4, 6), fontsize=8, color="r")
         ax.set_xlabel(kx)
         ax.set_ylabel("ATTC / DFCS RMS error")
         ax.grid(alpha=0.3)
@@ -747,7 +763,7 @@ def _drift_report(rows, out, lines):
     fig.savefig(out / "report_drift.png", dpi=110)
     plt.close(fig)
     return {"points": [{**p, "attc_over_dfcs": r} for p, r in points], "attc_better": len(points) - len(worse),
-            "grid_points": len(points)}
+            "grid_points": len(points), "crossings": crossings}
 
 
 def _robustness_report(rows, out, lines):

@@ -120,15 +120,13 @@ def _plant_and_command(col):
     return c not in ("ground", "ref") and (v in ("at", "Fa", "u") or v.startswith(("a_", "u[", "aa[")))
 
 
-#: what the archive as built gives against the shipped Gauss-Seidel system over the first 5 s of
-#: its input, worst plant or command signal, relative to its peak (README, "Other masters"): the
-#: issue's 2 % where it is met; bounds a little above the measured values where it is not (DFCS
-#: 3.3 %, ADC 3.5 %, TVC 18 %). There the table is still at sensor-noise level and the feedback
-#: loops are driven by that noise: the shipped system is itself converged no closer (at a fifth of
-#: its step, same controller and noise, it differs from itself by 4.3 % for DFCS), and the 0.05 ms
-#: the command takes to reach the valve in a Jacobi master moves TVC's noise response (18 % at
-#: 0.05 ms, 9 % at 0.025 ms). Over 15 s of the record DFCS is within 0.24 %.
-ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.04, "uniaxial_dfcs_payload": 0.04, "sixdof_adc": 0.04, "sixdof_tvc": 0.22}
+#: the archive against the shipped Gauss-Seidel system at the shipped step, first 5 s, worst plant
+#: or command signal relative to its peak (README, "Other masters"). 2 % except where the shipped
+#: system is itself converged no closer: there the table is still at sensor-noise level and the
+#: loop feeds the noise back, and the same Gauss-Seidel system at the archive's step differs from
+#: the shipped one by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 2.5 % (TVC); measured 5.5 %, 5.1 % and
+#: 3.2 %. Against Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
+ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof_tvc": 0.04}
 ARCHIVE_RUN = 5.0
 
 

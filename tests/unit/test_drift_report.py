@@ -32,3 +32,14 @@ def test_drift_map_finds_where_dfcs_catches_up(tmp_path):
 def test_not_a_drift_campaign_without_both_controllers():
     rows = [r for r in _rows(lambda b, m: 0.5) if "attc" in r["system"]]
     assert _attc_dfcs_pairs(rows) == {}
+
+
+def test_one_varied_parameter_gives_the_crossings(tmp_path):
+    rows = []
+    for q, r in ((0.9, 2.0), (1.0, 0.5), (1.1, 1.5)):
+        params = json.dumps({"actuator.Q_rated": q, "platform.seed": 1})
+        rows += [{"system": "uniaxial_attc", "record": "k", "params": params, "status": "ok", "rms_time_g": str(r)},
+                 {"system": "uniaxial_dfcs", "record": "k", "params": params, "status": "ok", "rms_time_g": "1.0"}]
+    doc = _drift_report(rows, tmp_path, [])
+    assert doc["crossings"] == [0.9 + 0.1 * (1.0 - 2.0) / (0.5 - 2.0), 1.0 + 0.1 * 0.5 / 1.0]
+    assert {k for p in doc["points"] for k in p} == {"actuator.Q_rated", "attc_over_dfcs"}  # the seed is no axis
