@@ -706,7 +706,12 @@ def _drift_report(rows, out, lines):
         a, d = _num(ra, "rms_time_g"), _num(rd, "rms_time_g")
         if a is not None and d:
             ratio.setdefault(params, []).append(a / d)
-    points = [(json.loads(k), float(np.median(v))) for k, v in ratio.items()]
+    def _value(v):  # YAML 1.1 reads 0.5e9 as a string: a grid value is a number either way
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return v
+    points = [({a: _value(b) for a, b in json.loads(k).items()}, float(np.median(v))) for k, v in ratio.items()]
     # the parameters the grid varies, most values first (fixed ones, like the noise seed, are no axis)
     axes_ = sorted((k for k in {k for p, _ in points for k in p} if len({p.get(k) for p, _ in points}) > 1),
                    key=lambda k: -len({p.get(k) for p, _ in points}))
