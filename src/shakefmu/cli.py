@@ -268,8 +268,9 @@ def cmd_compare(args):
     for r in records:
         if not r.is_file():
             raise ConfigurationError(f"record file not found: {r}")
-    print(f"comparing ATTC and DFCS on {len(records)} record(s), {len(args.seeds)} seed(s), "
-          f"{'with' if args.payload else 'without'} payload, {args.jobs} process(es)")
+    used = [cmp_.spec_for(specs, c, args.payload) for c in cmp_.CONTROLLERS]
+    print(f"comparing {' and '.join(f'{c} ({u})' for c, u in zip(cmp_.CONTROLLERS, used))} on {len(records)} "
+          f"record(s), {len(args.seeds)} seed(s), {args.jobs} process(es)")
     c = cmp_.compare(records, specs, out, payload=args.payload, seeds=args.seeds, jobs=args.jobs,
                      stop_time=args.stop_time, progress=not args.quiet)
     print(cmp_.table(c))
