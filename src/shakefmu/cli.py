@@ -104,7 +104,7 @@ def cmd_run(args):
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
     from .cosim.execution import scoring, specimen_params
     params = (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
-    score, seed = scoring(args.spec, params)
+    score, seed = scoring(args.spec, params, spool=True)
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
                      record_every=args.every, observers=[score] if score else [])

@@ -8,7 +8,7 @@ from ..errors import SpecError
 from ..fmi.build import ensure_system_built
 from ..signals.at2 import read_at2
 from .master import Master
-from .observers import CSVRecorder, MemoryRecorder
+from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
 from .ssp import Parameter, read_ssd
 
 log = logging.getLogger(__name__)
@@ -56,11 +56,11 @@ def specimen_params(text, component="specimen"):
             f"{component}.c[1]={sp.c[0]!r}"]
 
 
-def scoring(spec, params=()):
+def scoring(spec, params=(), spool=False):
     """What a run of the uniaxial system ``spec`` is scored on: (a recorder of the reference and
     measured table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE`, and the noise seed
     the platform runs with), or (None, None) for a system without a GroundMotion and a
-    UniaxialPlatform."""
+    UniaxialPlatform. ``spool`` keeps the samples on disk until the run ends (long runs)."""
     from ..metrics.tracking import SCORE_RATE
     system = read_ssd(spec)
     by_model = {c.path.stem: c.name for c in system.components}
@@ -74,7 +74,8 @@ def scoring(spec, params=()):
     for p in parse_params(params):
         if p.component == plat and p.name == "seed":
             seed = p.value
-    return MemoryRecorder([f"{ground}.a_ref", f"{plat}.at_m"], every=int(round(every))), int(seed)
+    cls = SpoolRecorder if spool else MemoryRecorder
+    return cls([f"{ground}.a_ref", f"{plat}.at_m"], every=int(round(every))), int(seed)
 
 
 def parse_params(params):

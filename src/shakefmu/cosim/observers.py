@@ -127,3 +127,52 @@ class MemoryRecorder:
 
     def __getitem__(self, name):
         return self.data[:, self.columns.index(name)]
+
+
+class SpoolRecorder:
+    """Keep chosen columns of every ``every``-th tick on disk, not in memory (an anonymous temporary
+    file, gone when the recorder is), and give them back as arrays when the run is over: what a long
+    run is scored on while its memory stays flat.
+
+    Parameters
+    ----------
+    columns : list of str
+        ``component.variable`` names to keep.
+    every : int, optional
+        Record every n-th tick, whatever the master's ``record_every``.
+    buffer_rows : int
+        Rows collected before each write.
+    """
+
+    def __init__(self, columns, every=None, buffer_rows=4096):
+        self.want = list(columns)
+        self.every = every
+        self.buffer_rows = buffer_rows
+
+    def start(self, columns, t0):
+        import tempfile
+        self.idx = _indices(self.want, columns)
+        self.columns = [columns[i] for i in self.idx]
+        self._f = tempfile.TemporaryFile()
+        self._rows = []
+
+    def record(self, t, values):
+        self._rows.append((t, *[values[i] for i in self.idx]))
+        if len(self._rows) == self.buffer_rows:
+            self._flush()
+
+    def _flush(self):
+        if self._rows:
+            np.asarray(self._rows, float).tofile(self._f)
+            self._rows = []
+
+    def finish(self, info):
+        self._flush()
+        self.info = info
+        self._f.seek(0)
+        data = np.fromfile(self._f, dtype=float).reshape(-1, len(self.idx) + 1)
+        self._f.close()
+        self.time, self.data = data[:, 0], data[:, 1:]
+
+    def __getitem__(self, name):
+        return self.data[:, self.columns.index(name)]
