@@ -84,7 +84,8 @@ PARAM_CASES = [  # (--param or other args, words)
     (["--param", "ctrl.tau=-1e-3"], ["tau"]),
     (["--param", "platform.mt=nan"], ["must be finite"]),
     (["--param", "actuator.A=inf"], ["must be finite"]),
-    (["--param", "platform.mass=300"], ["mass"]),
+    (["--param", "platform.mass=300"], ["mass", "its parameters: mt, ct"]),
+    (["--param", "platform.mtt=300"], ["mtt", "did you mean mt"]),
     (["--param", "ghost.mt=300"], ["ghost"]),
 ]
 

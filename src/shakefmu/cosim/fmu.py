@@ -138,7 +138,11 @@ class FMUInstance:
         try:
             return self.vars[name]
         except KeyError:
-            raise SpecError(f"{where}component {self.name} ({self.md.modelName}) has no variable {name!r}") from None
+            import difflib
+            close = difflib.get_close_matches(name, list(self.vars), n=4, cutoff=0.6)
+            hint = (f"; did you mean {', '.join(close)}?" if close else
+                    f"; its parameters: {', '.join(v.name for v in self.md.modelVariables if v.causality == 'parameter')[:400]}")
+            raise SpecError(f"{where}component {self.name} ({self.md.modelName}) has no variable {name!r}{hint}") from None
 
     def set_value(self, name, value, where=""):
         v = self.variable(name, where)
