@@ -399,3 +399,24 @@ def test_a_late_command_is_made_up_for_in_the_next_step(fmu_dir):
     err_plain = np.abs(plain - on_time) / np.abs(on_time)
     assert np.all(err_plain > 1e-3), err_plain
     assert np.all(err_made_up < 0.1 * err_plain), (err_made_up, err_plain)
+
+
+def test_extrapolated_inputs_read_back_as_set_and_outputs_belong_to_the_step_end(fmu_dir):
+    """extrapolate_inputs on the platform: after a step its inputs read back as they were set, while
+    a fed-through output (the table acceleration) is evaluated with the force extrapolated to the end
+    of the step, until a new force is set."""
+    from shakefmu.cosim.fmu import FMUInstance
+    path = fmu_dir / "UniaxialPlatform.fmu"
+    with FMUInstance("p", path) as f:
+        f.initialize(0.0, [("extrapolate_inputs", True, ""), ("noise_xa", 0.0, ""), ("noise_at", 0.0, "")])
+        vr = {k: f.vars[k].valueReference for k in ("Fa", "at")}
+        h = 2.5e-4
+        for k, fa in enumerate((100.0, 200.0)):
+            f.fmu.setReal([vr["Fa"]], [fa])
+            f.fmu.doStep(k * h, h)
+        fa_back, at_end = f.fmu.getReal([vr["Fa"], vr["at"]])
+        assert fa_back == 200.0
+        f.fmu.setReal([vr["Fa"]], [300.0])  # the force extrapolated to the step's end, now set
+        assert f.fmu.getReal([vr["at"]])[0] == at_end
+        f.fmu.setReal([vr["Fa"]], [200.0])
+        assert f.fmu.getReal([vr["at"]])[0] != at_end

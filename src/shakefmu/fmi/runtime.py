@@ -168,6 +168,8 @@ class ShakeSlave(Fmi2Slave):
                       if isinstance(var, Real) and var.setter is not None}
         rows = {v.name: v for v in self.VARIABLES}
         self._xio = [self._accessors(rows[n]) for n in self.EXTRAPOLATED]
+        by_name = {var.name: vr for vr, var in self.vars.items()}
+        self._xvr = {by_name[n]: j for j, n in enumerate(self.EXTRAPOLATED)}
         self._lio = [self._accessors(rows[n]) for n in self.LATE]
         self._xprev = None  # (time, input values) at the previous communication point
         self._xend = None   # the inputs extrapolated to the end of the last step, until new ones are set
@@ -201,10 +203,12 @@ class ShakeSlave(Fmi2Slave):
             for (_, s), u in zip(io, self._xend):
                 s(u)
             try:
-                return self._get_real(vrs)
+                out = self._get_real(vrs)
             finally:
                 for (_, s), u in zip(io, now):
                     s(u)
+            # an input reads back as set
+            return [now[self._xvr[vr]] if vr in self._xvr else x for vr, x in zip(vrs, out)]
         return self._get_real(vrs)
 
     def _get_real(self, vrs):
