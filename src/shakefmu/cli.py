@@ -98,12 +98,17 @@ def _report(res, score=None, seed=None, plot=None):
     return m
 
 
+def _plant_params(args):
+    """The overrides ``--specimen`` and ``--param`` give (the specimen first, so a --param wins)."""
+    from .cosim.execution import specimen_params
+    return (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
+
+
 def cmd_run(args):
-    from .cosim.execution import run_system
+    from .cosim.execution import run_system, scoring
     if args.every < 1:
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
-    from .cosim.execution import scoring, specimen_params
-    params = (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
+    params = _plant_params(args)
     score, seed = scoring(args.spec, params, spool=True)
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
@@ -141,11 +146,10 @@ def cmd_demo(args):
 
 
 def cmd_identify(args):
-    from .cosim.execution import specimen_params
     from .cosim.ssp import read_ssd
     from .design.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
     from .systems import IDENTIFIED_DIR
-    params = (specimen_params(args.specimen) if args.specimen else []) + args.param
+    params = _plant_params(args)
     if args.data:
         if args.spec or params:
             raise ConfigurationError("identify --data takes no SPEC, --param or --specimen: the data are the table")

@@ -106,13 +106,19 @@ class Campaign:
     kind: str = "uniaxial"
 
 
-def _number(where, v):
-    # PyYAML reads 0.56e9 (no sign in the exponent) as a string: take it as the number it means
+def _yaml_value(v):
+    """PyYAML reads 0.56e9 (no sign in the exponent) as a string: take it as the number it means
+    (any other string stays one)."""
     if isinstance(v, str):
         try:
-            v = float(v)
+            return float(v)
         except ValueError:
             pass
+    return v
+
+
+def _number(where, v):
+    v = _yaml_value(v)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise SpecError(f"{where}: {v!r} is not a finite number")
     return float(v)
@@ -288,7 +294,7 @@ def load_campaign(path, specs_dir=None):
                 raise SpecError(f"{path}: grid: {k} needs a non-empty list of values")
         _check_components(f"{path}: grid", names, read)
         variations = [({**fixed, **dict(zip(names, combo))}, {})
-                      for combo in itertools.product(*(grid[k] for k in names))]
+                      for combo in itertools.product(*([_yaml_value(v) for v in grid[k]] for k in names))]
     mc = doc.get("montecarlo")
     if mc:
         import numpy as np
@@ -387,16 +393,13 @@ def _run_specimen(task, system, params):
     from . import systems as shipped
     from .compare import run_metrics
     from .design.identify import identify
-    from .models.specimen import SpecimenParams
+    from .cosim.execution import single_storey_params
     ctrl = system.component("ctrl")
     fmu_dir = str(ctrl.path.parent.resolve())
     mass, freq, reid = (task.study[k] for k in ("specimen_mass_kg", "specimen_freq_hz", "reidentify"))
     opts = task.options["specimen"]
     payload = mass > 0
-    sp_params = []
-    if payload:
-        sp = SpecimenParams.single(mass, freq, opts["zeta"]).validate()
-        sp_params = [f"specimen.m[1]={sp.m[0]!r}", f"specimen.k[1]={sp.k[0]!r}", f"specimen.c[1]={sp.c[0]!r}"]
+    sp_params = single_storey_params(mass, freq, opts["zeta"]) if payload else []
     extra = {"specimen_mass_kg": mass, "specimen_freq_hz": freq, "reidentified": reid}
     build = shipped.uniaxial_attc if Path(ctrl.source).stem == "ATTC" else shipped.uniaxial_dfcs
     with tempfile.TemporaryDirectory(prefix="shakefmu-specimen-") as tmp:
@@ -706,12 +709,7 @@ def _drift_report(rows, out, lines):
         a, d = _num(ra, "rms_time_g"), _num(rd, "rms_time_g")
         if a is not None and d:
             ratio.setdefault(params, []).append(a / d)
-    def _value(v):  # YAML 1.1 reads 0.5e9 as a string: a grid value is a number either way
-        try:
-            return float(v)
-        except (TypeError, ValueError):
-            return v
-    points = [({a: _value(b) for a, b in json.loads(k).items()}, float(np.median(v))) for k, v in ratio.items()]
+    points = [(json.loads(k), float(np.median(v))) for k, v in ratio.items()]
     # the parameters the grid varies, most values first (fixed ones, like the noise seed, are no axis)
     axes_ = sorted((k for k in {k for p, _ in points for k in p} if len({p.get(k) for p, _ in points}) > 1),
                    key=lambda k: -len({p.get(k) for p, _ in points}))

@@ -44,13 +44,19 @@ def specimen_params(text, component="specimen"):
     strings: k = m (2 pi f)^2, c = 2 zeta sqrt(k m). A lab knows its specimen by mass, frequency and
     damping; the FMU's parameters (m, k, c) stay the one source of truth."""
     from ..errors import ConfigurationError
-    from ..models.specimen import SpecimenParams
     try:
         mass, freq, zeta = (float(x) for x in str(text).split(","))
     except ValueError:
         raise SpecError(f"--specimen {text!r}: expected MASS,FREQ,ZETA (kg, Hz, damping ratio), e.g. 400,4,0.03") from None
     if not (mass > 0 and freq > 0 and zeta >= 0) or not all(map(math.isfinite, (mass, freq, zeta))):
         raise ConfigurationError(f"--specimen {text!r}: mass and frequency must be > 0, the damping ratio >= 0")
+    return single_storey_params(mass, freq, zeta, component)
+
+
+def single_storey_params(mass, freq, zeta, component="specimen"):
+    """The one-storey Specimen of ``mass`` [kg], fixed-base ``freq`` [Hz] and damping ratio ``zeta``
+    as ``comp.name=value`` strings (:meth:`SpecimenParams.single`, validated)."""
+    from ..models.specimen import SpecimenParams
     sp = SpecimenParams.single(mass, freq, zeta).validate()
     return [f"{component}.n_storeys=1", f"{component}.m[1]={sp.m[0]!r}", f"{component}.k[1]={sp.k[0]!r}",
             f"{component}.c[1]={sp.c[0]!r}"]
@@ -82,13 +88,6 @@ def parse_params(params):
     """Parameters from ``comp.name=value`` strings (see :func:`parse_param`); Parameter objects pass."""
     return [parse_param(p) if isinstance(p, str) else p for p in params]
 
-
-def _retype(p, fmu_types):
-    """An Integer literal given for a Real parameter is a Real."""
-    t = fmu_types.get((p.component, p.name))
-    if t == "Real" and p.type == "Integer":
-        p.value, p.type = float(p.value), "Real"
-    return p
 
 
 @dataclass
@@ -126,17 +125,12 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         ensure_system_built(system)
     overrides = parse_params(params)
     from fmpy import read_model_description
-    types = {}
     grounds = []
     for c in system.components:
         if not c.path.is_file():
             raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
-        md = read_model_description(str(c.path))
-        for v in md.modelVariables:
-            types[(c.name, v.name)] = v.type
-        if md.modelName == "GroundMotion":
+        if read_model_description(str(c.path)).modelName == "GroundMotion":
             grounds.append(c.name)
-    overrides = [_retype(p, types) for p in overrides]
     user_stop = stop_time is not None
     if record is not None:
         rec = Path(record).resolve()

@@ -111,7 +111,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     for c in system.components:
         if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
             overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
-    overrides += parse_params(params)
+    params = parse_params(params)
+    overrides += params
 
     def drive(n, t, master):
         if n % dec == 0:
@@ -125,8 +126,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     # row k+1 holds the command computed at t_k from the measurement of row k
     u, xa, at = u_rows[1:], x_rows[:-1], a_rows[:-1]
     meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
-            "kp_V_per_m": kp, "seed": seed, "params": [f"{q.component}.{q.name}={q.value}" for q in parse_params(params)],
-            "plant": plant_parameters(system, parse_params(params))}
+            "kp_V_per_m": kp, "seed": seed, "params": [f"{q.component}.{q.name}={q.value}" for q in params],
+            "plant": plant_parameters(system, params)}
     return identify_data(u, xa, at, fs, rest=rest, band=band, segment=segment, coh_min=coh_min,
                          n_storeys=n_storeys, meta=meta)
 
@@ -269,12 +270,17 @@ def plot_identification(path, ident, analytic=None):
 PLANT_MODELS = ("HydraulicActuator", "UniaxialPlatform", "Specimen")
 
 
+def _component_models(system):
+    """{component: FMU model name}; shakefmu's FMUs are named after their model, so no FMU need be
+    built to read a plant (another FMU's model name is read from its file)."""
+    return {c.name: c.path.stem if c.path.stem in PLANT_MODELS or not c.path.is_file() else _model_name(c.path)
+            for c in system.components}
+
+
 def plant_parameters(system, overrides=()):
     """The plant of a uniaxial ``system``: {FMU model name: {parameter: value}} for its actuator,
     platform and specimen, the system's bindings with ``overrides`` applied (a later value wins)."""
-    # shakefmu's FMUs are named after their model: no FMU need be built to read a plant
-    comps = {c.name: c.path.stem if c.path.stem in PLANT_MODELS or not c.path.is_file() else _model_name(c.path)
-             for c in system.components}
+    comps = _component_models(system)
     plant = {}
     for p in list(system.parameters) + list(overrides):
         model = comps.get(p.component)
@@ -289,18 +295,13 @@ def plant_polynomials(system):
     from dataclasses import fields
     from ..models.hydraulics import ActuatorParams
     from ..models.uniaxial import UniaxialParams, nakata_polynomials
-    names = {}
-    for c in system.components:
-        names[_model_name(c.path)] = c.name
-    if "Specimen" in names:
+    if "Specimen" in _component_models(system).values():
         return None
-    vals = {}
-    for p in system.parameters:
-        vals.setdefault(p.component, {})[p.name] = p.value
+    plant = plant_parameters(system)
     act_f = {f.name for f in fields(ActuatorParams)}
     plat_f = {f.name for f in fields(UniaxialParams)}
-    a = {k: v for k, v in vals.get(names.get("HydraulicActuator"), {}).items() if k in act_f}
-    p_ = {k: v for k, v in vals.get(names.get("UniaxialPlatform"), {}).items() if k in plat_f}
+    a = {k: v for k, v in plant.get("HydraulicActuator", {}).items() if k in act_f}
+    p_ = {k: v for k, v in plant.get("UniaxialPlatform", {}).items() if k in plat_f}
     if "valve_order" in a:
         a["valve_order"] = int(a["valve_order"])
     if "linear" in a:

@@ -181,7 +181,7 @@ def _rewrite_zip(path, md_bytes, model_name, launcher=None):
                 continue
             data = md_bytes if item.filename == "modelDescription.xml" else zin.read(item.filename)
             if launcher and item.filename == wrapper:
-                zout.writestr(f"binaries/linux64/{model_name}_pythonfmu.so", data)
+                zout.writestr(f"binaries/{PLATFORM}/{model_name}_pythonfmu.so", data)
                 zout.writestr(wrapper, launcher[0])
                 zout.writestr("resources/launcher.txt", launcher[1])
                 continue
