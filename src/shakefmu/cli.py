@@ -568,8 +568,22 @@ def make_parser():
     return p
 
 
+#: the commands that step models: their kernels are compiled (or loaded from the cache) first, with a
+#: line saying so when that takes a noticeable time, so no run pauses unannounced at its first step
+SIMULATING = ("run", "demo", "compare", "compare-6dof", "frf", "identify", "design", "sweep", "bench")
+
+
+def _warm(args):
+    from .models import _jit
+    quiet = getattr(args, "quiet", False)
+    _jit.warm(None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
+    log.info("%s", _jit.status())
+
+
 def _run(args):
     try:
+        if getattr(args, "cmd", None) in SIMULATING:
+            _warm(args)
         return args.func(args)
     except SimulationError as e:
         log.error("%s", e)

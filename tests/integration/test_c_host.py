@@ -168,6 +168,9 @@ def test_moved_fmu_runs_on_another_python_found_on_path(c_host, fmu_dir, tmp_pat
     taken = [ln for ln in r.stderr.splitlines() if "Python runtime:" in ln]
     assert taken and str(py.parent) in taken[0] and "python3 on PATH" in taken[0], (how, r.stderr)
     assert "/nonexistent/build-machine/bin/python3): not on this machine" in taken[0]
+    # that venv has numpy and scipy only: the models run uncompiled, say so, and give the same numbers
+    path = [ln for ln in r.stderr.splitlines() if "models run uncompiled" in ln]
+    assert path and "numba is not importable in this Python" in path[0], (how, r.stderr)
     got = [float(x) for x in [ln for ln in r.stdout.splitlines() if ln.startswith("out 0 0 ")][0].split()[3:]]
     assert got == _python_host(fmu_dir / "HydraulicActuator.fmu", ins, outs) and got[0] != 0.0
 

@@ -158,10 +158,10 @@ def test_plant_model_matches_a_linearization_of_platform_and_actuators(model, di
     A_pist = acts_p[0].A
 
     def f(X, u):
-        dx, kin = p._eval(X[:12], A_pist * (X[14::4] - X[15::4]))
+        dx, xa, va = p.derivative(X[:12], A_pist * (X[14::4] - X[15::4]))
         out = [dx]
         for i, a in enumerate(acts):
-            out.append(np.array(a._deriv(*X[12 + 4 * i:16 + 4 * i], u[i], kin[5][i], kin[4][i])))
+            out.append(np.array(a.derivative(*X[12 + 4 * i:16 + 4 * i], u[i], xa[i], va[i])))
         return np.concatenate(out)
     X0 = np.zeros(44)
     X0[14::4] = X0[15::4] = 0.5 * (acts_p[0].Ps + acts_p[0].Pr)

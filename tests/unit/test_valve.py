@@ -17,7 +17,7 @@ def test_compensated_command_restores_the_linear_flow_gain(u, pL):
     p1, p2 = pm + pL / 2, pm - pL / 2
     uc = DeltaPCompensation(p.Ps, p.Pr)(u, pL)
     # the spool at its steady position for command uc; flow into chamber 1 from the model's equations
-    _, _, dp1, _ = a._deriv(uc, 0.0, p1, p2, uc, 0.0, 0.0)
+    _, _, dp1, _ = a.derivative(uc, 0.0, p1, p2, uc, 0.0, 0.0)
     V1 = a._V0
     q1 = dp1 * V1 / p.beta + p.Cl * (p1 - p2)
     assert q1 == pytest.approx(p.kv * u, rel=1e-9)      # what the linear model (Nakata eq. 1) assumes

@@ -2,6 +2,43 @@
 import numpy as np
 
 from ..errors import ConfigurationError
+from ..models._jit import compiled, kernel
+
+
+def _lti_example():
+    return np.eye(2), np.ones(2), np.ones(2), 0.0, np.zeros(2), np.zeros(2), 0.0
+
+
+@kernel(example=_lti_example)
+def lti_step(A, B, C, D, x, xn, u):
+    """One sample of x+ = A x + B u, y = C x + D u: returns y, the new state in ``x`` (``xn`` scratch)."""
+    n = x.size
+    acc = 0.0
+    for i in range(n):
+        acc += C[i] * x[i]
+    y = acc + D * u
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += A[i, j] * x[j]
+        xn[i] = s + B[i] * u
+    for i in range(n):
+        x[i] = xn[i]
+    return y
+
+
+def _biquad_example():
+    return np.ones((2, 3)), np.ones((2, 3)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
+
+
+@kernel(example=_biquad_example)
+def biquad_step(b, a, s1, s2, x, y):
+    """One sample of a bank of transposed direct form II biquads: outputs into ``y``, states updated."""
+    for i in range(x.size):
+        yi = b[i, 0] * x[i] + s1[i]
+        s1[i] = b[i, 1] * x[i] - a[i, 1] * yi + s2[i]
+        s2[i] = b[i, 2] * x[i] - a[i, 2] * yi
+        y[i] = yi
 
 
 class DiscreteLTI:
@@ -57,6 +94,11 @@ class DiscreteLTI:
         self.C = np.asarray(Cd).ravel()
         self.D = float(np.asarray(Dd).ravel()[0]) if np.size(Dd) else 0.0
         self.n = self.A.shape[0]
+        self.A = np.ascontiguousarray(self.A, float)
+        self.B = np.ascontiguousarray(self.B, float)
+        self.C = np.ascontiguousarray(self.C, float)
+        self._xn = np.zeros(self.n)
+        self._step = compiled(lti_step)
         rho = np.max(np.abs(np.linalg.eigvals(self.A))) if self.n else 0.0
         if rho > 1.0 + 1e-9 or (rho >= 1.0 and not marginal):
             raise ConfigurationError(f"{name}: the filter is unstable (pole {'outside' if rho > 1 else 'on'} "
@@ -67,15 +109,13 @@ class DiscreteLTI:
         """Set the state to the steady state for a constant input ``u0``."""
         if self.n:
             self.x = np.zeros(self.n) if u0 == 0 else np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
+            self.x = np.ascontiguousarray(self.x, float)
 
     def step(self, u):
         """Output for input ``u`` at this sample, then advance the state."""
         if self.n == 0:
             return self.D * u
-        x = self.x
-        y = float(self.C @ x) + self.D * u
-        self.x = self.A @ x + self.B * u
-        return y
+        return self._step(self.A, self.B, self.C, self.D, self.x, self._xn, float(u))
 
     def dc_gain(self):
         if self.n == 0:
@@ -86,7 +126,7 @@ class DiscreteLTI:
         return self.x.tolist()
 
     def set_state(self, s):
-        self.x = np.asarray(s, float).reshape(self.n).copy()
+        self.x = np.array(s, float).reshape(self.n)
 
 
 def _matched(num, den, dt, name):
@@ -150,13 +190,15 @@ class BiquadBank:
         self.a = np.array(a)
         self.s1 = np.zeros(len(b))
         self.s2 = np.zeros(len(b))
+        self._step = compiled(biquad_step)
 
     def step(self, x):
         """Outputs for the inputs ``x`` (one per channel) at this sample, then advance."""
-        b, a = self.b, self.a
-        y = b[:, 0] * x + self.s1
-        self.s1 = b[:, 1] * x - a[:, 1] * y + self.s2
-        self.s2 = b[:, 2] * x - a[:, 2] * y
+        if not (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self.s1.shape
+                and x.flags.c_contiguous):
+            x = np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), self.s1.shape))
+        y = np.empty(x.size)
+        self._step(self.b, self.a, self.s1, self.s2, x, y)
         return y
 
     def prime(self, x):
@@ -164,8 +206,8 @@ class BiquadBank:
         b, a = self.b, self.a
         x = np.asarray(x, float)
         y = b.sum(axis=1) / a.sum(axis=1) * x
-        self.s2 = b[:, 2] * x - a[:, 2] * y
-        self.s1 = b[:, 1] * x - a[:, 1] * y + self.s2
+        self.s2 = np.ascontiguousarray(b[:, 2] * x - a[:, 2] * y)
+        self.s1 = np.ascontiguousarray(b[:, 1] * x - a[:, 1] * y + self.s2)
 
     def freqresp(self, f, dt):
         """Discrete frequency responses (channels x frequencies) at ``f`` [Hz]."""

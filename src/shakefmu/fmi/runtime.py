@@ -24,6 +24,7 @@ from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
 
 from ..errors import ConfigurationError, ShakefmuError
+from ..models import _jit
 
 _CAUS = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
          "output": Fmi2Causality.output, "calculatedParameter": Fmi2Causality.calculatedParameter,
@@ -164,6 +165,7 @@ class ShakeSlave(Fmi2Slave):
         attrs = {v.name: v.attr or v.name for v in self.VARIABLES}
         self._rgroup = {vr: self.ELEMENTS[attrs[var.name]] for vr, var in self.vars.items()
                         if attrs.get(var.name) in self.ELEMENTS}
+        self._plans = {}
         self._rset = {vr: var.setter for vr, var in self.vars.items()
                       if isinstance(var, Real) and var.setter is not None}
         rows = {v.name: v for v in self.VARIABLES}
@@ -215,20 +217,33 @@ class ShakeSlave(Fmi2Slave):
         try:
             if not self._rgroup:
                 return [float(g()) for g in map(self._rget.__getitem__, vrs)]
-            groups, seen, out = self._rgroup, {}, []
-            for vr in vrs:
-                ge = groups.get(vr)
-                if ge is None:
-                    out.append(float(self._rget[vr]()))
-                    continue
-                src, k = ge
-                arr = seen.get(src)
-                if arr is None:
-                    arr = seen[src] = src(self) if self._ready else ()
-                out.append(float(arr[k]) if self._ready else 0.0)
-            return out
+            if not self._ready:
+                return [0.0 if vr in self._rgroup else float(self._rget[vr]()) for vr in vrs]
+            key = tuple(vrs)
+            plan = self._plans.get(key)
+            if plan is None:
+                plan = self._plans[key] = self._read_plan(vrs)
+            srcs, items = plan
+            # each element group is evaluated once per call, however many of its elements are read
+            vals = [src(self) for src in srcs]
+            return [float(vals[g][k]) if g >= 0 else float(k()) for g, k in items]
         except KeyError:  # not a Real: pythonfmu's own message
             return super().get_real(vrs)
+
+    def _read_plan(self, vrs):
+        """(element-group sources, per value reference (group index, element) or (-1, getter))."""
+        srcs, index, items = [], {}, []
+        for vr in vrs:
+            ge = self._rgroup.get(vr)
+            if ge is None:
+                items.append((-1, self._rget[vr]))
+                continue
+            src, k = ge
+            if src not in index:
+                index[src] = len(srcs)
+                srcs.append(src)
+            items.append((index[src], k))
+        return srcs, items
 
     def set_real(self, vrs, values):
         self._xend = None
@@ -302,6 +317,8 @@ class ShakeSlave(Fmi2Slave):
         in_init, stale = self._in_init, self._stale
         self._in_init = False
         self._xprev = self._xend = None
+        # which path the equations take here: compiled, or the same source uncompiled (and why)
+        self.log(f"{self.instance_name}: {_jit.status()}", Fmi2Status.ok)
         if in_init and self._ready and not stale:
             return  # built in initialization mode from these very parameters
         self._ready = False

@@ -62,17 +62,13 @@ class SixDofPlatform(ShakeSlave):
     def _o(self):
         return self.model.outputs(self.F)
 
-    def _kin(self):
-        # state-only outputs come from the cached kinematics: no dynamics evaluation for them
-        return self.model.kinematics()
-
     def _xam(self):
-        return self.s_xa.read(self._kin()[6])
+        return self.s_xa.read(self._o()["xa"])
 
     def _aam(self):
         return self.s_aa.read(self._o()["aa"])
 
-    o_fstop = property(lambda self: float(np.max(np.abs(self._kin()[8]))) if self._ready else 0.0)
+    o_fstop = property(lambda self: float(np.max(np.abs(self._o()["F_stop"]))) if self._ready else 0.0)
     o_fstatic = property(lambda self: float(np.max(np.abs(self.model.static_forces()))) if self._ready else 0.0)
 
     def step(self, t, h):
@@ -105,8 +101,8 @@ class SixDofPlatform(ShakeSlave):
 element_properties(SixDofPlatform, "o_q", 6, lambda s: s.model.x[:6])
 element_properties(SixDofPlatform, "o_v", 6, lambda s: s.model.x[6:12])
 element_properties(SixDofPlatform, "o_a", 6, lambda s: s._o()["qdd"])
-element_properties(SixDofPlatform, "o_xa", 8, lambda s: s._kin()[6])
-element_properties(SixDofPlatform, "o_va", 8, lambda s: s._kin()[5])
+element_properties(SixDofPlatform, "o_xa", 8, lambda s: s._o()["xa"])
+element_properties(SixDofPlatform, "o_va", 8, lambda s: s._o()["va"])
 element_properties(SixDofPlatform, "o_aa", 8, lambda s: s._o()["aa"])
 element_properties(SixDofPlatform, "o_xam", 8, lambda s: s._xam())
 element_properties(SixDofPlatform, "o_aam", 8, lambda s: s._aam())

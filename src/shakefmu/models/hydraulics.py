@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 from ._check import check_all, positive
+from ._jit import compiled, enabled, kernel
 from ..errors import ConfigurationError
 
 
@@ -135,21 +136,94 @@ class EndStop:
 
     def force(self, xa, va):
         """Contact force pushing the piston back towards the centre [N] (>0 pushes xa up)."""
-        e = abs(xa) - self.half_stroke
-        if e <= 0.0:
-            return 0.0
-        if xa > 0.0:
-            return -max(0.0, self.k * e + self.c * va)
-        return max(0.0, self.k * e - self.c * va)
+        return end_stop_force(xa, va, self.half_stroke, self.k, self.c)
 
 
-def _sqrt_signed(dp, dp_lam=1.0e4):
-    """sign(dp) sqrt(|dp|), laminar (linear) below dp_lam [Pa] so the derivative stays finite."""
-    if dp >= dp_lam:
+@kernel()
+def end_stop_force(xa, va, half_stroke, k, c):
+    """:meth:`EndStop.force` of an end stop at +-``half_stroke`` [m], stiffness ``k`` [N/m], damping
+    ``c`` [N.s/m]."""
+    e = abs(xa) - half_stroke
+    if e <= 0.0:
+        return 0.0
+    if xa > 0.0:
+        return -max(0.0, k * e + c * va)
+    return max(0.0, k * e - c * va)
+
+
+DP_LAM = 1.0e4  #: below this pressure drop [Pa] the orifice flow is laminar (linear)
+
+
+@kernel()
+def _sqrt_signed(dp):
+    """sign(dp) sqrt(|dp|), laminar (linear) below DP_LAM [Pa] so the derivative stays finite."""
+    if dp >= DP_LAM:
         return math.sqrt(dp)
-    if dp <= -dp_lam:
+    if dp <= -DP_LAM:
         return -math.sqrt(-dp)
-    return dp / math.sqrt(dp_lam)
+    return dp / math.sqrt(DP_LAM)
+
+
+@kernel()
+def _deriv(xv, xvd, p1, p2, u, xa, va, k):
+    """Time derivatives of (xv, xvd, p1, p2) of the nonlinear model; ``k`` as HydraulicActuator._k."""
+    tau, w2, c2, Kq, Ps, Pr, Cl, A, beta, V0, Vmin = k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], \
+        k[10], k[11]
+    if k[0] == 1.0:
+        dxv = (u - xv) / tau
+        dxvd = 0.0
+    else:
+        dxv = xvd
+        dxvd = w2 * (u - xv) - c2 * xvd
+    if xv >= 0.0:
+        q1 = Kq * xv * _sqrt_signed(Ps - p1)
+        q2 = Kq * xv * _sqrt_signed(p2 - Pr)
+    else:
+        q1 = Kq * xv * _sqrt_signed(p1 - Pr)
+        q2 = Kq * xv * _sqrt_signed(Ps - p2)
+    ql = Cl * (p1 - p2)
+    V1 = V0 + A * xa
+    V2 = V0 - A * xa
+    V1 = V1 if V1 > Vmin else Vmin
+    V2 = V2 if V2 > Vmin else Vmin
+    av = A * va
+    dp1 = beta / V1 * (q1 - av - ql)
+    dp2 = beta / V2 * (-q2 + av + ql)
+    return dxv, dxvd, dp1, dp2
+
+
+def _rk4_example():
+    return 2.5e-4, 3, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0e7, 1.0e7, HydraulicActuator().kernel_constants()
+
+
+@kernel(example=_rk4_example)
+def actuator_rk4(h, n, u, xa, va, xv, xvd, p1, p2, k):
+    """``n`` RK4 substeps over ``h`` [s] of the nonlinear model with u, xa, va held.
+
+    Returns
+    -------
+    tuple
+        (xv, xvd, p1, p2, cavitated): the new state, and whether a chamber pressure had to be clamped
+        at zero (the orifice model holds only for non-negative absolute pressure).
+    """
+    dt = h / n
+    h2 = 0.5 * dt
+    s = dt / 6.0
+    cav = False
+    for _ in range(n):
+        a1, b1, c1, d1 = _deriv(xv, xvd, p1, p2, u, xa, va, k)
+        a2, b2, c2, d2 = _deriv(xv + h2 * a1, xvd + h2 * b1, p1 + h2 * c1, p2 + h2 * d1, u, xa, va, k)
+        a3, b3, c3, d3 = _deriv(xv + h2 * a2, xvd + h2 * b2, p1 + h2 * c2, p2 + h2 * d2, u, xa, va, k)
+        a4, b4, c4, d4 = _deriv(xv + dt * a3, xvd + dt * b3, p1 + dt * c3, p2 + dt * d3, u, xa, va, k)
+        xv = xv + s * (a1 + 2 * a2 + 2 * a3 + a4)
+        xvd = xvd + s * (b1 + 2 * b2 + 2 * b3 + b4)
+        p1 = p1 + s * (c1 + 2 * c2 + 2 * c3 + c4)
+        p2 = p2 + s * (d1 + 2 * d2 + 2 * d3 + d4)
+        if p1 < 0.0 or p2 < 0.0:
+            cav = True
+            p1 = max(p1, 0.0)
+            p2 = max(p2, 0.0)
+    return xv, xvd, p1, p2, cav
 
 
 class HydraulicActuator:
@@ -170,10 +244,18 @@ class HydraulicActuator:
         self._V0 = p.A * (0.5 * p.stroke + p.dead_length)
         self._Vmin = 0.05 * p.A * p.dead_length
         self._zoh_h = None
-        self._k = (self.order, p.tau, self._wv * self._wv, 2.0 * p.zeta_v * self._wv, self._Kq, p.Ps, p.Pr, p.Cl,
-                   p.A, p.beta, self._V0, self._Vmin)
+        self._k = self.kernel_constants()
+        self._rk4 = compiled(actuator_rk4)
         self.cavitation = False
         self.reset()
+
+    def kernel_constants(self):
+        """The constants of :func:`actuator_rk4`: a float64 array for the compiled kernel, a tuple of
+        floats for the uncompiled one (indexing a tuple gives floats, an array numpy scalars)."""
+        p = self.p
+        k = (float(self.order), p.tau, self._wv * self._wv, 2.0 * p.zeta_v * self._wv, self._Kq, p.Ps, p.Pr,
+             p.Cl, p.A, p.beta, self._V0, self._Vmin)
+        return np.array(k) if enabled() else tuple(float(v) for v in k)
 
     # -- state -----------------------------------------------------------------------------------
     def reset(self):
@@ -204,7 +286,8 @@ class HydraulicActuator:
         return self.p.A * self.load_pressure
 
     def is_finite(self):
-        return all(math.isfinite(v) for v in (self.xv, self.xvd, self.p1, self.p2, self.pL))
+        # one test for all: a sum of finite values is finite, and a NaN or an infinity carries through
+        return math.isfinite(self.xv + self.xvd + self.p1 + self.p2 + self.pL)
 
     # -- stepping --------------------------------------------------------------------------------
     def step(self, h, u, xa, va):
@@ -216,9 +299,10 @@ class HydraulicActuator:
             self._step_linear(h, u, va)
         else:
             n = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-            dt = h / n
-            for _ in range(n):
-                self._rk4(dt, u, xa, va)
+            self.xv, self.xvd, self.p1, self.p2, cav = self._rk4(h, n, float(u), float(xa), float(va), self.xv,
+                                                                 self.xvd, self.p1, self.p2, self._k)
+            if cav:
+                self.cavitation = True
 
     def _linear_matrices(self):
         """Continuous linear model x' = Ac x + Bc [u, va], x = [xv, (xvd,) pL]."""
@@ -232,6 +316,12 @@ class HydraulicActuator:
             Ac = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, 0.0], [c * p.kv, 0.0, -c * p.Cl]])
             Bc = np.array([[0.0, 0.0], [w * w, 0.0], [0.0, -c * p.A]])
         return Ac, Bc
+
+    def derivative(self, xv, xvd, p1, p2, u, xa, va):
+        """Time derivatives of (xv, xvd, p1, p2) of the nonlinear model for command ``u`` [V] and piston
+        motion ``xa`` [m], ``va`` [m/s] (for linearizations and checks)."""
+        return compiled(_deriv)(float(xv), float(xvd), float(p1), float(p2), float(u), float(xa), float(va),
+                                self._k)
 
     def _step_linear(self, h, u, va):
         # exact zero-order-hold discretization, cached per step size
@@ -255,52 +345,6 @@ class HydraulicActuator:
             x = (self.xv, self.xvd, self.pL)
             new = [sum(Ad[i][j] * x[j] for j in range(3)) + Bd[i][0] * u + Bd[i][1] * va for i in range(3)]
             self.xv, self.xvd, self.pL = new
-
-    def _deriv(self, xv, xvd, p1, p2, u, xa, va):
-        # the constants are locals: this runs four times per substep in every actuator, and each
-        # attribute lookup on the parameter set costs as much as a multiplication
-        order, tau, w2, c2, Kq, Ps, Pr, Cl, A, beta, V0, Vmin = self._k
-        if order == 1:
-            dxv = (u - xv) / tau
-            dxvd = 0.0
-        else:
-            dxv = xvd
-            dxvd = w2 * (u - xv) - c2 * xvd
-        if xv >= 0.0:
-            q1 = Kq * xv * _sqrt_signed(Ps - p1)
-            q2 = Kq * xv * _sqrt_signed(p2 - Pr)
-        else:
-            q1 = Kq * xv * _sqrt_signed(p1 - Pr)
-            q2 = Kq * xv * _sqrt_signed(Ps - p2)
-        ql = Cl * (p1 - p2)
-        V1 = V0 + A * xa
-        V2 = V0 - A * xa
-        V1 = V1 if V1 > Vmin else Vmin
-        V2 = V2 if V2 > Vmin else Vmin
-        av = A * va
-        dp1 = beta / V1 * (q1 - av - ql)
-        dp2 = beta / V2 * (-q2 + av + ql)
-        return dxv, dxvd, dp1, dp2
-
-    def _rk4(self, dt, u, xa, va):
-        f = self._deriv
-        x0, y0, a0, b0 = self.xv, self.xvd, self.p1, self.p2
-        k1 = f(x0, y0, a0, b0, u, xa, va)
-        h2 = 0.5 * dt
-        k2 = f(x0 + h2 * k1[0], y0 + h2 * k1[1], a0 + h2 * k1[2], b0 + h2 * k1[3], u, xa, va)
-        k3 = f(x0 + h2 * k2[0], y0 + h2 * k2[1], a0 + h2 * k2[2], b0 + h2 * k2[3], u, xa, va)
-        k4 = f(x0 + dt * k3[0], y0 + dt * k3[1], a0 + dt * k3[2], b0 + dt * k3[3], u, xa, va)
-        s = dt / 6.0
-        self.xv = x0 + s * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        self.xvd = y0 + s * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        p1 = a0 + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        p2 = b0 + s * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
-        # the orifice model is only valid for non-negative absolute pressure: clamp, and remember
-        if p1 < 0.0 or p2 < 0.0:
-            self.cavitation = True
-            p1 = max(p1, 0.0)
-            p2 = max(p2, 0.0)
-        self.p1, self.p2 = p1, p2
 
 
 def params_from_dict(cls, values, owner):

@@ -42,7 +42,8 @@ import math
 import numpy as np
 
 from ._check import check_all, finite
-from .hydraulics import ActuatorParams, EndStop
+from ._jit import compiled, enabled, kernel
+from .hydraulics import ActuatorParams, EndStop, end_stop_force
 from ..errors import ConfigurationError
 
 N_ACT = 8
@@ -209,6 +210,7 @@ class Geometry:
         self.U = np.column_stack([p.ux, p.uy, p.uz]).astype(float)  # (8, 3) platform frame
         self.B = np.column_stack([p.bx, p.by, p.bz]).astype(float)  # (8, 3) world
         self.l0 = np.linalg.norm(self.U - self.B, axis=1)
+        self._fk = None
 
     def legs(self, q):
         """(r, d, l): upper gimbals relative to the control point (world), leg vectors, lengths."""
@@ -234,19 +236,285 @@ class Geometry:
         ConfigurationError
             If the lengths are not reachable (the iteration does not converge).
         """
+        if self._fk is None:
+            self._fk = compiled(forward_kinematics)
+            self._k = geometry_constants(self.U, self.B, self.l0)
         q = np.zeros(6) if q0 is None else np.array(q0, float)
-        lm = np.asarray(lengths, float)
-        for _ in range(iters):
-            r, d, l = self.legs(q)
-            n = d / l[:, None]
-            Jq = np.hstack([n, cross(r, n) @ euler_rate_matrix(q[3:6])])
-            dq = np.linalg.lstsq(Jq, lm - l, rcond=None)[0]
-            q += dq
-            if float(dq @ dq) < tol * tol:
-                return q
-        if float(dq @ dq) > 1e-12:
+        lm = np.ascontiguousarray(lengths, float)
+        step2 = self._fk(lm, q, self._k, int(iters), float(tol))
+        if step2 > 1e-12:
             raise ConfigurationError(f"forward kinematics did not converge for lengths {np.round(lm, 5).tolist()} m")
         return q
+
+
+def geometry_constants(U, B, l0, extra=()):
+    """The constants of the 6-DOF kernels: U (24), B (24), l0 (8), then ``extra``; an array for the
+    compiled kernels, a tuple of floats for the uncompiled ones."""
+    k = np.concatenate([np.ravel(U), np.ravel(B), np.ravel(l0), np.asarray(extra, float)])
+    return k if enabled() else tuple(k.tolist())
+
+
+@kernel()
+def _rotation_into(e0, e1, e2, R):
+    """R (9, row-major) = Rz(e2) Ry(e1) Rx(e0)."""
+    cf, sf = math.cos(e0), math.sin(e0)
+    ct, st = math.cos(e1), math.sin(e1)
+    cp, sp = math.cos(e2), math.sin(e2)
+    R[0] = cp * ct
+    R[1] = cp * st * sf - sp * cf
+    R[2] = cp * st * cf + sp * sf
+    R[3] = sp * ct
+    R[4] = sp * st * sf + cp * cf
+    R[5] = sp * st * cf - cp * sf
+    R[6] = -st
+    R[7] = ct * sf
+    R[8] = ct * cf
+
+
+@kernel()
+def _solve(A, b, n, x):
+    """x = A^-1 b for the n x n row-major ``A`` (Gaussian elimination, partial pivoting); A, b are
+    overwritten. Returns False if A is singular."""
+    for c in range(n):
+        p = c
+        for i in range(c + 1, n):
+            if abs(A[i * n + c]) > abs(A[p * n + c]):
+                p = i
+        if A[p * n + c] == 0.0:
+            return False
+        if p != c:
+            for j in range(n):
+                A[c * n + j], A[p * n + j] = A[p * n + j], A[c * n + j]
+            b[c], b[p] = b[p], b[c]
+        for i in range(c + 1, n):
+            f = A[i * n + c] / A[c * n + c]
+            for j in range(c, n):
+                A[i * n + j] -= f * A[c * n + j]
+            b[i] -= f * b[c]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i * n + j] * x[j]
+        x[i] = acc / A[i * n + i]
+    return True
+
+
+@kernel()
+def forward_kinematics(lm, q, k, iters, tol):
+    """Gauss-Newton on l(q) = lm (eight lengths, six unknowns) from ``q`` (updated in place), with the
+    normal equations of Jq = [n, (R u x n) E(eta)]; ``k`` from :func:`geometry_constants`. Returns the
+    squared norm of the last correction."""
+    R = np.empty(9)
+    Jq = np.empty(48)
+    res = np.empty(8)
+    N = np.empty(36)
+    rhs = np.empty(6)
+    dq = np.zeros(6)
+    d2 = 0.0
+    for _ in range(iters):
+        _rotation_into(q[3], q[4], q[5], R)
+        ct, st = math.cos(q[4]), math.sin(q[4])
+        cp, sp = math.cos(q[5]), math.sin(q[5])
+        for i in range(8):
+            u0, u1, u2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
+            r0 = R[0] * u0 + R[1] * u1 + R[2] * u2
+            r1 = R[3] * u0 + R[4] * u1 + R[5] * u2
+            r2 = R[6] * u0 + R[7] * u1 + R[8] * u2
+            d0 = q[0] + r0 - k[24 + 3 * i]
+            d1 = q[1] + r1 - k[25 + 3 * i]
+            d2_ = q[2] + r2 - k[26 + 3 * i]
+            li = math.sqrt(d0 * d0 + d1 * d1 + d2_ * d2_)
+            n0, n1, n2 = d0 / li, d1 / li, d2_ / li
+            c0, c1, c2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
+            # (r x n) E with E = [[cp ct, -sp, 0], [sp ct, cp, 0], [-st, 0, 1]]
+            Jq[6 * i] = n0
+            Jq[6 * i + 1] = n1
+            Jq[6 * i + 2] = n2
+            Jq[6 * i + 3] = c0 * cp * ct + c1 * sp * ct - c2 * st
+            Jq[6 * i + 4] = -c0 * sp + c1 * cp
+            Jq[6 * i + 5] = c2
+            res[i] = lm[i] - li
+        for a in range(6):
+            acc = 0.0
+            for i in range(8):
+                acc += Jq[6 * i + a] * res[i]
+            rhs[a] = acc
+            for b in range(6):
+                acc = 0.0
+                for i in range(8):
+                    acc += Jq[6 * i + a] * Jq[6 * i + b]
+                N[6 * a + b] = acc
+        if not _solve(N, rhs, 6, dq):
+            return 1.0e300
+        d2 = 0.0
+        for a in range(6):
+            q[a] += dq[a]
+            d2 += dq[a] * dq[a]
+        if d2 < tol * tol:
+            return d2
+    return d2
+
+
+#: layout of the 6-DOF platform's work array (see :func:`_legs`)
+_W_R, _W_R_, _W_N, _W_L, _W_VU, _W_LD, _W_XA, _W_FS, _W_D1, _W_D2, _W_XT, _W_SIZE = \
+    0, 9, 33, 57, 65, 89, 97, 105, 113, 125, 137, 149
+
+
+@kernel()
+def _legs(x, k, w):
+    """Leg kinematics and end-stop forces at the state ``x`` into the work array ``w``: R (9),
+    rod-end offsets r (24), axes n (24), lengths l (8), rod-end velocities vu (24), actuator
+    velocities (8), displacements (8), end-stop forces (8). Returns the number of legs in contact."""
+    _rotation_into(x[3], x[4], x[5], w[0:9])
+    half, kst, cst = k[70], k[71], k[72]
+    nc = 0
+    for i in range(8):
+        u0, u1, u2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
+        r0 = w[0] * u0 + w[1] * u1 + w[2] * u2
+        r1 = w[3] * u0 + w[4] * u1 + w[5] * u2
+        r2 = w[6] * u0 + w[7] * u1 + w[8] * u2
+        d0 = x[0] + r0 - k[24 + 3 * i]
+        d1 = x[1] + r1 - k[25 + 3 * i]
+        d2 = x[2] + r2 - k[26 + 3 * i]
+        li = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        n0, n1, n2 = d0 / li, d1 / li, d2 / li
+        vu0 = x[6] + (x[10] * r2 - x[11] * r1)
+        vu1 = x[7] + (x[11] * r0 - x[9] * r2)
+        vu2 = x[8] + (x[9] * r1 - x[10] * r0)
+        ld = n0 * vu0 + n1 * vu1 + n2 * vu2
+        xa = li - k[48 + i]
+        j = 3 * i
+        w[9 + j], w[10 + j], w[11 + j] = r0, r1, r2
+        w[33 + j], w[34 + j], w[35 + j] = n0, n1, n2
+        w[57 + i] = li
+        w[65 + j], w[66 + j], w[67 + j] = vu0, vu1, vu2
+        w[89 + i] = ld
+        w[97 + i] = xa
+        if abs(xa) > half:
+            nc += 1
+            w[105 + i] = end_stop_force(xa, ld, half, kst, cst)
+        else:
+            w[105 + i] = 0.0
+    return nc
+
+
+@kernel()
+def _dynamics(x, F, k, w, dx):
+    """Newton-Euler: the state derivative ``dx`` (12) for actuator forces F (8) [N], with the leg
+    kinematics of ``x`` already in ``w`` (:func:`_legs`). ``k``: ..., cb (3) at 56, Ib (9) at 59,
+    m at 68, g at 69."""
+    R = w[0:9]
+    m, g = k[68], k[69]
+    cb0, cb1, cb2 = k[56], k[57], k[58]
+    c0 = R[0] * cb0 + R[1] * cb1 + R[2] * cb2
+    c1 = R[3] * cb0 + R[4] * cb1 + R[5] * cb2
+    c2 = R[6] * cb0 + R[7] * cb1 + R[8] * cb2
+    # Iw = R Ib R^T
+    Iw = np.empty(9)
+    T = np.empty(9)
+    for a in range(3):
+        for b in range(3):
+            T[3 * a + b] = R[3 * a] * k[59 + b] + R[3 * a + 1] * k[62 + b] + R[3 * a + 2] * k[65 + b]
+    for a in range(3):
+        for b in range(3):
+            Iw[3 * a + b] = T[3 * a] * R[3 * b] + T[3 * a + 1] * R[3 * b + 1] + T[3 * a + 2] * R[3 * b + 2]
+    fs0 = fs1 = fs2 = 0.0
+    t0 = t1 = t2 = 0.0
+    for i in range(8):
+        j = 3 * i
+        fi = F[i] + w[105 + i]
+        f0, f1, f2 = fi * w[33 + j], fi * w[34 + j], fi * w[35 + j]
+        fs0 += f0
+        fs1 += f1
+        fs2 += f2
+        a0, a1, a2 = w[9 + j] - c0, w[10 + j] - c1, w[11 + j] - c2
+        t0 += a1 * f2 - a2 * f1
+        t1 += a2 * f0 - a0 * f2
+        t2 += a0 * f1 - a1 * f0
+    w0, w1, w2 = x[9], x[10], x[11]
+    h0 = Iw[0] * w0 + Iw[1] * w1 + Iw[2] * w2
+    h1 = Iw[3] * w0 + Iw[4] * w1 + Iw[5] * w2
+    h2 = Iw[6] * w0 + Iw[7] * w1 + Iw[8] * w2
+    rhs = np.empty(3)
+    rhs[0] = t0 - (w1 * h2 - w2 * h1)
+    rhs[1] = t1 - (w2 * h0 - w0 * h2)
+    rhs[2] = t2 - (w0 * h1 - w1 * h0)
+    wd = np.empty(3)
+    _solve(Iw, rhs, 3, wd)
+    # a = a_cg - wd x c - w x (w x c)
+    wc0, wc1, wc2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0
+    dx[6] = fs0 / m - (wd[1] * c2 - wd[2] * c1) - (w1 * wc2 - w2 * wc1)
+    dx[7] = fs1 / m - (wd[2] * c0 - wd[0] * c2) - (w2 * wc0 - w0 * wc2)
+    dx[8] = fs2 / m - g - (wd[0] * c1 - wd[1] * c0) - (w0 * wc1 - w1 * wc0)
+    dx[9], dx[10], dx[11] = wd[0], wd[1], wd[2]
+    dx[0], dx[1], dx[2] = x[6], x[7], x[8]
+    # Euler angle rates: the inverse of E(eta) in closed form
+    ct, st = math.cos(x[4]), math.sin(x[4])
+    cp, sp = math.cos(x[5]), math.sin(x[5])
+    phid = (cp * w0 + sp * w1) / ct
+    dx[3] = phid
+    dx[4] = -sp * w0 + cp * w1
+    dx[5] = w2 + st * phid
+
+
+def _step_example():
+    p = SixDofPlatform()
+    return 2.5e-4, 1, p.x, p.static_forces(), p._k, p._w
+
+
+@kernel(example=_step_example)
+def sixdof_step(h, nsub, x, F, k, w):
+    """``nsub`` Heun substeps over ``h`` [s] of the state ``x`` (updated in place) with the actuator
+    forces F [N] held. Returns the number of legs in contact at the start of the last substep."""
+    dt = h / nsub
+    dx1 = w[113:125]
+    dx2 = w[125:137]
+    xt = w[137:149]
+    nc = 0
+    for _ in range(nsub):
+        nc = _legs(x, k, w)
+        _dynamics(x, F, k, w, dx1)
+        for j in range(12):
+            xt[j] = x[j] + dt * dx1[j]
+        _legs(xt, k, w)
+        _dynamics(xt, F, k, w, dx2)
+        for j in range(12):
+            x[j] = x[j] + 0.5 * dt * (dx1[j] + dx2[j])
+    return nc
+
+
+def _outputs_example():
+    p = SixDofPlatform()
+    return p.x, p.static_forces(), p._k, p._w, p._out
+
+
+@kernel(example=_outputs_example)
+def sixdof_outputs(x, F, k, w, out):
+    """The outputs now into ``out`` (38): qdd (6) at 0, xa, va, aa, F_stop (8 each) at 6, 14, 22, 30;
+    the leg kinematics stay in ``w``."""
+    _legs(x, k, w)
+    dx = w[113:125]
+    _dynamics(x, F, k, w, dx)
+    for j in range(6):
+        out[j] = dx[6 + j]
+    a0, a1, a2, e0, e1, e2 = dx[6], dx[7], dx[8], dx[9], dx[10], dx[11]
+    w0, w1, w2 = x[9], x[10], x[11]
+    for i in range(8):
+        j = 3 * i
+        r0, r1, r2 = w[9 + j], w[10 + j], w[11 + j]
+        # a_u = a + wd x r + w x (w x r)
+        wr0, wr1, wr2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+        au0 = a0 + (e1 * r2 - e2 * r1) + (w1 * wr2 - w2 * wr1)
+        au1 = a1 + (e2 * r0 - e0 * r2) + (w2 * wr0 - w0 * wr2)
+        au2 = a2 + (e0 * r1 - e1 * r0) + (w0 * wr1 - w1 * wr0)
+        vu0, vu1, vu2 = w[65 + j], w[66 + j], w[67 + j]
+        ld = w[89 + i]
+        # l_ddot = n . a_u + (|v_u|^2 - l_dot^2) / l
+        out[22 + i] = (w[33 + j] * au0 + w[34 + j] * au1 + w[35 + j] * au2
+                       + (vu0 * vu0 + vu1 * vu1 + vu2 * vu2 - ld * ld) / w[57 + i])
+        out[6 + i] = w[97 + i]
+        out[14 + i] = ld
+        out[30 + i] = w[105 + i]
 
 
 def actuator_params(**overrides):
@@ -286,6 +554,13 @@ class SixDofPlatform:
         self.Ib = p.inertia_cog
         self.gvec = np.array([0.0, 0.0, -p.g])
         self.stop = EndStop(0.5 * p.stroke, p.k_stop, p.c_stop)
+        self._k = geometry_constants(self.geo.U, self.geo.B, self.geo.l0,
+                                     list(self.cb) + list(np.ravel(self.Ib)) + [self.m, p.g, self.stop.half_stroke,
+                                                                                self.stop.k, self.stop.c])
+        self._w = np.zeros(_W_SIZE)
+        self._out = np.zeros(38)
+        self._step = compiled(sixdof_step)
+        self._outputs = compiled(sixdof_outputs)
         self.reset()
 
     def reset(self):
@@ -295,7 +570,6 @@ class SixDofPlatform:
         self._in_contact = False
         self.stop_force = 0.0
         self._cache_key = None
-        self._kin_cache = None
 
     def get_state(self):
         return {"x": self.x.tolist(), "hits": self.stop_hits, "contact": self._in_contact}
@@ -305,69 +579,35 @@ class SixDofPlatform:
         self.stop_hits = int(s["hits"])
         self._in_contact = bool(s["contact"])
         self._cache_key = None
-        self._kin_cache = None
 
     def is_finite(self):
         return bool(np.all(np.isfinite(self.x)))
 
     # -- dynamics -------------------------------------------------------------------------------
-    def _kin(self, x):
-        """Actuator kinematics and end-stop forces for the state ``x`` (no force input needed)."""
-        geo = self.geo
-        eta, v, w = x[3:6], x[6:9], x[9:12]
-        R = rotation(eta)
-        r = geo.U @ R.T
-        d = x[:3] + r - geo.B
-        l = np.sqrt(np.einsum("ij,ij->i", d, d))
-        n = d / l[:, None]
-        vu = v + cross(w, r)
-        ldot = np.einsum("ij,ij->i", n, vu)
-        xa = l - geo.l0
-        stop = self.stop
-        contact = np.abs(xa) > stop.half_stroke
-        fstop = np.zeros(xa.size)
-        if contact.any():
-            for i in np.nonzero(contact)[0]:
-                fstop[i] = stop.force(xa[i], ldot[i])
-        return R, r, n, l, vu, ldot, xa, contact, fstop
-
-    def _eval(self, x, F, kin=None):
-        """Derivative of the state and the kinematic quantities for actuator forces F [N]."""
-        R, r, n, l, vu, ldot, xa, contact, fstop = kin or self._kin(x)
-        eta, v, w = x[3:6], x[6:9], x[9:12]
-        f = (np.asarray(F, float) + fstop)[:, None] * n
-        c = R @ self.cb
-        Iw = R @ self.Ib @ R.T
-        tau = cross(r - c, f).sum(axis=0)
-        wd = np.linalg.solve(Iw, tau - cross(w, Iw @ w))
-        a_cg = f.sum(axis=0) / self.m + self.gvec
-        a = a_cg - cross(wd, c) - cross(w, cross(w, c))
-        etad = np.linalg.solve(euler_rate_matrix(eta), w)
-        dx = np.concatenate([v, etad, a, wd])
-        return dx, (r, n, l, vu, ldot, xa, contact, fstop)
-
     def step(self, h, F):
         """Advance by ``h`` [s] with the actuator forces ``F`` (8) [N] held."""
         nsub = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-        dt = h / nsub
-        for _ in range(nsub):
-            k1, kin = self._eval(self.x, F, self.kinematics() if _ == 0 else None)
-            k2, _k = self._eval(self.x + dt * k1, F)
-            self.x = self.x + 0.5 * dt * (k1 + k2)
-            self._kin_cache = None
-        contact = kin[6]
-        if contact.any() and not self._in_contact:
+        nc = self._step(float(h), nsub, self.x, np.ascontiguousarray(F, float), self._k, self._w)
+        if nc and not self._in_contact:
             self.stop_hits += 1
-        self._in_contact = bool(contact.any())
+        self._in_contact = bool(nc)
         self._cache_key = None
 
-    def kinematics(self):
-        """The state-only quantities, cached until the state changes: (R, r, n, l, vu, ldot, xa,
-        contact, fstop) -- rotation, rod-end offsets, axes, lengths [m], rod-end velocities, actuator
-        velocities [m/s], displacements [m], contact flags, end-stop forces [N]."""
-        if self._kin_cache is None:
-            self._kin_cache = self._kin(self.x)
-        return self._kin_cache
+    def derivative(self, x, F):
+        """State derivative (12) at the state ``x`` for actuator forces ``F`` [N], and the actuator
+        displacements and velocities there (for linearizations and checks).
+
+        Returns
+        -------
+        tuple
+            (dx, xa, va), numpy arrays of 12, 8 and 8.
+        """
+        w, dx = np.zeros(_W_SIZE), np.zeros(12)
+        x = np.ascontiguousarray(x, float)
+        legs, dyn = compiled(_legs), compiled(_dynamics)
+        legs(x, self._k, w)
+        dyn(x, np.ascontiguousarray(F, float), self._k, w, dx)
+        return dx, w[_W_XA:_W_XA + 8].copy(), w[_W_LD:_W_LD + 8].copy()
 
     def outputs(self, F):
         """Kinematics and accelerations now, for the actuator forces ``F`` [N] (cached per state and F).
@@ -382,15 +622,13 @@ class SixDofPlatform:
         key = tuple(F)
         if self._cache_key == key:
             return self._cache
-        dx, (r, n, l, vu, ldot, xa, contact, fstop) = self._eval(self.x, F, self.kinematics())
-        a, wd, w = dx[6:9], dx[9:12], self.x[9:12]
-        au = a + cross(wd, r) + cross(w, cross(w, r))
-        # l_ddot = n . a_u + (|v_u|^2 - l_dot^2) / l
-        aa = np.einsum("ij,ij->i", n, au) + (np.einsum("ij,ij->i", vu, vu) - ldot ** 2) / l
-        self._cache = {"q": self.x[:6].copy(), "qd": self.x[6:12].copy(), "qdd": np.concatenate([a, wd]),
-                       "xa": xa, "va": ldot, "aa": aa, "F_stop": fstop}
+        o = self._out
+        self._outputs(self.x, np.ascontiguousarray(F, float), self._k, self._w, o)
+        o = o.copy()
+        self._cache = {"q": self.x[:6].copy(), "qd": self.x[6:12].copy(), "qdd": o[0:6], "xa": o[6:14],
+                       "va": o[14:22], "aa": o[22:30], "F_stop": o[30:38]}
         self._cache_key = key
-        self.stop_force = float(np.max(np.abs(fstop)))
+        self.stop_force = float(np.max(np.abs(o[30:38])))
         return self._cache
 
     def static_forces(self):

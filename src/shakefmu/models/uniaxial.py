@@ -17,8 +17,11 @@ mass (cylinder mount) on a stiff isolated foundation, kb = 1e9 N/m (159 Hz alone
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from ._check import check_all
-from .hydraulics import EndStop
+from ._jit import compiled, enabled, kernel
+from .hydraulics import EndStop, end_stop_force
 
 
 @dataclass
@@ -55,6 +58,45 @@ class UniaxialParams:
         return self
 
 
+@kernel()
+def _acc(xt, vt, xb, vb, Fa, Fs, k):
+    """Table and base acceleration [m/s2]; ``k`` as UniaxialPlatform._k."""
+    ct, Fc, v_eps, mt, cb, kb, mb, half = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
+    fst = end_stop_force(xt - xb, vt - vb, half, k[8], k[9]) if abs(xt - xb) > half else 0.0
+    fr = ct * vt
+    if Fc > 0.0:
+        fr += Fc * math.tanh(vt / v_eps)
+    at = (Fa + Fs - fr + fst) / mt
+    ab = (-Fa - cb * vb - kb * xb - fst) / mb
+    return at, ab
+
+
+def _rk4_example():
+    return 2.5e-4, 3, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, UniaxialPlatform().kernel_constants()
+
+
+@kernel(example=_rk4_example)
+def uniaxial_rk4(h, n, xt, vt, xb, vb, Fa, Fs, k):
+    """``n`` RK4 substeps over ``h`` [s] with the forces Fa, Fs [N] held; returns (xt, vt, xb, vb)."""
+    dt = h / n
+    h2 = 0.5 * dt
+    s = dt / 6.0
+    for _ in range(n):
+        x0, v0, y0, w0 = xt, vt, xb, vb
+        a1, b1 = _acc(x0, v0, y0, w0, Fa, Fs, k)
+        a2, b2 = _acc(x0 + h2 * v0, v0 + h2 * a1, y0 + h2 * w0, w0 + h2 * b1, Fa, Fs, k)
+        v2, w2 = v0 + h2 * a1, w0 + h2 * b1
+        a3, b3 = _acc(x0 + h2 * v2, v0 + h2 * a2, y0 + h2 * w2, w0 + h2 * b2, Fa, Fs, k)
+        v3, w3 = v0 + h2 * a2, w0 + h2 * b2
+        v4, w4 = v0 + dt * a3, w0 + dt * b3
+        a4, b4 = _acc(x0 + dt * v3, v4, y0 + dt * w3, w4, Fa, Fs, k)
+        xt = x0 + s * (v0 + 2 * v2 + 2 * v3 + v4)
+        vt = v0 + s * (a1 + 2 * a2 + 2 * a3 + a4)
+        xb = y0 + s * (w0 + 2 * w2 + 2 * w3 + w4)
+        vb = w0 + s * (b1 + 2 * b2 + 2 * b3 + b4)
+    return xt, vt, xb, vb
+
+
 class UniaxialPlatform:
     """Table + base support integrated by RK4 with the forces held over each step."""
 
@@ -62,9 +104,16 @@ class UniaxialPlatform:
         self.p = (params or UniaxialParams()).validate()
         self.stop = EndStop(0.5 * self.p.stroke, self.p.k_stop, self.p.c_stop)
         p = self.p
-        self._k = (p.ct, p.Fc, p.v_eps, p.mt, p.cb, p.kb, p.mb, self.stop.half_stroke)
+        self._k = self.kernel_constants()
+        self._rk4 = compiled(uniaxial_rk4)
         self.stop_hits = 0
         self.reset()
+
+    def kernel_constants(self):
+        """The constants of :func:`uniaxial_rk4` (an array compiled, a tuple of floats uncompiled)."""
+        p = self.p
+        k = (p.ct, p.Fc, p.v_eps, p.mt, p.cb, p.kb, p.mb, self.stop.half_stroke, self.stop.k, self.stop.c)
+        return np.array(k, float) if enabled() else tuple(float(v) for v in k)
 
     def reset(self):
         self.xt = self.vt = self.xb = self.vb = 0.0
@@ -81,7 +130,7 @@ class UniaxialPlatform:
         self.stop_hits = int(s[7])
 
     def is_finite(self):
-        return all(math.isfinite(v) for v in (self.xt, self.vt, self.xb, self.vb))
+        return math.isfinite(self.xt + self.vt + self.xb + self.vb)  # (see HydraulicActuator.is_finite)
 
     @property
     def xa(self):
@@ -99,40 +148,14 @@ class UniaxialPlatform:
         """Table and base acceleration [m/s2] at the current state for forces Fa, Fs [N]."""
         Fa = self.Fa if Fa is None else Fa
         Fs = self.Fs if Fs is None else Fs
-        return self._acc(self.xt, self.vt, self.xb, self.vb, Fa, Fs)
-
-    def _acc(self, xt, vt, xb, vb, Fa, Fs):
-        # constants as locals: sixteen calls a step (see HydraulicActuator._deriv)
-        ct, Fc, v_eps, mt, cb, kb, mb, half = self._k
-        fst = self.stop.force(xt - xb, vt - vb) if abs(xt - xb) > half else 0.0
-        fr = ct * vt
-        if Fc > 0.0:
-            fr += Fc * math.tanh(vt / v_eps)
-        at = (Fa + Fs - fr + fst) / mt
-        ab = (-Fa - cb * vb - kb * xb - fst) / mb
-        return at, ab
+        return _acc(self.xt, self.vt, self.xb, self.vb, Fa, Fs, self._k)
 
     def step(self, h, Fa, Fs=0.0):
         """Advance by ``h`` [s] with actuator force ``Fa`` and specimen shear ``Fs`` [N] held."""
         self.Fa, self.Fs = Fa, Fs
         n = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-        dt = h / n
-        acc = self._acc
-        for _ in range(n):
-            x0, v0, y0, w0 = self.xt, self.vt, self.xb, self.vb
-            a1, b1 = acc(x0, v0, y0, w0, Fa, Fs)
-            h2 = 0.5 * dt
-            a2, b2 = acc(x0 + h2 * v0, v0 + h2 * a1, y0 + h2 * w0, w0 + h2 * b1, Fa, Fs)
-            v2, w2 = v0 + h2 * a1, w0 + h2 * b1
-            a3, b3 = acc(x0 + h2 * v2, v0 + h2 * a2, y0 + h2 * w2, w0 + h2 * b2, Fa, Fs)
-            v3, w3 = v0 + h2 * a2, w0 + h2 * b2
-            v4, w4 = v0 + dt * a3, w0 + dt * b3
-            a4, b4 = acc(x0 + dt * v3, v4, y0 + dt * w3, w4, Fa, Fs)
-            s = dt / 6.0
-            self.xt = x0 + s * (v0 + 2 * v2 + 2 * v3 + v4)
-            self.vt = v0 + s * (a1 + 2 * a2 + 2 * a3 + a4)
-            self.xb = y0 + s * (w0 + 2 * w2 + 2 * w3 + w4)
-            self.vb = w0 + s * (b1 + 2 * b2 + 2 * b3 + b4)
+        self.xt, self.vt, self.xb, self.vb = self._rk4(h, n, self.xt, self.vt, self.xb, self.vb, float(Fa),
+                                                       float(Fs), self._k)
         contact = abs(self.xt - self.xb) > self.stop.half_stroke
         if contact and not self.in_contact:
             self.stop_hits += 1

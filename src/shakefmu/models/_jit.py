@@ -1,0 +1,231 @@
+"""Compiled model kernels: one plain-Python source, run by numba where the host has it.
+
+A model's hot loop (the actuator's RK4 substeps, the 6-DOF Newton-Euler step, the forward
+kinematics) is a module-level function of floats, ints and float64 arrays, marked
+:func:`kernel`. A model takes the callable it steps with from :func:`compiled` when it is built:
+
+* numba importable and ``SHAKEFMU_JIT`` not ``0``: every kernel of that module is handed to
+  ``numba.njit`` (no fastmath, so the compiled path computes the same IEEE operations in the same
+  order as the source); the module's globals are rebound to the compiled functions, so a kernel
+  calling another one calls it compiled;
+* otherwise the function itself, unchanged: the same numbers, about 20-40 times slower.
+
+Compiled code is cached on disk, keyed by the *content* of the model sources and the Python version,
+under ``$SHAKEFMU_CACHE_DIR`` (default ``~/.cache/shakefmu``) ``/numba``. numba's own cache is keyed by
+the source file's path and modification time, which never matches for an FMU: every importer unpacks
+it to a new folder with new times (numba issue 10776). With a content key, the installed package and
+every FMU of the same version share one cache, and a version compiles once per machine and Python.
+
+numba is imported only when a model is built, never when a module is imported, so instantiating an
+FMU stays cheap.
+"""
+import hashlib
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+#: module name -> {function name: (function, example-arguments factory or None)}
+_KERNELS = {}
+#: module name -> {function name: compiled dispatcher}
+_COMPILED = {}
+_STATE = {"numba": None, "why": None, "locator": False}
+
+
+def kernel(example=None):
+    """Mark a module-level function as a compiled kernel.
+
+    Parameters
+    ----------
+    example : callable or None
+        Returns a tuple of arguments of the types the model calls the kernel with; :func:`warm` calls
+        the kernel with them to compile it ahead of a run.
+
+    Returns
+    -------
+    callable
+        A decorator that registers the function and returns it unchanged.
+    """
+    def mark(f):
+        _KERNELS.setdefault(f.__module__, {})[f.__name__] = (f, example)
+        return f
+    return mark
+
+
+def _cache_root():
+    return Path(os.environ.get("SHAKEFMU_CACHE_DIR") or Path.home() / ".cache" / "shakefmu") / "numba"
+
+
+def _numba():
+    """The numba module, or None with the reason in ``_STATE['why']``."""
+    if _STATE["numba"] is not None or _STATE["why"] is not None:
+        return _STATE["numba"]
+    if os.environ.get("SHAKEFMU_JIT", "1").strip() == "0":
+        _STATE["why"] = "SHAKEFMU_JIT=0"
+        return None
+    try:
+        import numba
+    except Exception as e:  # not installed, or broken: the uncompiled path is the same source
+        _STATE["why"] = f"numba is not importable in this Python ({type(e).__name__}: {e})"
+        return None
+    _install_locator(numba)
+    _STATE["numba"] = numba
+    return numba
+
+
+def _install_locator(numba):
+    """Put a content-keyed cache locator first in numba's list (see the module docstring)."""
+    try:
+        from numba.core import caching
+        impl = caching.CacheImpl
+        base = caching._CacheLocator
+    except (ImportError, AttributeError):  # a numba without these keeps its own cache
+        log.debug("numba %s: no cache locator hook; its own cache is used", numba.__version__)
+        return
+
+    class _ContentLocator(base):
+        _digests = {}
+
+        def __init__(self, py_func, py_file):
+            self._lineno = py_func.__code__.co_firstlineno
+            self._digest = self._digest_of(py_file)
+            self._path = _cache_root() / f"{Path(py_file).stem}-{self._digest[:16]}"
+
+        @classmethod
+        def _digest_of(cls, py_file):
+            # the module's folder: a kernel may call kernels of its sibling modules, whose changes must
+            # invalidate it too
+            folder = Path(py_file).parent
+            d = cls._digests.get(folder)
+            if d is None:
+                h = hashlib.sha256()
+                for f in sorted(folder.glob("*.py")):
+                    h.update(f.name.encode())
+                    h.update(f.read_bytes())
+                d = cls._digests[folder] = h.hexdigest()
+            return d
+
+        def ensure_cache_path(self):
+            self._path.mkdir(parents=True, exist_ok=True)
+
+        def get_cache_path(self):
+            return str(self._path)
+
+        def get_source_stamp(self):
+            return self._digest
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if _KERNELS.get(py_func.__module__, {}).get(py_func.__name__, (None,))[0] is not py_func:
+                return None
+            try:
+                self = cls(py_func, py_file)
+                self.ensure_cache_path()
+            except OSError:
+                return None  # not writable: numba's other locators are tried
+            return self
+
+    impl._locator_classes = [_ContentLocator] + [c for c in impl._locator_classes
+                                                 if c.__name__ != "_ContentLocator"]
+    _STATE["locator"] = True
+
+
+def enabled():
+    """True when the models run compiled in this process."""
+    return _numba() is not None
+
+
+def status():
+    """One line for logs: which path the models take here, and why."""
+    nb = _numba()
+    if nb is None:
+        return f"models run uncompiled ({_STATE['why']}); the same source and results, slower"
+    where = f"cache {_cache_root()}" if _STATE["locator"] else "numba's own cache"
+    return f"models compiled with numba {nb.__version__} (Python {sys.version.split()[0]}, {where})"
+
+
+def compiled(f):
+    """The callable a model steps ``f`` with: numba's compiled ``f``, or ``f`` itself.
+
+    Parameters
+    ----------
+    f : callable
+        A function marked :func:`kernel`.
+    """
+    nb = _numba()
+    if nb is None:
+        return f
+    mod = f.__module__
+    done = _COMPILED.get(mod)
+    if done is None:
+        g = sys.modules[mod].__dict__
+        done = _COMPILED[mod] = {}
+        for name, (fn, _) in _KERNELS[mod].items():
+            done[name] = nb.njit(cache=True, nogil=True)(fn)
+        # kernels imported from other modules are called compiled too
+        for name, value in list(g.items()):
+            m = getattr(value, "__module__", None)
+            if m != mod and m in _KERNELS and _KERNELS[m].get(getattr(value, "__name__", ""), (None,))[0] is value:
+                g[name] = compiled(value)
+        for name, disp in done.items():
+            g[name] = disp
+    return done[f.__name__]
+
+
+def kernel_modules():
+    """The modules whose kernels :func:`warm` compiles (imports them)."""
+    import importlib
+    pkg = __name__.rsplit(".", 2)[0]
+    names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti"]
+    return [importlib.import_module(f"{pkg}.{n}") for n in names]
+
+
+def warm(progress=None):
+    """Compile, or load from the cache, every kernel with its example arguments.
+
+    Parameters
+    ----------
+    progress : callable or None
+        Takes one line of text; told when compiling takes a noticeable time (a cold cache).
+
+    Returns
+    -------
+    float
+        Seconds spent.
+    """
+    if _numba() is None:
+        return 0.0
+    kernel_modules()
+    t0 = time.perf_counter()
+    said = False
+    for mod, funcs in list(_KERNELS.items()):
+        for name, (fn, example) in funcs.items():
+            if example is None:
+                continue
+            disp = compiled(fn)
+            if not said and progress and not _cached(disp):
+                progress("compiling the model kernels (once for this version and Python) ...")
+                said = True
+            disp(*example())
+    dt = time.perf_counter() - t0
+    if said and progress:
+        progress(f"compiled in {dt:.1f} s")
+    return dt
+
+
+def _cached(disp):
+    """True when ``disp`` has an index in the cache for this Python (so it loads rather than compiles)."""
+    try:
+        impl = disp._cache._impl
+        return Path(impl.locator.get_cache_path(), impl.filename_base + ".nbi").is_file()
+    except AttributeError:
+        return True
+
+
+__all__ = ["kernel", "compiled", "enabled", "status", "warm"]

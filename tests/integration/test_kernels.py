@@ -1,0 +1,98 @@
+"""The compiled model kernels: the same numbers as the same source uncompiled, a cache that an FMU
+unpacked anywhere finds, and a log that says which path a run took."""
+import csv
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import PKG_RECORDS, ROOT
+
+SPECS = ROOT / "system_specs"
+RECORD = PKG_RECORDS / "elcentro_1940_RSN6_I-ELC180.AT2"  #: strong shaking from 1.5 s on
+
+
+def _run(spec, out, env_extra, seconds=5.0):
+    env = dict(os.environ, **env_extra)
+    record = ["--record", str(RECORD)] if spec.startswith("uniaxial") else [
+        "--param", f"ref.record_x={RECORD}", "--param", f"ref.record_y={RECORD.with_name('elcentro_1940_RSN6_I-ELC180.AT2')}"]
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(SPECS / f"{spec}.ssd")] + record + [
+                        "--stop-time", str(seconds), "--every", "4", "--out", str(out), "-q"],
+                       capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    with open(out) as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], float)
+
+
+@pytest.mark.parametrize("spec", ["uniaxial_attc", "sixdof_adc"])
+def test_compiled_and_uncompiled_paths_give_the_same_earthquake_run(spec, tmp_path):
+    """5 s of El Centro 1940 through the built FMUs, with numba and with SHAKEFMU_JIT=0 (the
+    source as it is): every recorded output agrees to 1e-12 of its own peak (they are bit-identical
+    on this machine; the bound allows a libm that rounds a last bit differently)."""
+    cols, a = _run(spec, tmp_path / "jit.csv", {})
+    cols0, b = _run(spec, tmp_path / "nojit.csv", {"SHAKEFMU_JIT": "0"})
+    assert cols == cols0 and a.shape == b.shape and a.shape[0] > 1000
+    scale = np.maximum(np.max(np.abs(a), axis=0), 1e-300)
+    rel = np.max(np.abs(a - b), axis=0) / scale
+    worst = int(np.argmax(rel))
+    assert rel[worst] <= 1e-12, (cols[worst], rel[worst])
+    # and the run moved: a comparison of two resting tables would prove nothing
+    assert np.max(np.abs(a[:, cols.index("platform.at" if spec.startswith("uniaxial") else "platform.a_x")])) > 1.0
+
+
+def _probe(code, env_extra, cwd):
+    env = dict(os.environ, **env_extra)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return r.stdout
+
+
+WARM = "from shakefmu.models import _jit; _jit.warm(print); print(_jit.status())"
+
+
+def test_an_fmu_unpacked_anywhere_loads_the_kernels_its_version_compiled(fmu_dir, tmp_path):
+    """numba keys its own cache by the source's path and time, which every unpacking of an FMU changes;
+    shakefmu keys it by content. Compile once through the installed package, then step an FMU unpacked
+    to two new folders: no kernel is compiled again (the cache files are not rewritten)."""
+    cache = tmp_path / "cache"
+    out = _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
+    assert "compiling the model kernels" in out and "models compiled with numba" in out
+    files = sorted((cache / "numba").rglob("*.nbc"))
+    assert files, "no compiled kernel was written to the cache"
+    stamp = {f: f.stat().st_mtime_ns for f in files}
+    # a second process finds everything cached
+    assert "compiling" not in _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
+    step = ("import sys; from fmpy import simulate_fmu; "
+            "r = simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=2.5e-4, start_values={'u': 1.0}); "
+            "print(float(r['Fa'][-1]))")
+    forces = []
+    for k in range(2):
+        where = tmp_path / f"unpacked{k}"
+        zipfile.ZipFile(fmu_dir / "HydraulicActuator.fmu").extractall(where)
+        env = dict(os.environ, SHAKEFMU_CACHE_DIR=str(cache))
+        # fmpy runs an FMU from the folder it is unpacked in when given one
+        r = subprocess.run([sys.executable, "-c", step, str(where)],
+                           capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+        assert r.returncode == 0 or r.stdout.strip(), r.stderr[-2000:]
+        forces.append(float(r.stdout.split()[-1]))
+    assert forces[0] == forces[1] and forces[0] != 0.0
+    assert sorted((cache / "numba").rglob("*.nbc")) == files
+    assert {f: f.stat().st_mtime_ns for f in files} == stamp
+
+
+@pytest.mark.parametrize("jit, says", [("1", "models compiled with numba"),
+                                       ("0", "models run uncompiled (SHAKEFMU_JIT=0)")])
+def test_the_fmu_log_says_which_path_the_models_take(fmu_dir, tmp_path, jit, says):
+    code = ("import sys; from fmpy import simulate_fmu\n"
+            "msgs = []\n"
+            "def logger(env, name, status, cat, msg): msgs.append(msg.decode())\n"
+            "simulate_fmu(sys.argv[1], stop_time=0.001, debug_logging=True, logger=logger)\n"
+            "print('\\n'.join(msgs))")
+    r = subprocess.run([sys.executable, "-c", code, str(fmu_dir / "UniaxialPlatform.fmu")], capture_output=True,
+                       text=True, env=dict(os.environ, SHAKEFMU_JIT=jit), cwd=tmp_path, timeout=600)
+    assert says in r.stdout, (r.stdout[-2000:], r.stderr[-2000:])
