@@ -103,7 +103,6 @@ class UniaxialPlatform:
     def __init__(self, params=None):
         self.p = (params or UniaxialParams()).validate()
         self.stop = EndStop(0.5 * self.p.stroke, self.p.k_stop, self.p.c_stop)
-        p = self.p
         self._k = self.kernel_constants()
         self._rk4 = compiled(uniaxial_rk4)
         self.stop_hits = 0
