@@ -296,6 +296,9 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
     uni, six = specs / f"{UNIAXIAL}.ssd", specs / f"{SIXDOF}.ssd"
     for s in (uni, six):
         ensure_system_built(read_ssd(s))
+    from .models import _jit
+    _jit.warm(say)  # a cold kernel cache compiles here, not inside the first case's timing
+    say(_jit.status())
     cases = {}
     with tempfile.TemporaryDirectory() as tmp:
         ssp = pack_ssp(uni, tmp, common_step=COMMON_STEP)
@@ -350,9 +353,16 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
             "final_rel_diff_b": agree_b[0], "final_rel_diff_c": agree_c[0], "final_rel_diff_d": agree_d[0],
             "final_rel_diff_worst": {"b": agree_b[1], "c": agree_c[1], "d": agree_d[1]},
             "rtf_ceiling_fmi_calls": ceiling["uniaxial_a"], "step_s": h["uniaxial_a"],
+            "rtf_over_ceiling": cases["uniaxial_a"]["rtf"] / ceiling["uniaxial_a"],
+            "rtf_in_process": cases["uniaxial_d"]["rtf"],
+            "in_process_rtf_over_ceiling": cases["uniaxial_d"]["rtf"] / ceiling["uniaxial_a"],
         },
         "sixdof": {"rtf": cases["sixdof_a"]["rtf"], "a_over_d": ratio("sixdof_a", "sixdof_d"),
-                   "rtf_ceiling_fmi_calls": ceiling["sixdof_a"], "step_s": h["sixdof_a"]},
+                   "rtf_ceiling_fmi_calls": ceiling["sixdof_a"], "step_s": h["sixdof_a"],
+                   "rtf_over_ceiling": cases["sixdof_a"]["rtf"] / ceiling["sixdof_a"],
+                   "rtf_in_process": cases["sixdof_d"]["rtf"],
+                   "in_process_rtf_over_ceiling": cases["sixdof_d"]["rtf"] / ceiling["sixdof_a"]},
+        "kernels": _jit.status(),
         "call_floor_us": floor,
         "instantiate_ms_max": max(inst.values()),
         "instantiate_ms": inst,
@@ -372,19 +382,23 @@ def table(rep):
     lines = ["  ".join(x.ljust(w[i]) for i, x in enumerate(r)) for r in rows]
     u, s = rep["uniaxial"], rep["sixdof"]
     lines += ["",
-              f"uniaxial ATTC as shipped: real-time factor {u['rtf']:.3g} (target >= 20)",
+              f"uniaxial ATTC as shipped: real-time factor {u['rtf']:.3g}, in-process {u['rtf_in_process']:.3g}",
               f"common 0.1 ms Jacobi step: a/b (fmpy.ssp) {u['a_over_b']:.3f}, a/c (libcosimpy) {u['a_over_c']:.3f},"
               f" a/d (no FMI) {u['a_over_d']:.3f}; as shipped a/d {u['shipped_a_over_d']:.3f} (targets < 1, < 1, <= 1.5)",
               f"final values vs shakefmu's master (largest relative difference): libcosimpy "
               f"{u['final_rel_diff_c']:.2g}, in-process {u['final_rel_diff_d']:.2g}, fmpy.ssp "
               f"{u['final_rel_diff_b']:.2g} (fmpy.ssp starts every connection at 0, not at the FMUs' initial outputs)",
-              f"6-DOF ADC: real-time factor {s['rtf']:.3g} (target >= 5), a/d {s['a_over_d']:.3f}",
+              f"6-DOF ADC: real-time factor {s['rtf']:.3g}, in-process {s['rtf_in_process']:.3g}, a/d {s['a_over_d']:.3f}",
               f"FMI calls alone (a do-nothing pythonfmu FMU: {rep['call_floor_us']['us_per_call']:.2f} us a call) "
               f"cap the real-time factor at {u['rtf_ceiling_fmi_calls']:.3g} (uniaxial, "
               f"{rep['cases']['uniaxial_a']['calls_per_step']:.1f} calls per {1e3 * u['step_s']:g} ms step) and "
               f"{s['rtf_ceiling_fmi_calls']:.3g} (6-DOF, {rep['cases']['sixdof_a']['calls_per_step']:.1f} calls per "
               f"{1e3 * s['step_s']:g} ms step)",
-              f"instantiation: at most {rep['instantiate_ms_max']:.0f} ms per FMU (target <= 100)"]
+              f"over that ceiling: uniaxial {u['rtf_over_ceiling']:.2f} through FMI (target >= 0.5), "
+              f"{u['in_process_rtf_over_ceiling']:.2f} in-process (>= 1.0); 6-DOF {s['rtf_over_ceiling']:.2f} "
+              f"through FMI (>= 0.4), {s['in_process_rtf_over_ceiling']:.2f} in-process (>= 1.5)",
+              f"instantiation: at most {rep['instantiate_ms_max']:.0f} ms per FMU (target <= 100)",
+              rep.get("kernels", "")]
     return "\n".join(lines)
 
 

@@ -70,8 +70,12 @@ def _report(res, score=None, seed=None, plot=None):
     from .metrics.tracking import table1
     data = read_csv(res.csv)
     names = data.dtype.names
-    print(f"results: {res.csv} ({data.size} rows, {res.info.wall_s:.1f} s wall, "
-          f"real-time factor {res.info.t_end / max(res.info.wall_s, 1e-9):.2f})")
+    # a first run's one-off kernel compile is said apart, not passed off as the model's speed
+    comp = res.info.compile_s
+    wall = res.info.wall_s - comp
+    print(f"results: {res.csv} ({data.size} rows, {wall:.1f} s wall, real-time factor "
+          f"{res.info.t_end / max(wall, 1e-9):.2f}" + (f"; and {comp:.1f} s compiling the kernels, once" if comp else "")
+          + ")")
     if score is None:
         return None
     ref, meas = score.columns

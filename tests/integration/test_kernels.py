@@ -44,9 +44,10 @@ def test_compiled_and_uncompiled_paths_give_the_same_earthquake_run(spec, tmp_pa
     assert np.max(np.abs(a[:, cols.index("platform.at" if spec.startswith("uniaxial") else "platform.a_x")])) > 1.0
 
 
-def _probe(code, env_extra, cwd):
+def _probe(code, env_extra, cwd, *args):
     env = dict(os.environ, **env_extra)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, cwd=cwd,
+                       timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     return r.stdout
 
@@ -54,34 +55,33 @@ def _probe(code, env_extra, cwd):
 WARM = "from shakefmu.models import _jit; _jit.warm(print); print(_jit.status())"
 
 
-def test_an_fmu_unpacked_anywhere_loads_the_kernels_its_version_compiled(fmu_dir, tmp_path):
+def test_an_fmu_unpacked_anywhere_loads_the_kernels_its_build_compiled(fmu_dir, tmp_path):
     """numba keys its own cache by the source's path and time, which every unpacking of an FMU changes;
-    shakefmu keys it by content. Compile once through the installed package, then step an FMU unpacked
-    to two new folders: no kernel is compiled again (the cache files are not rewritten)."""
+    shakefmu keys it by content. The first run of an FMU compiles its bundle's kernels; the same FMU
+    unpacked to another folder, in another process, compiles nothing (the cache files are not
+    rewritten) and gives the same numbers. The installed package keeps its own entries."""
     cache = tmp_path / "cache"
-    out = _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
-    assert "compiling the model kernels" in out and "models compiled with numba" in out
-    files = sorted((cache / "numba").rglob("*.nbc"))
-    assert files, "no compiled kernel was written to the cache"
-    stamp = {f: f.stat().st_mtime_ns for f in files}
-    # a second process finds everything cached
-    assert "compiling" not in _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
     step = ("import sys; from fmpy import simulate_fmu; "
             "r = simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=2.5e-4, start_values={'u': 1.0}); "
             "print(float(r['Fa'][-1]))")
-    forces = []
+    forces, stamps = [], []
     for k in range(2):
         where = tmp_path / f"unpacked{k}"
         zipfile.ZipFile(fmu_dir / "HydraulicActuator.fmu").extractall(where)
-        env = dict(os.environ, SHAKEFMU_CACHE_DIR=str(cache))
         # fmpy runs an FMU from the folder it is unpacked in when given one
-        r = subprocess.run([sys.executable, "-c", step, str(where)],
-                           capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
-        assert r.returncode == 0 or r.stdout.strip(), r.stderr[-2000:]
-        forces.append(float(r.stdout.split()[-1]))
+        out = _probe(step + "", {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path, str(where))
+        forces.append(float(out.split()[-1]))
+        files = sorted((cache / "numba").rglob("*.nbc"))
+        stamps.append({f: f.stat().st_mtime_ns for f in files})
     assert forces[0] == forces[1] and forces[0] != 0.0
-    assert sorted((cache / "numba").rglob("*.nbc")) == files
-    assert {f: f.stat().st_mtime_ns for f in files} == stamp
+    assert stamps[0] and stamps[1] == stamps[0], "the second unpacking compiled again"
+    dirs = {f.parent.name.split("-")[0] for f in stamps[0]}
+    assert dirs and all(d.startswith("sfmu_") for d in dirs), dirs
+    # the installed package: compiled on its first warm-up, loaded on the next
+    out = _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
+    assert "compiling the model kernels" in out and "models compiled with numba" in out
+    assert "compiling" not in _probe(WARM, {"SHAKEFMU_CACHE_DIR": str(cache)}, tmp_path)
+    assert any(f.parent.name.startswith("shakefmu.models.") for f in (cache / "numba").rglob("*.nbc"))
 
 
 @pytest.mark.parametrize("jit, says", [("1", "models compiled with numba"),

@@ -16,6 +16,7 @@ Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 import logging
+import sys
 import math
 import operator
 import signal
@@ -91,6 +92,7 @@ class RunInfo:
     reason: str = ""
     columns: list = field(default_factory=list)
     load_s: float = 0.0  #: wall time to instantiate and initialize the FMUs [s]
+    compile_s: float = 0.0  #: of which compiling model kernels, once per build and machine [s]
 
 
 def _check_connection(con, fa, fb, where):
@@ -263,8 +265,33 @@ class Master:
         t0 = self.system.start_time
         for c in self.system.components:
             stack.enter_context(self.fmus[c.name])
+        self._warm_kernels()
         for c in self.system.components:
             self.fmus[c.name].initialize(t0, params[c.name])
+
+    def _warm_kernels(self):
+        """Compile (or load) the model kernels of the FMU bundles now loaded in this process, before
+        initialization, so a build's first run says it is compiling instead of pausing in its first
+        steps (a C-hosted or another master's FMU compiles on its first step instead)."""
+        def say(line):
+            log.info("%s", line)
+            if self.progress:
+                try:
+                    from tqdm import tqdm
+                    tqdm.write(line, file=sys.stderr)
+                except ImportError:
+                    pass
+        said = []
+
+        def progress(line):
+            said.append(line)
+            say(line)
+        t0 = _time.perf_counter()
+        for name, mod in list(sys.modules.items()):
+            if name.startswith("sfmu_") and name.endswith(".models._jit") and hasattr(mod, "warm"):
+                mod.warm(progress)
+        # only a compile is worth reporting apart; loading from the cache is part of loading
+        self._compile_s = _time.perf_counter() - t0 if said else 0.0
 
     def _wire(self):
         """Slots: every output and every unconnected input gets a place in one value list; each
@@ -364,6 +391,7 @@ class Master:
         with ExitStack() as stack:
             self._load(stack)
             info.load_s = _time.perf_counter() - wall0
+            info.compile_s = getattr(self, "_compile_s", 0.0)
             self._wire()
             try:
                 self._read_all()

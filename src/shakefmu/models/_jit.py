@@ -10,11 +10,13 @@ kinematics) is a module-level function of floats, ints and float64 arrays, marke
   calling another one calls it compiled;
 * otherwise the function itself, unchanged: the same numbers, about 20-40 times slower.
 
-Compiled code is cached on disk, keyed by the *content* of the model sources and the Python version,
-under ``$SHAKEFMU_CACHE_DIR`` (default ``~/.cache/shakefmu``) ``/numba``. numba's own cache is keyed by
-the source file's path and modification time, which never matches for an FMU: every importer unpacks
-it to a new folder with new times (numba issue 10776). With a content key, the installed package and
-every FMU of the same version share one cache, and a version compiles once per machine and Python.
+Compiled code is cached on disk, keyed by the module's name, the *content* of its folder's sources and
+the Python version, under ``$SHAKEFMU_CACHE_DIR`` (default ``~/.cache/shakefmu``) ``/numba``. numba's
+own cache is keyed by the source file's path and modification time, which never matches for an FMU:
+every importer unpacks it to a new folder with new times (numba issue 10776). With a content key, every
+unpacking of an FMU build finds what the first one compiled: a build compiles once per machine and
+Python (the FMUs of one build share one bundle, so one compile serves all of them), and so does the
+installed package.
 
 numba is imported only when a model is built, never when a module is imported, so instantiating an
 FMU stays cheap.
@@ -77,7 +79,10 @@ def _numba():
 
 
 def _install_locator(numba):
-    """Put a content-keyed cache locator first in numba's list (see the module docstring)."""
+    """Put a content-keyed cache locator first in numba's list (see the module docstring).
+
+    One locator serves every copy of this module in the process (the installed package's and each
+    FMU bundle's): the kernels it answers for are a set kept on numba's caching module."""
     try:
         from numba.core import caching
         impl = caching.CacheImpl
@@ -85,14 +90,25 @@ def _install_locator(numba):
     except (ImportError, AttributeError):  # a numba without these keeps its own cache
         log.debug("numba %s: no cache locator hook; its own cache is used", numba.__version__)
         return
+    ours = getattr(caching, "_shakefmu_kernels", None)
+    if ours is None:
+        ours = caching._shakefmu_kernels = set()
+    for funcs in _KERNELS.values():
+        ours.update(fn for fn, _ in funcs.values())
+    _STATE["locator"] = True
+    if any(getattr(c, "_shakefmu", False) for c in impl._locator_classes):
+        return
 
     class _ContentLocator(base):
+        _shakefmu = True
         _digests = {}
 
         def __init__(self, py_func, py_file):
             self._lineno = py_func.__code__.co_firstlineno
             self._digest = self._digest_of(py_file)
-            self._path = _cache_root() / f"{Path(py_file).stem}-{self._digest[:16]}"
+            # numba's cached code names its module and imports it when loaded: an FMU's bundle
+            # (``sfmu_<version>_<hash>``) and the installed package compile each their own
+            self._path = _cache_root() / f"{py_func.__module__}-{self._digest[:16]}"
 
         @classmethod
         def _digest_of(cls, py_file):
@@ -122,7 +138,7 @@ def _install_locator(numba):
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if _KERNELS.get(py_func.__module__, {}).get(py_func.__name__, (None,))[0] is not py_func:
+            if py_func not in caching._shakefmu_kernels:
                 return None
             try:
                 self = cls(py_func, py_file)
@@ -131,9 +147,7 @@ def _install_locator(numba):
                 return None  # not writable: numba's other locators are tried
             return self
 
-    impl._locator_classes = [_ContentLocator] + [c for c in impl._locator_classes
-                                                 if c.__name__ != "_ContentLocator"]
-    _STATE["locator"] = True
+    impl._locator_classes = [_ContentLocator] + list(impl._locator_classes)
 
 
 def enabled():
@@ -164,6 +178,7 @@ def compiled(f):
     mod = f.__module__
     done = _COMPILED.get(mod)
     if done is None:
+        _install_locator(nb)  # registers kernels marked since numba was first imported
         g = sys.modules[mod].__dict__
         done = _COMPILED[mod] = {}
         for name, (fn, _) in _KERNELS[mod].items():
