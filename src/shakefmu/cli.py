@@ -517,7 +517,8 @@ def make_parser():
                                            "system_specs/sixdof_tvc.ssd (the first is compared with the others)")
     fr.add_argument("--json", help="write the FRF matrix, bandwidths and coupling as JSON")
     fr.add_argument("--out", default="results/frf", help="folder for the plots [results/frf]")
-    fr.add_argument("--duration", type=float, default=16.0, help="excitation length per DOF [s] [16]")
+    fr.add_argument("--duration", type=float, default=64.0,
+                    help="excitation length per DOF [s] [64: the -20 dB couplings need it resolved]")
     fr.add_argument("--band", type=float, nargs=2, default=[1.0, 120.0], metavar=("F0", "F1"),
                     help="excitation band [Hz] [1 120]")
     fr.add_argument("--amplitude", type=float, default=1.0, help="translational excitation RMS [m/s2] [1]")
@@ -526,7 +527,7 @@ def make_parser():
                     help="DOFs to excite [X Y Z Rx Ry Rz]")
     fr.add_argument("--segment", type=float, default=2.0, help="Welch segment [s] [2]")
     fr.add_argument("--seed", type=int, default=11, help="excitation seed [11]")
-    fr.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
+    fr.add_argument("--jobs", type=int, default=2, help="worker processes [2]")
     fr.add_argument("--simultaneous", action="store_true",
                     help="excite all six DOFs at once with independent signals (one run, multiple-input H1)")
     fr.add_argument("--param", action="append", metavar="COMP.NAME=VALUE",

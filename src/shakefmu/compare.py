@@ -55,8 +55,10 @@ def run_metrics(spec, record, params=(), stop_time=None):
     """
     from .cosim.execution import run_system, scoring
     score, seed = scoring(spec, params)
+    # shakefmu's own FMUs in-process: the same adapter code without the FMI calls, bit-identical to the
+    # FMI run (tests/system/test_masters.py) and about 1.5 times faster
     res = run_system(spec, record=record, stop_time=stop_time, params=list(params), progress=False, csv=False,
-                     columns=list(COLUMNS), record_every=score.every, build=False)
+                     columns=list(COLUMNS), record_every=score.every, build=False, in_process=True)
     rec = res.recorder
     t = rec.time
     m = table1(t, rec["ground.a_ref"], rec["platform.at_m"])
@@ -64,7 +66,7 @@ def run_metrics(spec, record, params=(), stop_time=None):
            "nrms_raw_pct": m["nrms_raw_pct"], "pga_ref_g": m["pga_ref_g"],
            "peak_xa_m": float(np.max(np.abs(rec["platform.xa"]))), "peak_u_V": float(np.max(np.abs(rec["ctrl.u"]))),
            "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s),
-           "score_rate_hz": m["score_rate_hz"], "noise_seed": seed}
+           "score_rate_hz": m["score_rate_hz"], "noise_seed": seed, "path": "in-process"}
     return out, rec
 
 

@@ -170,7 +170,7 @@ def _excite(job):
     spec, inputs, params, stop, segment, trim = job
     cols = [f"ref.a_ref_{DOFS[j]}" for j in inputs] + [f"platform.a_{d}" for d in DOFS]
     res = run_system(spec, stop_time=stop, params=params, progress=False, csv=False, columns=cols,
-                     record_every=2, build=False)
+                     record_every=2, build=False, in_process=True)
     r = res.recorder
     t = r.time
     keep = (t >= trim[0]) & (t <= trim[1])
@@ -186,8 +186,8 @@ def controller_name(system):
     return Path(system.component("ctrl").source).stem
 
 
-def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
-            segment=2.0, jobs=1, progress=True, simultaneous=False, params=()):
+def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
+            segment=2.0, jobs=2, progress=True, simultaneous=False, params=()):
     """Measure the closed-loop acceleration FRF matrix of a 6-DOF system by co-simulation.
 
     Parameters
@@ -199,7 +199,8 @@ def measure(spec, duration=16.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     dofs : the DOFs to excite, 0..5 (X, Y, Z, Rx, Ry, Rz)
     seed : random seed of the first DOF's excitation (DOF j uses seed + j)
     segment : Welch segment [s] (frequency resolution 1/segment)
-    jobs : worker processes (each loads its own FMUs)
+    jobs : worker processes (each loads its own FMUs); the runs call shakefmu's FMUs in-process
+        (their adapters without the FMI calls, bit-identical to the FMI runs)
     progress : show a bar over the runs
     simultaneous : excite all six DOFs at once with independent signals (seeds ``seed + j``) and
         estimate the matrix by multiple-input H1 (:func:`mimo_h1`) from one run of ``duration``;

@@ -74,9 +74,11 @@ def fed_through(spec):
     return out
 
 
-@pytest.mark.parametrize("name,stop", [("uniaxial_attc", 0.2), ("sixdof_adc", 0.02)])
+@pytest.mark.parametrize("name,stop", [("uniaxial_attc", 0.5), ("uniaxial_dfcs", 0.5), ("sixdof_adc", 0.25),
+                                       ("sixdof_tvc", 0.25)])
 def test_in_process_run_is_the_fmi_run_bit_for_bit(tmp_path, fmu_dir, name, stop):
-    """The no-FMI floor of the bench runs the same adapter code: every recorded value identical."""
+    """The no-FMI floor of the bench, and the FRF runs, run the same adapter code: every recorded value
+    identical."""
     spec = spec_copy(tmp_path, fmu_dir, name)
     a, b = run(spec, stop), run(spec, stop, in_process=True)
     assert a.columns == b.columns and a.data.shape == b.data.shape and a.data.shape[0] > 10

@@ -104,7 +104,7 @@ def record_duration(path, pre=1.0, post=2.0):
 
 
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
-               build=True, columns=None, record_every=1, csv=True, observers=()):
+               build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False):
     """Run ``spec`` (.ssd) with optional record override and parameter overrides.
 
     Parameters
@@ -119,6 +119,8 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     record_every : record every n-th step
     csv : stream the results to ``out`` (else memory only; ``keep_in_memory`` is implied)
     observers : further observers of the run (e.g. a scoring recorder with its own ``every``)
+    in_process : run shakefmu's own FMUs' adapters directly, without the FMI calls (bit-identical to the
+        FMI run, ``tests/system/test_masters.py``); every component must be a shakefmu FMU
     """
     system = read_ssd(spec)
     if build:
@@ -174,7 +176,9 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     if keep_in_memory or not csv:
         mem = MemoryRecorder(columns)
         observers.append(mem)
+    log.info("%s: %s", system.name, "shakefmu's FMUs in-process (their adapters without the FMI calls; "
+             "bit-identical to the FMI run)" if in_process else "through FMI")
     master = Master(system, overrides=overrides, observers=observers + extra, progress=progress,
-                    record_every=record_every)
+                    record_every=record_every, in_process=in_process)
     info = master.run(stop_time)
     return RunResult(info, rec_csv.final if rec_csv else None, mem, system)

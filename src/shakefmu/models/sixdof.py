@@ -299,7 +299,12 @@ def _solve(A, b, n, x):
     return True
 
 
-@kernel()
+def _forward_example():
+    g = Geometry(SixDofParams())
+    return g.l0.copy(), np.zeros(6), geometry_constants(g.U, g.B, g.l0), 3, 1e-12
+
+
+@kernel(example=_forward_example)
 def forward_kinematics(lm, q, k, iters, tol):
     """Gauss-Newton on l(q) = lm (eight lengths, six unknowns) from ``q`` (updated in place), with the
     normal equations of Jq = [n, (R u x n) E(eta)]; ``k`` from :func:`geometry_constants`. Returns the
