@@ -264,7 +264,7 @@ def closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, seed=3, segm
     params = ["ground.signal=1", f"ground.f0={band[0]}", f"ground.f1={band[1]}", f"ground.amplitude={rms}",
               f"ground.length={duration}", f"ground.seed={seed}"]
     res = run_system(spec, stop_time=duration + 3.0, params=params, progress=False, csv=False,
-                     columns=["ground.a_ref", "platform.at_m"], record_every=2)
+                     columns=["ground.a_ref", "platform.at_m"], record_every=2, in_process=True)
     r = res.recorder
     fs = 1.0 / float(np.median(np.diff(r.time)))
     a, m = r["ground.a_ref"], r["platform.at_m"]

@@ -65,7 +65,7 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
                                                                                    for i in range(8)]
     params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0", *params]
     res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
-                     record_every=2, build=False)
+                     record_every=2, build=False, in_process=True)  # bit-identical to FMI, faster
     r = res.recorder
     fs = 1.0 / float(np.median(np.diff(r.time)))
     out = {"duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}

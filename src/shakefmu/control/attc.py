@@ -31,7 +31,8 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..models._check import finite, nonnegative, positive
-from .lti import DiscreteLTI
+from ..models._jit import compiled
+from .lti import DiscreteLTI, kalman_correct, lti_step
 
 
 def _poly(owner, name, coeffs):
@@ -143,7 +144,10 @@ class ATTC:
             raise ConfigurationError(f"{o}: no steady-state Kalman filter for these models and noise "
                                      f"covariances ({e})") from None
         M = P @ C.T / (C @ P @ C.T + self.r_kf).item()
-        self.kA, self.kB, self.kC, self.kM = A, B.ravel(), C.ravel(), M.ravel()
+        self.kA, self.kB, self.kC, self.kM = (np.ascontiguousarray(v, float) for v in (A, B.ravel(), C.ravel(),
+                                                                                     M.ravel()))
+        self._correct, self._predict = compiled(kalman_correct), compiled(lti_step)
+        self._xk, self._xn = np.zeros(A.shape[0]), np.zeros(A.shape[0])
         wd = 2 * math.pi * self.fd
         self._a = (2 - wd * dt) / (2 + wd * dt)
         self._b = 2 * wd / (2 + wd * dt)
@@ -169,15 +173,17 @@ class ATTC:
         u_ff = self.ff.step(v_ref)
         x_ref = self.xr.step(d_ref)
         x_hat = self.gt.step(x_ref)
-        xk = self.xp + self.kM * (xa_m - float(self.kC @ self.xp))
-        x_est = float(self.kC @ xk)
+        xk = self._xk
+        x_est = self._correct(self.kC, self.kM, self.xp, xk, float(xa_m))
         e = x_hat - x_est
         self.deriv = self._a * self.deriv + self._b * (e - self.e_prev)
         self.e_prev = e
         u_fb = self.kp * e + self.kd * self.deriv
         u_lin = max(-self.u_max, min(self.u_max, u_ff + u_fb))
         u = u_lin if self.dp_comp is None else max(-self.u_max, min(self.u_max, self.dp_comp(u_lin, pL)))
-        self.xp = self.kA @ xk + self.kB * u_lin
+        # the prediction xp = A xk + B u: the LTI step on xk, whose output is not needed
+        self._predict(self.kA, self.kB, self.kC, 0.0, xk, self._xn, float(u_lin))
+        self.xp, self._xk = xk, self.xp
         self.u, self.u_ff, self.u_fb = u, u_ff, u_fb
         self.x_ref, self.x_hat, self.x_est = x_ref, x_hat, x_est
         return u
@@ -191,6 +197,6 @@ class ATTC:
         self.ff.set_state(s["ff"])
         self.xr.set_state(s["xr"])
         self.gt.set_state(s["gt"])
-        self.xp = np.asarray(s["kf"], float).reshape(self.kA.shape[0]).copy()
+        self.xp = np.array(s["kf"], float).reshape(self.kA.shape[0])
         (self.e_prev, self.deriv, self.u, self.u_ff, self.u_fb, self.x_ref, self.x_hat,
          self.x_est) = (float(v) for v in s["pd"])

@@ -27,6 +27,26 @@ def lti_step(A, B, C, D, x, xn, u):
     return y
 
 
+def _kalman_example():
+    return np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), 0.0
+
+
+@kernel(example=_kalman_example)
+def kalman_correct(C, M, xp, xk, y):
+    """Measurement update of a steady-state Kalman filter: xk = xp + M (y - C xp); returns C xk."""
+    n = xp.size
+    acc = 0.0
+    for i in range(n):
+        acc += C[i] * xp[i]
+    innov = y - acc
+    for i in range(n):
+        xk[i] = xp[i] + M[i] * innov
+    est = 0.0
+    for i in range(n):
+        est += C[i] * xk[i]
+    return est
+
+
 def _biquad_example():
     return np.ones((2, 3)), np.ones((2, 3)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
 

@@ -46,7 +46,10 @@ PLATFORM = "linux64"
 #: library the FMU loads on its own, like a DLL it depends on, is not one)
 REQUIREMENT = ("Runs on Linux x86-64 with a CPython >= 3.10 that has numpy and scipy, no tool: in a Python host "
                "the host's own; in a C host $SHAKEFMU_PYTHON (a python executable or a libpython), else the "
-               "Python it was built with, else python3 on PATH; the choice is logged at instantiation.")
+               "Python it was built with, else python3 on PATH; the choice is logged at instantiation. With "
+               "numba in that Python the models run compiled (compiled once per build and machine, cached "
+               "under ~/.cache/shakefmu), without it the same source runs uncompiled, slower, with the same "
+               "results; the log says which.")
 
 
 def _bundle_files():

@@ -272,6 +272,21 @@ def _rotation_into(e0, e1, e2, R):
 
 
 @kernel()
+def _leg(x, k, R, i):
+    """Leg ``i`` at the pose x[0:3] with the rotation R (9): rod-end offset r = R u_i (world), axis n
+    and length l of d = p + r - b_i, as (r0, r1, r2, n0, n1, n2, l)."""
+    u0, u1, u2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
+    r0 = R[0] * u0 + R[1] * u1 + R[2] * u2
+    r1 = R[3] * u0 + R[4] * u1 + R[5] * u2
+    r2 = R[6] * u0 + R[7] * u1 + R[8] * u2
+    d0 = x[0] + r0 - k[24 + 3 * i]
+    d1 = x[1] + r1 - k[25 + 3 * i]
+    d2 = x[2] + r2 - k[26 + 3 * i]
+    li = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return r0, r1, r2, d0 / li, d1 / li, d2 / li, li
+
+
+@kernel()
 def _solve(A, b, n, x):
     """x = A^-1 b for the n x n row-major ``A`` (Gaussian elimination, partial pivoting); A, b are
     overwritten. Returns False if A is singular."""
@@ -321,15 +336,7 @@ def forward_kinematics(lm, q, k, iters, tol):
         ct, st = math.cos(q[4]), math.sin(q[4])
         cp, sp = math.cos(q[5]), math.sin(q[5])
         for i in range(8):
-            u0, u1, u2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
-            r0 = R[0] * u0 + R[1] * u1 + R[2] * u2
-            r1 = R[3] * u0 + R[4] * u1 + R[5] * u2
-            r2 = R[6] * u0 + R[7] * u1 + R[8] * u2
-            d0 = q[0] + r0 - k[24 + 3 * i]
-            d1 = q[1] + r1 - k[25 + 3 * i]
-            d2_ = q[2] + r2 - k[26 + 3 * i]
-            li = math.sqrt(d0 * d0 + d1 * d1 + d2_ * d2_)
-            n0, n1, n2 = d0 / li, d1 / li, d2_ / li
+            r0, r1, r2, n0, n1, n2, li = _leg(q, k, R, i)
             c0, c1, c2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
             # (r x n) E with E = [[cp ct, -sp, 0], [sp ct, cp, 0], [-st, 0, 1]]
             Jq[6 * i] = n0
@@ -373,16 +380,9 @@ def _legs(x, k, w):
     _rotation_into(x[3], x[4], x[5], w[0:9])
     half, kst, cst = k[70], k[71], k[72]
     nc = 0
+    R = w[0:9]
     for i in range(8):
-        u0, u1, u2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
-        r0 = w[0] * u0 + w[1] * u1 + w[2] * u2
-        r1 = w[3] * u0 + w[4] * u1 + w[5] * u2
-        r2 = w[6] * u0 + w[7] * u1 + w[8] * u2
-        d0 = x[0] + r0 - k[24 + 3 * i]
-        d1 = x[1] + r1 - k[25 + 3 * i]
-        d2 = x[2] + r2 - k[26 + 3 * i]
-        li = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        n0, n1, n2 = d0 / li, d1 / li, d2 / li
+        r0, r1, r2, n0, n1, n2, li = _leg(x, k, R, i)
         vu0 = x[6] + (x[10] * r2 - x[11] * r1)
         vu1 = x[7] + (x[11] * r0 - x[9] * r2)
         vu2 = x[8] + (x[9] * r1 - x[10] * r0)
