@@ -6,12 +6,12 @@ from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, noise_period_row
 from shakefmu.fmus.sixdof_common import element_properties, output_rows, platform_params, platform_rows, task_rows
 from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
-from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model
+from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model, static_forces
 
 _D = SixDofParams()
 #: the inputs start at the forces that hold the default table at rest, so that the FMU run alone
 #: (fmpy simulate, no input file) stays put instead of falling onto its end stops
-_F0 = [float(f) for f in Model(_D).static_forces()]
+_F0 = [float(f) for f in static_forces(_D)]
 _F = tuple(f"F[{i + 1}]" for i in range(8))
 
 

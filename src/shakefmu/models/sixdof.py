@@ -247,6 +247,18 @@ class Geometry:
         return q
 
 
+def static_forces(p):
+    """Actuator forces [N] that hold the platform of the :class:`SixDofParams` ``p`` at rest in the
+    work-ready pose (least-norm); needs no kernel, so an FMU can take its start values from it when
+    its module is imported."""
+    J = Geometry(p).jacobian(np.zeros(6))
+    m, g = p.mass, np.array([0.0, 0.0, -p.g])
+    w = np.zeros(6)
+    w[:3] = m * g
+    w[3:] = cross(p.cog, m * g)
+    return -np.linalg.lstsq(J.T, w, rcond=None)[0]
+
+
 def geometry_constants(U, B, l0, extra=()):
     """The constants of the 6-DOF kernels: U (24), B (24), l0 (8), then ``extra``; an array for the
     compiled kernels, a tuple of floats for the uncompiled ones."""
@@ -638,11 +650,7 @@ class SixDofPlatform:
 
     def static_forces(self):
         """Actuator forces [N] that hold the platform at rest in the work-ready pose (least-norm)."""
-        J = self.geo.jacobian(np.zeros(6))
-        w = np.zeros(6)
-        w[:3] = self.m * self.gvec
-        w[3:] = cross(self.cb, self.m * self.gvec)
-        return -np.linalg.lstsq(J.T, w, rcond=None)[0]
+        return static_forces(self.p)
 
 
 __all__ = ["actuator_params", "SixDofParams", "SixDofPlatform", "Geometry", "rotation", "euler_rate_matrix", "skew",
