@@ -76,6 +76,9 @@ def _report(res, score=None, seed=None, plot=None):
     print(f"results: {res.csv} ({data.size} rows, {wall:.1f} s wall, real-time factor "
           f"{res.info.t_end / max(wall, 1e-9):.2f}" + (f"; and {comp:.1f} s compiling the kernels, once" if comp else "")
           + ")")
+    for k, v in res.info.calculated.items():
+        if k.endswith(".factor") and abs(v - 1.0) > 1e-12:
+            print(f"reference: {k.split('.')[0]} scaled the record by {v:.3g} to stay within the table's limits")
     if score is None:
         return None
     ref, meas = score.columns
@@ -116,7 +119,8 @@ def cmd_run(args):
     score, seed = scoring(args.spec, params, spool=True)
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
-                     record_every=args.every, observers=[score] if score else [])
+                     record_every=args.every, observers=[score] if score else [],
+                     allow_beyond_record=args.allow_beyond_record)
     m = _report(res, score, seed, plot=args.plot)
     if args.json and m is not None:
         Path(args.json).write_text(json.dumps(m, indent=2) + "\n")
@@ -131,11 +135,13 @@ def cmd_demo(args):
     print(f"building FMUs into {out / 'fmus'}")
     build_all(out / "fmus")
     specs = write_specs(out / "system_specs", fmu_dir="../fmus", names=["uniaxial_attc", "uniaxial_dfcs"])[0].parent
-    rec = Path(args.record) if args.record else Path(__file__).parent / "data" / "records" / DEFAULT_RECORD
-    if not rec.is_file():
-        raise ConfigurationError(f"record file not found: {rec}")
+    from .signals.at2 import find_record
+    rec = find_record(args.record or DEFAULT_RECORD)
     print(f"running {rec.name} for {args.stop_time} s on the uniaxial table under ATTC and under DFCS")
     c = cmp_.compare([rec], specs, out, stop_time=args.stop_time, progress=not args.quiet)
+    factors = sorted({round(r["record_factor"], 4) for r in c.runs if "record_factor" in r})
+    if factors and factors != [1.0]:
+        print(f"the record is scaled by {', '.join(f'{f:.3g}' for f in factors)} to stay within the table's limits")
     print(cmp_.table(c))
     s = c.summary()
     if s["failed"]:
@@ -441,8 +447,11 @@ def make_parser():
     v.set_defaults(func=cmd_validate)
     r = sub.add_parser("run", help="run an SSP system")
     r.add_argument("spec", help=".ssd file")
-    r.add_argument("--record", help="AT2 record for the GroundMotion component")
+    r.add_argument("--record", help="AT2 record for the GroundMotion component: a path, or a shipped record's "
+                                    "name (e.g. elcentro_1940_RSN6_I-ELC180)")
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
+    r.add_argument("--allow-beyond-record", action="store_true",
+                   help="run a --stop-time past the end of the record (refused otherwise, with the run's size)")
     r.add_argument("--out", help="result CSV (default: results/<system>.csv)")
     r.add_argument("--param", action="append", metavar="COMP.NAME=VALUE", help="parameter override (repeatable)")
     r.add_argument("--specimen", metavar="MASS,FREQ,ZETA", help="the specimen by mass [kg], fixed-base frequency [Hz] and damping ratio, e.g. 400,4,0.03 "
@@ -593,7 +602,7 @@ def _run(args):
     except SimulationError as e:
         log.error("%s", e)
         if "interrupted" in str(e):
-            return 130
+            return 143 if "SIGTERM" in str(e) else 130
         return 3
     except ShakefmuError as e:
         log.error("%s", e)

@@ -66,7 +66,8 @@ def run_metrics(spec, record, params=(), stop_time=None):
            "nrms_raw_pct": m["nrms_raw_pct"], "pga_ref_g": m["pga_ref_g"],
            "peak_xa_m": float(np.max(np.abs(rec["platform.xa"]))), "peak_u_V": float(np.max(np.abs(rec["ctrl.u"]))),
            "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s),
-           "score_rate_hz": m["score_rate_hz"], "noise_seed": seed, "path": "in-process"}
+           "score_rate_hz": m["score_rate_hz"], "noise_seed": seed, "path": "in-process",
+           "record_factor": res.info.calculated.get("ground.factor", 1.0)}
     return out, rec
 
 
@@ -305,10 +306,10 @@ def plot_closed_loop(path, panels, f_max=60.0):
 
 def default_records():
     """Every record shipped with shakefmu."""
-    d = Path(__file__).parent / "data" / "records"
-    recs = sorted(d.glob("*.AT2"))
+    from .signals.at2 import shipped_records
+    recs = shipped_records()
     if not recs:
-        raise ConfigurationError(f"no records shipped in {d}")
+        raise ConfigurationError("no records shipped with this installation (shakefmu/data/records)")
     return recs
 
 

@@ -239,20 +239,26 @@ def test_state_turning_non_finite_is_named(spec, tmp_path):
     assert meta["t_end"] < 1.0 and "non-finite" in meta["reason"]
 
 
-def test_ctrl_c_leaves_a_partial_result(spec, tmp_path):
-    out = tmp_path / "int.csv"
-    p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(spec()), "--record", str(KOBE),
+def _interrupted_run(spec, out, sig, cwd):
+    """Run Kobe to ``out`` and send ``sig`` once some rows are written: (exit code, stderr, partial file)."""
+    p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(spec), "--record", str(KOBE),
                           "--out", str(out), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=tmp_path)
+                         cwd=cwd)
     part = out.with_name(out.stem + ".partial.csv")
     t0 = time.time()
     while not (part.is_file() and part.stat().st_size > 100_000) and time.time() - t0 < 120:
         time.sleep(0.2)
-    p.send_signal(signal.SIGINT)
+    p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     exited_by_signal_after_finishing(subprocess.CompletedProcess(p.args, p.returncode, "", err),
                                      "interrupted" in err and out.with_suffix(".json").is_file())
-    assert p.returncode == 130, err
+    return p.returncode, err, part
+
+
+def test_ctrl_c_leaves_a_partial_result(spec, tmp_path):
+    out = tmp_path / "int.csv"
+    rc, err, _ = _interrupted_run(spec(), out, signal.SIGINT, tmp_path)
+    assert rc == 130, err
     assert "interrupted" in err and "Traceback" not in err
     meta, d = _partial(out)
     assert 0 < meta["t_end"] < 150 and d.size > 100
@@ -295,3 +301,56 @@ def test_step_exception_inside_an_fmu_is_logged_and_refused_not_raised():
     b.exit_initialization_mode()
     assert b.do_step(0.5, 1e-3) is False
     assert any("t=0.5 s" in m and "ZeroDivisionError" in m and "model blew up" in m for m in msgs), msgs
+
+
+def test_stop_time_past_the_record_is_refused_with_the_runs_size(spec, tmp_path):
+    """100000 s on the 40 s Kobe record would be 400 million steps and hundreds of GB: refused before
+    anything runs, with those numbers and the way to ask for it anyway."""
+    r = cli(["run", spec(), "--record", KOBE, "--stop-time", "100000", "--out", tmp_path / "long.csv"], tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "past the end of kobe_1995_RSN1106_KJM000" in r.stderr, r.stderr
+    assert "400,000,000 steps" in r.stderr and "GB of CSV" in r.stderr and "--allow-beyond-record" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "long.partial.csv").exists()
+
+
+def test_a_run_past_its_record_runs_when_allowed(spec, tmp_path):
+    """A 0.5 s record (3.5 s with the rest around it): 4 s refused, and run when asked for."""
+    rec = tmp_path / "short.AT2"
+    rec.write_text(HEAD + "NPTS=  100, DT= .0050 SEC\n" + "\n".join(f"{0.01 * np.sin(k / 5):.6e}" for k in range(100))
+                   + "\n")
+    r = cli(["run", spec(), "--record", rec, "--stop-time", "4", "--out", tmp_path / "a.csv"], tmp_path)
+    assert r.returncode == 2 and "past the end of short (3.5 s" in r.stderr, r.stderr
+    r = cli(["run", spec(), "--record", rec, "--stop-time", "4", "--allow-beyond-record", "--out",
+             tmp_path / "a.csv"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert read_csv(tmp_path / "a.csv")["time"][-1] == pytest.approx(4.0)
+
+
+def test_a_shipped_record_is_found_by_name_and_a_wrong_name_gets_the_list(spec, tmp_path):
+    r = cli(["run", spec(), "--record", "elcentro_1940_RSN6_I-ELC180", "--stop-time", "0.5", "--out",
+             tmp_path / "e.csv"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert read_csv(tmp_path / "e.csv")["time"][-1] == pytest.approx(0.5)
+    # the record is scaled to the table's limits: said on the console and kept in the sidecar
+    f = json.loads((tmp_path / "e.json").read_text())["record_factor"]["ground.factor"]
+    assert 0.0 < f < 1.0 and f"ground scaled the record by {f:.3g}" in r.stdout, (f, r.stdout)
+    r = cli(["run", spec(), "--record", "elcentro_1904", "--stop-time", "0.5"], tmp_path)
+    assert r.returncode == 2 and "no shipped record of that name" in r.stderr, r.stderr
+    assert "did you mean elcentro_1940_RSN6_I-ELC180" in r.stderr and "kobe_1995_RSN1106_KJM000" in r.stderr
+
+
+def test_sigterm_keeps_the_previous_result_and_marks_the_partial_one(spec, tmp_path):
+    """A job scheduler's SIGTERM ends the run as Ctrl-C does: the previous complete CSV of that name
+    is still there, untouched; the new rows are in the .partial.csv, and the sidecar says so."""
+    out = tmp_path / "term.csv"
+    r = cli(["run", spec(), "--record", KOBE, "--stop-time", "0.5", "--out", out], tmp_path)
+    assert r.returncode == 0, r.stderr
+    before = out.read_bytes()
+    rc, err, part = _interrupted_run(spec(), out, signal.SIGTERM, tmp_path)
+    assert rc == 143, err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    assert out.read_bytes() == before
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["complete"] is False and meta["file"] == part.name and "SIGTERM" in meta["reason"]
+    d = read_csv(part)
+    assert 0 < meta["t_end"] < 150 and d.size == meta["rows"] and d["time"][-1] == pytest.approx(meta["t_end"])

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import SpecError
 from ..fmi.build import ensure_system_built
-from ..signals.at2 import read_at2
+from ..signals.at2 import find_record, read_at2
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
 from .ssp import Parameter, read_ssd
@@ -103,14 +103,56 @@ def record_duration(path, pre=1.0, post=2.0):
     return read_at2(path).duration + pre + post
 
 
+def _played_record(system, ground, rec, overrides):
+    """The AT2 file the GroundMotion ``ground`` plays in this run, or None (a test signal)."""
+    vals = system.parameter_values(ground)
+    for p in overrides:
+        if p.component == ground and p.name in ("record", "signal"):
+            vals[p.name] = p.value
+    if rec is not None:
+        return rec
+    if int(vals.get("signal", 0)) != 0 or not vals.get("record"):
+        return None
+    try:
+        return find_record(Path(str(vals["record"])).name if not Path(str(vals["record"])).is_file()
+                           else vals["record"])
+    except Exception:  # the FMU names a record it carries that this installation does not: its own check
+        return None
+
+
+def _refuse_beyond_record(system, grounds, rec, overrides, stop_time, columns, record_every):
+    """Refuse a stop time past the end of the played record, saying how long and how large the run is."""
+    from fmpy import read_model_description
+    for g in grounds:
+        played = _played_record(system, g, rec, overrides)
+        if played is None:
+            continue
+        end = record_duration(played)
+        if stop_time <= end + 1e-9:
+            continue
+        steps = int(round((stop_time - system.start_time) / system.step))
+        if columns:
+            ncol = len(columns) + 1
+        else:
+            ncol = 1 + sum(1 for c in system.components for v in read_model_description(str(c.path)).modelVariables
+                           if v.causality == "output" and v.type == "Real")
+        size = steps / max(int(record_every), 1) * ncol * 23.0  # "%.17g" and a comma a value
+        raise SpecError(f"{system.path}: stop time {stop_time:g} s is past the end of {Path(played).stem} "
+                        f"({end:g} s with its rest before and after): {steps:,} steps and about "
+                        f"{size / 1e9:.3g} GB of CSV, the table at rest after {end:g} s. Leave the stop time "
+                        "out to run the record, or allow it explicitly (--allow-beyond-record)")
+
+
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
-               build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False):
+               build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False,
+               allow_beyond_record=False):
     """Run ``spec`` (.ssd) with optional record override and parameter overrides.
 
     Parameters
     ----------
     spec : path of the .ssd
-    record : AT2 path for every GroundMotion component (sets ``record`` and ``signal=0``)
+    record : AT2 path, or a shipped record's name, for every GroundMotion component (sets ``record`` and
+        ``signal=0``)
     stop_time : [s]; default: the record's duration if a record is given, else the spec's
     out : CSV path (default: ``results/<system>.csv``)
     params : iterable of "comp.name=value" strings or Parameter objects
@@ -121,8 +163,14 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     observers : further observers of the run (e.g. a scoring recorder with its own ``every``)
     in_process : run shakefmu's own FMUs' adapters directly, without the FMI calls (bit-identical to the
         FMI run, ``tests/system/test_masters.py``); every component must be a shakefmu FMU
+    allow_beyond_record : run a stop time past the end of the record the GroundMotion plays (refused
+        otherwise, with the run's size: the table would sit at rest for the rest of it)
     """
     system = read_ssd(spec)
+    rec = None
+    if record is not None:  # before any FMU is built: a wrong name costs nothing
+        rec = find_record(record)
+        read_at2(rec)  # refuse a corrupt record before any FMU starts
     if build:
         ensure_system_built(system)
     overrides = parse_params(params)
@@ -134,9 +182,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         if read_model_description(str(c.path)).modelName == "GroundMotion":
             grounds.append(c.name)
     user_stop = stop_time is not None
-    if record is not None:
-        rec = Path(record).resolve()
-        read_at2(rec)  # refuse a corrupt record before any FMU starts
+    if rec is not None:
         if not grounds:
             raise SpecError(f"{system.path}: --record given but the system has no GroundMotion component")
         for g in grounds:
@@ -166,6 +212,8 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
             log.info("record length %.6g s rounded down to %.6g s (a whole number of %g s periods)",
                      float(stop_time), system.start_time + whole * k, k)
         stop_time = system.start_time + whole * k
+        if user_stop and not allow_beyond_record:
+            _refuse_beyond_record(system, grounds, rec, overrides, stop_time, columns, record_every)
     extra, observers = list(observers), []
     rec_csv = None
     if csv:

@@ -93,6 +93,9 @@ class RunInfo:
     columns: list = field(default_factory=list)
     load_s: float = 0.0  #: wall time to instantiate and initialize the FMUs [s]
     compile_s: float = 0.0  #: of which compiling model kernels, once per build and machine [s]
+    #: the components' Real calculated parameters after initialization, "comp.name" -> value (e.g. the
+    #: factor a GroundMotion scaled its record by to stay within the table's limits)
+    calculated: dict = field(default_factory=dict)
 
 
 def _check_connection(con, fa, fb, where):
@@ -269,6 +272,19 @@ class Master:
         for c in self.system.components:
             self.fmus[c.name].initialize(t0, params[c.name])
 
+    def _calculated(self):
+        """The Real calculated parameters of every component, read once after initialization."""
+        out = {}
+        for name, f in self.fmus.items():
+            names = [v.name for v in f.md.modelVariables if v.causality == "calculatedParameter" and v.type == "Real"]
+            if not names:
+                continue
+            vrs, buf = f.real_io(names)
+            _, get_real, _ = f.raw_calls()
+            if get_real(f.fmu.component, vrs, len(names), buf) <= 1:
+                out.update({f"{name}.{n}": float(x) for n, x in zip(names, buf)})
+        return out
+
     def _warm_kernels(self):
         """Compile (or load) the model kernels of the FMU bundles now loaded in this process, before
         initialization, so a build's first run says it is compiling instead of pausing in its first
@@ -392,6 +408,7 @@ class Master:
             self._load(stack)
             info.load_s = _time.perf_counter() - wall0
             info.compile_s = getattr(self, "_compile_s", 0.0)
+            info.calculated = self._calculated()
             self._wire()
             try:
                 self._read_all()
@@ -410,16 +427,20 @@ class Master:
             # Ctrl-C only sets a flag the loop checks between ticks: a KeyboardInterrupt raised inside
             # an FMU's Python code would cross into pythonfmu as a fatal error
             self._interrupted = []
-            old_handler = None
+            old_handlers = {}
             if threading.current_thread() is threading.main_thread():
-                old_handler = signal.signal(signal.SIGINT, lambda *_: self._interrupted.append(True))
+                # SIGTERM (a job scheduler, kill) ends the run the same way: what was computed is kept,
+                # marked incomplete
+                for sig in (signal.SIGINT, signal.SIGTERM):
+                    old_handlers[sig] = signal.signal(sig, lambda num, _f: self._interrupted.append(num))
             try:
                 self._loop(n_ticks, t0, h, info)
                 info.complete = True
                 info.t_end = t0 + n_ticks * h
                 info.steps = n_ticks
             except KeyboardInterrupt:
-                info.reason = f"interrupted by the user at t={info.t_end:.6g} s"
+                by = "SIGTERM" if signal.SIGTERM in self._interrupted else "the user"
+                info.reason = f"interrupted by {by} at t={info.t_end:.6g} s"
                 self._finish(info, wall0)
                 raise SimulationError(info.reason, None, info.t_end) from None
             except SimulationError as e:
@@ -427,8 +448,9 @@ class Master:
                 self._finish(info, wall0)
                 raise
             finally:
-                if old_handler is not None:
-                    signal.signal(signal.SIGINT, old_handler)
+                for sig, handler in old_handlers.items():
+                    if handler is not None:  # None: installed from C, not restorable from Python
+                        signal.signal(sig, handler)
             self._finish(info, wall0)
         return info
 
@@ -510,7 +532,9 @@ class Master:
                 bar = tqdm(total=n_ticks, unit="step", disable=None, leave=False, mininterval=0.5)
             except ImportError:
                 bar = None
-        chunk = max(1, n_ticks // 200)
+        # the bar moves by wall time (tqdm redraws at most every 0.5 s, with its rate and ETA): a
+        # chunk of at most 1000 ticks, so a long run shows progress within a second, not per 0.5 %
+        chunk = max(1, min(n_ticks // 200, 1000))
         t = t0
         try:
             for n in range(n_ticks):

@@ -54,9 +54,10 @@ class CSVRecorder:
         names = ["time"] + [columns[i] for i in self.idx]
         self.tmp = partial_path(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        for old in (self.path, self.tmp):
-            if old.exists():
-                old.unlink()
+        # a previous complete result of that name stays until this one is complete and replaces it
+        # (the sidecar always describes the file it names)
+        if self.tmp.exists():
+            self.tmp.unlink()
         self.f = open(self.tmp, "w")
         self.f.write(",".join(f'"{n}"' for n in names) + "\n")
         # rows as tuples, formatted in one pass per flush: about 12 us a row where numpy.savetxt
@@ -90,6 +91,9 @@ class CSVRecorder:
             os.replace(self.tmp, self.path)
         meta = {"complete": info.complete, "file": final.name, "rows": self.rows, "t_end": info.t_end,
                 "steps": info.steps, "wall_s": round(info.wall_s, 3), "reason": info.reason}
+        scaled = {k: v for k, v in getattr(info, "calculated", {}).items() if k.endswith(".factor")}
+        if scaled:  # a record scaled to the table's limits: the result is of the scaled record
+            meta["record_factor"] = scaled
         self.path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
         self.final = final
 

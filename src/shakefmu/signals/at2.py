@@ -6,8 +6,10 @@ accepts CRLF line endings, spaces around ``=``, blank lines and a short last lin
 missing NPTS or DT, a count that does not match NPTS, non-numeric or non-finite values.
 """
 from dataclasses import dataclass
+import difflib
 import math
 import os
+from pathlib import Path
 import re
 
 import numpy as np
@@ -117,3 +119,30 @@ def read_at2(path):
         return parse_at2(text, name=name)
     except RecordError as e:  # name the file, not just the record
         raise RecordError(f"{path}: {str(e).split(': ', 1)[-1]}") from None
+
+
+def shipped_records():
+    """The AT2 records shipped with shakefmu (real PEER NGA records), sorted by name."""
+    return sorted((Path(__file__).resolve().parents[1] / "data" / "records").glob("*.AT2"))
+
+
+def find_record(name):
+    """An AT2 file: ``name`` itself if it is a file, else the shipped record of that name (with or
+    without ``.AT2``).
+
+    Raises
+    ------
+    RecordError
+        Naming the closest shipped records, and all of them.
+    """
+    p = Path(os.fspath(name))
+    if p.is_file():
+        return p.resolve()
+    shipped = {r.stem: r for r in shipped_records()}
+    key = p.name[:-4] if p.name.upper().endswith(".AT2") else p.name
+    if p.name == str(p) and key in shipped:
+        return shipped[key]
+    close = difflib.get_close_matches(key, list(shipped), n=3, cutoff=0.5)
+    hint = f"; did you mean {' or '.join(close)}?" if close else ""
+    raise RecordError(f"record {os.fspath(name)!r}: no such file, and no shipped record of that name{hint} "
+                      f"(shipped: {', '.join(shipped) or 'none'})")
