@@ -111,8 +111,45 @@ def _plant_params(args):
     return (specimen_params(args.specimen) if args.specimen else []) + (args.param or [])
 
 
+def cmd_records(args):
+    """The shipped records: one name per line, then their details."""
+    from .signals.at2 import read_at2, shipped_records
+    recs = shipped_records()
+    for r in recs:
+        print(r.stem)
+    if args.details:
+        print()
+        print(f"{'record':<36} {'duration [s]':>12} {'dt [s]':>8} {'PGA [g]':>8}")
+        for r in recs:
+            rec = read_at2(r)
+            print(f"{r.stem:<36} {rec.duration:12.2f} {rec.dt:8.4f} {rec.pga_g:8.3f}")
+        print(f"\nfiles: {recs[0].parent if recs else '-'} (real PEER NGA records; SOURCES.md there)")
+    return 0
+
+
+def cmd_systems(args):
+    """The shipped systems: one name per line, then where each spec is and what it runs."""
+    from .cosim.ssp import read_ssd
+    from .systems import SYSTEMS, system_spec
+    for name in SYSTEMS:
+        print(name)
+    if args.details:
+        print()
+        for name in SYSTEMS:
+            ssd = system_spec(name)
+            s = read_ssd(ssd)
+            counts = {}
+            for c in s.components:
+                counts[c.path.stem] = counts.get(c.path.stem, 0) + 1
+            models = ", ".join(m if n == 1 else f"{n} x {m}" for m, n in counts.items())
+            print(f"{name}: {models}\n    {ssd}")
+    return 0
+
+
 def cmd_run(args):
     from .cosim.execution import run_system, scoring
+    from .systems import system_spec
+    args.spec = system_spec(args.spec)
     if args.every < 1:
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
     params = _plant_params(args)
@@ -347,8 +384,9 @@ def cmd_frf(args):
     dofs = [frf.LABELS.index(d) if d in frf.LABELS else -1 for d in args.dofs]
     if -1 in dofs:
         raise ConfigurationError(f"--dofs: each must be one of {', '.join(frf.LABELS)}, got {args.dofs}")
+    from .systems import system_spec
     meas, lin = [], []
-    for spec in args.spec:
+    for spec in [system_spec(a) for a in args.spec]:
         how = ("all at once (multiple-input H1), " if args.simultaneous else "in turn, ") + f"{args.duration:g} s" + \
             ("" if args.simultaneous else " each")
         print(f"{Path(spec).stem}: random excitation of {', '.join(args.dofs)} {how}, "
@@ -446,7 +484,7 @@ def make_parser():
     v.add_argument("paths", nargs="*", help=".fmu / .ssd files (default: fmus/*.fmu and system_specs/*.ssd)")
     v.set_defaults(func=cmd_validate)
     r = sub.add_parser("run", help="run an SSP system")
-    r.add_argument("spec", help=".ssd file")
+    r.add_argument("spec", help=".ssd file, or a shipped system's name (shakefmu systems)")
     r.add_argument("--record", help="AT2 record for the GroundMotion component: a path, or a shipped record's "
                                     "name (e.g. elcentro_1940_RSN6_I-ELC180)")
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
@@ -576,6 +614,14 @@ def make_parser():
     sw.add_argument("--out", help="results folder [results/sweep/<campaign name>]")
     sw.add_argument("-q", "--quiet", action="store_true")
     sw.set_defaults(func=cmd_sweep)
+    rc = sub.add_parser("records", help="the shipped ground-motion records: one name per line (--details: "
+                                         "duration, time step, PGA)")
+    rc.add_argument("--details", action="store_true")
+    rc.set_defaults(func=cmd_records)
+    sy = sub.add_parser("systems", help="the shipped systems: one name per line (--details: components and the "
+                                        ".ssd each name runs)")
+    sy.add_argument("--details", action="store_true")
+    sy.set_defaults(func=cmd_systems)
     s = sub.add_parser("specs", help="regenerate system_specs/ and fmus/*/README.md from the package")
     s.add_argument("--out")
     s.set_defaults(func=cmd_specs)
@@ -610,6 +656,9 @@ def _run(args):
     except KeyboardInterrupt:
         log.error("interrupted")
         return 130
+    except BrokenPipeError:  # the output piped into a reader that stopped (| head): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def main(argv=None):

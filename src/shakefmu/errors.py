@@ -51,3 +51,25 @@ class SimulationError(ShakefmuError, RuntimeError):
 
 class LimitError(ConfigurationError):
     """A reference motion exceeds the table's stroke, velocity or force limits."""
+
+
+def not_found(what, given, known, kind):
+    """The message for a name that is neither a file nor one of ``known``: the closest names, and all.
+
+    Parameters
+    ----------
+    what : str
+        What was looked for ("record", "system").
+    given : str
+        The name or path as given.
+    known : sequence of str
+        The names that exist.
+    kind : str
+        What a file of it is (".ssd file", "file").
+    """
+    import difflib
+    key = str(given).rsplit("/", 1)[-1]
+    close = difflib.get_close_matches(key, list(known), n=3, cutoff=0.5)
+    hint = f"; did you mean {' or '.join(close)}?" if close else ""
+    return (f"{what} {str(given)!r}: no such {kind}, and no shipped {what} of that name{hint} "
+            f"(shipped: {', '.join(known) or 'none'})")

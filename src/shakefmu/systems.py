@@ -289,3 +289,42 @@ def write_specs(out_dir, fmu_dir="../fmus", names=None, systems=None):
         write_ssd(out_dir / f"{name}.ssd", s, ssv_name=f"{name}.ssv")
         paths.append(out_dir / f"{name}.ssd")
     return paths
+
+
+def system_spec(name_or_path, checkout=None):
+    """The .ssd of a system: ``name_or_path`` itself if it is a file, else the shipped system of that
+    name -- the checkout's ``system_specs/<name>.ssd`` when shakefmu runs from one, otherwise one
+    written on demand under ``$SHAKEFMU_CACHE_DIR`` (default ``~/.cache/shakefmu``) ``/systems/<version>``,
+    whose FMUs are built next to it when it first runs.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+    checkout : Path or None
+        The source checkout to look in (default: the one this package runs from, if any).
+
+    Raises
+    ------
+    SpecError
+        Naming the closest shipped systems, and all of them.
+    """
+    import os
+    from . import __version__
+    from .errors import not_found
+    p = Path(os.fspath(name_or_path))
+    if p.is_file():
+        return p
+    name = p.name[:-4] if p.name.endswith(".ssd") else p.name
+    if str(p) != p.name or name not in SYSTEMS:
+        raise SpecError(not_found("system", os.fspath(name_or_path), list(SYSTEMS), ".ssd file"))
+    own = Path(checkout if checkout is not None else Path(__file__).resolve().parents[2]) / "system_specs" / \
+        f"{name}.ssd"
+    if own.is_file():
+        return own
+    root = Path(os.environ.get("SHAKEFMU_CACHE_DIR") or Path.home() / ".cache" / "shakefmu")
+    d = root / "systems" / __version__ / "system_specs"
+    ssd = d / f"{name}.ssd"
+    if not ssd.is_file():
+        write_specs(d, fmu_dir="../fmus", names=[name])
+    return ssd
+

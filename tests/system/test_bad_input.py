@@ -354,3 +354,39 @@ def test_sigterm_keeps_the_previous_result_and_marks_the_partial_one(spec, tmp_p
     assert meta["complete"] is False and meta["file"] == part.name and "SIGTERM" in meta["reason"]
     d = read_csv(part)
     assert 0 < meta["t_end"] < 150 and d.size == meta["rows"] and d["time"][-1] == pytest.approx(meta["t_end"])
+
+
+def test_a_shipped_system_runs_by_name_outside_a_checkout(tmp_path, monkeypatch):
+    """Without a checkout (a plain install) a shipped system's name writes its spec into the user
+    cache, its FMUs are built next to it on the first run, and a wrong name gets the closest ones."""
+    from shakefmu.errors import SpecError
+    from shakefmu.systems import system_spec
+    monkeypatch.setenv("SHAKEFMU_CACHE_DIR", str(tmp_path / "cache"))
+    ssd = system_spec("uniaxial_attc", checkout=tmp_path / "not_a_checkout")
+    assert ssd.is_file() and (tmp_path / "cache") in ssd.parents
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ssd), "--stop-time", "0.25", "--out",
+                        str(tmp_path / "r.csv"), "-q"], capture_output=True, text=True, cwd=tmp_path, timeout=900,
+                       env={**__import__("os").environ, "SHAKEFMU_CACHE_DIR": str(tmp_path / "cache")})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (ssd.parent.parent / "fmus" / "ATTC.fmu").is_file()
+    assert read_csv(tmp_path / "r.csv")["time"][-1] == pytest.approx(0.25)
+    with pytest.raises(SpecError, match="did you mean uniaxial_attc"):
+        system_spec("uniaxial_atc")
+    r = cli(["run", "uniaxial_atc", "--stop-time", "0.25"], tmp_path)
+    assert r.returncode == 2 and "no shipped system of that name" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_records_and_systems_list_one_name_a_line_then_details(tmp_path):
+    from shakefmu.signals.at2 import shipped_records
+    from shakefmu.systems import SYSTEMS
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "records"], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=300)
+    assert r.returncode == 0 and r.stdout.split() == [p.stem for p in shipped_records()], r.stderr
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "records", "--details"], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=300)
+    names, _, details = r.stdout.partition("\n\n")
+    assert names.split() == [p.stem for p in shipped_records()] and "PGA [g]" in details
+    assert re.search(r"elcentro_1940_RSN6_I-ELC180\s+53\.72\s+0\.0100\s+0\.28", details), details
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "systems"], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=300)
+    assert r.returncode == 0 and r.stdout.split() == list(SYSTEMS), r.stderr

@@ -6,7 +6,6 @@ accepts CRLF line endings, spaces around ``=``, blank lines and a short last lin
 missing NPTS or DT, a count that does not match NPTS, non-numeric or non-finite values.
 """
 from dataclasses import dataclass
-import difflib
 import math
 import os
 from pathlib import Path
@@ -14,7 +13,7 @@ import re
 
 import numpy as np
 
-from ..errors import RecordError
+from ..errors import RecordError, not_found
 
 G = 9.80665  # standard gravity [m/s2]
 
@@ -142,7 +141,4 @@ def find_record(name):
     key = p.name[:-4] if p.name.upper().endswith(".AT2") else p.name
     if p.name == str(p) and key in shipped:
         return shipped[key]
-    close = difflib.get_close_matches(key, list(shipped), n=3, cutoff=0.5)
-    hint = f"; did you mean {' or '.join(close)}?" if close else ""
-    raise RecordError(f"record {os.fspath(name)!r}: no such file, and no shipped record of that name{hint} "
-                      f"(shipped: {', '.join(shipped) or 'none'})")
+    raise RecordError(not_found("record", os.fspath(name), list(shipped), "file"))
