@@ -10,7 +10,7 @@ along. The cases:
                           0.25 ms plant joint, 2 kHz control), results streamed to CSV
 ``uniaxial_d``            the same, with the FMUs' adapter classes in-process (no FMI): the floor
 ``common_a``              the same system at one common step where Jacobi is stable for the plant
-                          joint (0.1 ms, DESIGN.md section 4), shakefmu's master in Jacobi mode
+                          joint (0.1 ms, docs/design.md section 4), shakefmu's master in Jacobi mode
 ``common_b``              the same SSP archive under ``fmpy.ssp.simulate_ssp``
 ``common_c``              the same SSP archive under libcosimpy (``CosimExecution.from_ssp_file``)
 ``common_d``              ``common_a`` in-process
@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 
 UNIAXIAL = "uniaxial_attc"
 SIXDOF = "sixdof_adc"
-COMMON_STEP = 1e-4  #: the common Jacobi step for the three masters [s] (DESIGN.md section 4)
+COMMON_STEP = 1e-4  #: the common Jacobi step for the three masters [s] (docs/design.md section 4)
 
 
 def _specs_dir():

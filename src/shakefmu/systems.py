@@ -2,7 +2,7 @@
 
 ``system_specs/*.ssd`` and ``*.ssv`` in the repository are generated from here
 (``shakefmu specs``); a test checks they are current. Connectors come from the adapters' variable
-tables, plant parameters from the model defaults (DESIGN.md section 5), controller parameters from
+tables, plant parameters from the model defaults (docs/design.md section 5), controller parameters from
 the designs (:mod:`shakefmu.design`) for the identified models shipped in ``data/identified/``.
 """
 from dataclasses import fields
@@ -224,7 +224,7 @@ def _sixdof(name, controller, fmu_dir, description):
                           Connection(("platform", "xa" + k), (a, "xa")),
                           Connection(("platform", "va" + k), (a, "va")),
                           Connection((a, "Fa"), ("platform", "F" + k))]
-    # the controller samples first, then the plant joints platform-first (DESIGN.md section 4)
+    # the controller samples first, then the plant joints platform-first (docs/design.md section 4)
     s.order = ["ctrl", "platform"] + acts + ["ref"]
     for c in s.components:
         if c.name in ("ctrl", "ref"):
@@ -314,9 +314,11 @@ def system_spec(name_or_path, checkout=None):
     p = Path(os.fspath(name_or_path))
     if p.is_file():
         return p
-    name = p.name[:-4] if p.name.endswith(".ssd") else p.name
-    if str(p) != p.name or name not in SYSTEMS:
-        raise SpecError(not_found("system", os.fspath(name_or_path), list(SYSTEMS), ".ssd file"))
+    if str(p) != p.name or p.suffix == ".ssd":  # a path, not a name: say it is not there
+        raise SpecError(f"cannot read {p}: no such file")
+    name = p.name
+    if name not in SYSTEMS:
+        raise SpecError(not_found("system", name, list(SYSTEMS), ".ssd file"))
     own = Path(checkout if checkout is not None else Path(__file__).resolve().parents[2]) / "system_specs" / \
         f"{name}.ssd"
     if own.is_file():

@@ -1,4 +1,4 @@
-"""The actuator-platform FMU pair against Nakata eqs. (12)-(13) and the coupling analysis (DESIGN.md s4)."""
+"""The actuator-platform FMU pair against Nakata eqs. (12)-(13) and the coupling analysis (docs/design.md section 4)."""
 
 import control
 import numpy as np
@@ -86,7 +86,7 @@ def test_jacobi_diverges_at_half_millisecond(fmu_dir):
 
 
 def test_jacobi_needs_a_smaller_step(fmu_dir):
-    """What DESIGN.md s4 says third-party Jacobi masters need: at 0.1 ms it is stable again."""
+    """What docs/design.md section 4 says third-party Jacobi masters need: at 0.1 ms it is stable again."""
     h = 1e-4
     fa, pulse = _free_response(fmu_dir, h, "jacobi", 0.3)
     f_cs, z_cs = oil_mode(prony_modes(fa[pulse + 50: pulse + 2000], h, 6))

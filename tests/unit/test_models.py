@@ -14,7 +14,7 @@ from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform
 
 def test_default_plant_matches_design_numbers():
     a, p = ActuatorParams(), UniaxialParams()
-    assert a.Vt == pytest.approx(2.9e-4, rel=0.01)          # DESIGN.md: Vt ~ 2.9e-4 m3
+    assert a.Vt == pytest.approx(2.9e-4, rel=0.01)          # docs/design.md section 5: Vt ~ 2.9e-4 m3
     assert a.F_max == pytest.approx(27e3, rel=0.02)         # 27 kN actuator
     f, z = oil_column_mode(linear_ss(a, p))
     assert 38.0 < f < 42.0 and 0.035 < z < 0.05            # "about 40 Hz, about 4 % damping"

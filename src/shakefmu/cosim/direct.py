@@ -23,7 +23,7 @@ def simulate_uniaxial(controller, ref, t_end, act=None, plat=None, specimen=None
         measured actuator displacement [m] -> valve command [V]; called every ``decimation`` steps.
     ref : :class:`~shakefmu.signals.reference.Reference`
     t_end : run length [s]
-    act, plat : parameter sets (defaults: DESIGN.md section 5)
+    act, plat : parameter sets (defaults: docs/design.md section 5)
     specimen : SpecimenParams or None
     step : plant exchange step [s]; ``decimation`` : control period in steps
     noise_xa, noise_at : sensor noise RMS [m], [m/s2]; ``seed`` as the platform FMU's

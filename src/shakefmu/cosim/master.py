@@ -4,7 +4,7 @@ Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP
 
 * time as integer ticks of the base step (``t = t0 + n h``, no accumulated drift);
 * each component steps every ``decimation`` ticks with step ``decimation * h``;
-* Gauss-Seidel in the declared order (each component reads the newest outputs, DESIGN.md section 4
+* Gauss-Seidel in the declared order (each component reads the newest outputs, docs/design.md section 4
   shows why the actuator-platform joint needs it) or Jacobi (all read the previous tick's outputs);
 * connection checks that say why (causality, type, unit) and algebraic-loop detection from the
   FMUs' declared output dependencies;

@@ -1,6 +1,7 @@
 """Per-FMU README files generated from the adapters' variable tables and the models' docstrings."""
 import importlib
 import inspect
+import re
 from pathlib import Path
 
 from ..fmus import ADAPTERS
@@ -80,6 +81,38 @@ def _fmt(v):
     return f"`{v.start}`" if isinstance(v.start, str) else str(v.start)
 
 
+def rst_to_markdown(text):
+    """The reStructuredText of the models' docstrings as Markdown: inline ``:math:`` as ``$...$``,
+    ``.. math::`` blocks as ``$$...$$``, underlined section titles as ``###`` headings, double
+    backquotes and cross-reference roles as code."""
+    lines, out, i = text.splitlines(), [], 0
+    while i < len(lines):
+        ln = lines[i]
+        m = re.match(r"^\.\. math::\s*(.*)$", ln)
+        if m:
+            block = [m.group(1)] if m.group(1).strip() else []
+            i += 1
+            while i < len(lines) and (lines[i].startswith((" ", "\t")) or not lines[i].strip()):
+                if lines[i].strip():
+                    block.append(lines[i].strip())
+                elif block:
+                    break
+                i += 1
+            out += ["$$", *block, "$$"]
+            continue
+        if i + 1 < len(lines) and ln.strip() and re.fullmatch(r"-{3,}|={3,}|~{3,}", lines[i + 1].strip()) \
+                and len(lines[i + 1].strip()) >= len(ln.strip()) - 1:
+            out.append(f"### {ln.strip()}")
+            i += 2
+            continue
+        out.append(ln)
+        i += 1
+    md = "\n".join(out)
+    md = re.sub(r":math:`([^`]*)`", r"$\1$", md)
+    md = re.sub(r":(?:class|func|meth|mod|attr|data):`~?([^`]*)`", lambda m: f"`{m.group(1).split('.')[-1]}`", md)
+    return md.replace("``", "`")
+
+
 def fmu_readme(name):
     """Markdown README of FMU ``name``."""
     cls = adapter_class(name)
@@ -89,7 +122,7 @@ def fmu_readme(name):
              f"Built by `shakefmu build {name}` into `fmus/{name}.fmu` (a build output, not committed).", "",
              "## Requirements", "", REQUIREMENT + " No execution tool is needed (`needsExecutionTool=\"false\"`); "
              "see the project README, \"Giving an FMU to a colleague\".", "",
-             "## Equations", "", inspect.cleandoc(mod.__doc__ or ""), "",
+             "## Equations", "", rst_to_markdown(inspect.cleandoc(mod.__doc__ or "")), "",
              "## Variables", "", "| name | causality | type | unit | start | depends on | description |",
              "|---|---|---|---|---|---|---|"]
     for v in cls.VARIABLES:

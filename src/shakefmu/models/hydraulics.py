@@ -41,7 +41,7 @@ from ..errors import ConfigurationError
 
 @dataclass
 class ActuatorParams:
-    """Hydraulic actuator parameters (defaults: DESIGN.md section 5, JHU-like 27 kN actuator).
+    """Hydraulic actuator parameters (defaults: docs/design.md section 5, JHU-like 27 kN actuator).
 
     Attributes
     ----------

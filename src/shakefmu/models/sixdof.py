@@ -30,7 +30,7 @@ with :math:`c = R c_b` the centre of gravity relative to the control point and
 :math:`\ddot p = \ddot p_{cg} - \dot\omega\times c - \omega\times(\omega\times c)` (the
 centripetal and Coriolis terms of ADC eq. 1). Actuator rod and gimbal masses are neglected.
 
-Default geometry (DESIGN.md section 5, our reading of the paper's d1-d4): four horizontal
+Default geometry (docs/design.md section 5, our reading of the paper's d1-d4): four horizontal
 actuators in a pinwheel, upper gimbals at (+-0.585, +-0.385, 0) (along X) and (-+0.385, +-0.585, 0)
 (along Y), 1.072 m long; four vertical ones at (+-0.3, +-0.3, -0.162), 1.294 m long. The load's
 centre of gravity is taken 0.32 m *above* the control point (the paper lists -0.32 m, which with a
@@ -65,7 +65,7 @@ _UP, _LO = _default_geometry()
 
 @dataclass
 class SixDofParams:
-    """Rigid 6-DOF platform parameters (defaults: ADC paper Table 1, DESIGN.md section 5).
+    """Rigid 6-DOF platform parameters (defaults: ADC paper Table 1, docs/design.md section 5).
 
     Attributes
     ----------

@@ -26,7 +26,7 @@ from .hydraulics import EndStop, end_stop_force
 
 @dataclass
 class UniaxialParams:
-    """Uniaxial platform parameters (defaults: DESIGN.md section 5).
+    """Uniaxial platform parameters (defaults: docs/design.md section 5).
 
     Attributes
     ----------
