@@ -3,3 +3,4 @@ __version__ = "0.1.0"
 
 from .errors import (ShakefmuError, ConfigurationError, RecordError, SpecError,  # noqa: F401
                      ConnectionCheckError, FMUError, SimulationError, LimitError)
+from .api import SimulationResult, records, simulate, systems  # noqa: F401,E402  (the Python API)

@@ -1,0 +1,103 @@
+"""The Python API: run a system as ``fmpy.simulate_fmu`` runs an FMU.
+
+>>> import shakefmu
+>>> r = shakefmu.simulate("uniaxial_attc", record="elcentro_1940_RSN6_I-ELC180", stop_time=10,
+...                       params={"platform.mt": 300.0}, outputs=["ground.a_ref", "platform.at_m"])
+>>> float(r["time"][-1]), r.info.complete, r.dtype.names
+(10.0, True, ('time', 'ground.a_ref', 'platform.at_m'))
+"""
+import numpy as np
+
+
+class SimulationResult(np.ndarray):
+    """The recorded outputs as a numpy structured array, ``time`` first (as ``fmpy.simulate_fmu``
+    returns them), with the run's :class:`~shakefmu.cosim.master.RunInfo` as ``.info`` and the .ssd
+    it ran as ``.spec``."""
+
+    def __array_finalize__(self, obj):
+        self.info = getattr(obj, "info", None)
+        self.spec = getattr(obj, "spec", None)
+
+    def to_csv(self, path):
+        """Write the result as CSV (``fmpy.util.read_csv`` reads it back); returns the path."""
+        from pathlib import Path
+        path = Path(path)
+        names = self.dtype.names
+        with open(path, "w") as f:
+            f.write(",".join(f'"{n}"' for n in names) + "\n")
+            fmt = ",".join(["%.17g"] * len(names))
+            f.write("\n".join(fmt % tuple(row) for row in self.tolist()) + "\n")
+        return path
+
+    def plot(self, columns=None, ax=None):
+        """Plot ``columns`` (default: every output) against time on ``ax`` (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        import matplotlib.pyplot as plt
+        if ax is None:
+            _, ax = plt.subplots(figsize=(9, 4))
+        for n in columns or self.dtype.names[1:]:
+            ax.plot(self["time"], self[n], label=n, lw=0.9)
+        ax.set_xlabel("time [s]")
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(True, alpha=0.3)
+        return ax
+
+
+def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_process=False, progress=False):
+    """Run a system and return its recorded outputs; nothing is written to the working directory.
+
+    Parameters
+    ----------
+    system : str or path
+        A shipped system's name (:func:`systems`) or an .ssd file.
+    record : str or path, optional
+        A shipped record's name (:func:`records`) or an AT2 file, played by every GroundMotion.
+    stop_time : float, optional
+        Simulated time [s]; default the record's length, else the system's stop time. A stop time past
+        the record's end is refused (run it with the CLI's ``--allow-beyond-record``).
+    params : dict, optional
+        Parameter overrides, ``{"platform.mt": 300.0}``.
+    outputs : list of str, optional
+        ``component.variable`` names to record (default: all).
+    in_process : bool
+        Call shakefmu's own FMUs' adapters directly (bit-identical to the FMI run, faster).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    from .cosim.execution import run_system
+    from .systems import system_spec
+    spec = system_spec(system)
+    overrides = [f"{k}={v}" for k, v in (params or {}).items()]
+    res = run_system(spec, record=record, stop_time=stop_time, params=overrides, progress=progress, csv=False,
+                     columns=list(outputs) if outputs else None, in_process=in_process)
+    rec = res.recorder
+    names = ["time"] + list(rec.columns)
+    out = np.empty(rec.time.size, dtype=[(n, float) for n in names]).view(SimulationResult)
+    out["time"] = rec.time
+    for j, n in enumerate(rec.columns):
+        out[n] = rec.data[:, j]
+    out.info, out.spec = res.info, spec
+    return out
+
+
+def systems():
+    """The names of the shipped systems."""
+    from .systems import SYSTEMS
+    return list(SYSTEMS)
+
+
+def records():
+    """The names of the shipped ground-motion records (real PEER NGA records)."""
+    from .signals.at2 import shipped_records
+    return [p.stem for p in shipped_records()]
+
+
+__all__ = ["simulate", "systems", "records", "SimulationResult"]
