@@ -461,7 +461,11 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
     import os
     # dask logs every scheduler and worker event at INFO; the campaign says its own progress
     os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
-    from dask.distributed import Client, LocalCluster, as_completed
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigurationError("campaigns run on dask.distributed, which is not installed: "
+                                 "pip install 'shakefmu[campaigns]'") from None
     from .cosim.ssp import read_ssd
     from .fmi.build import ensure_built, ensure_system_built
     say = progress or (lambda s: log.info("%s", s))

@@ -390,3 +390,17 @@ def test_records_and_systems_list_one_name_a_line_then_details(tmp_path):
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "systems"], capture_output=True, text=True,
                        cwd=tmp_path, timeout=300)
     assert r.returncode == 0 and r.stdout.split() == list(SYSTEMS), r.stderr
+
+
+def test_a_campaign_without_dask_says_which_extra_to_install(tmp_path, monkeypatch):
+    """dask.distributed is the campaigns' extra, not a core dependency: without it a sweep says how to
+    get it, and nothing else needs it."""
+    from shakefmu.errors import ConfigurationError
+    from shakefmu.sweep import load_campaign, sweep
+    camp = tmp_path / "c.yaml"
+    camp.write_text("name: c\nsystems: [uniaxial_attc]\nrecords: [kobe_1995_RSN1106_KJM000]\nstop_time: 1\n")
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if not installed
+    c = load_campaign(camp, specs_dir=ROOT / "system_specs")
+    with pytest.raises(ConfigurationError, match=r"pip install 'shakefmu\[campaigns\]'"):
+        sweep(c, tmp_path / "out")
+    assert not (tmp_path / "out" / "results.csv").exists()
