@@ -100,7 +100,10 @@ def _report(res, score=None, seed=None, plot=None):
         print(f"  {k:<23} {v:.4g}")
     if plot:
         from .plotting import plot_tracking
-        plot_tracking(plot, t, score[ref], score[meas], title=f"{res.system.name}: reference vs measured")
+        ctrl = next((c.path.stem for c in res.system.components if c.name == "ctrl"), "")
+        on = f" on {Path(res.record).stem}" if res.record else ""
+        plot_tracking(plot, t, score[ref], score[meas],
+                      title=f"{res.system.name} ({ctrl}){on}: reference vs measured table acceleration")
         print(f"plot: {plot}")
     return m
 

@@ -190,6 +190,7 @@ def plot_records(cmp, out_dir=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from .plotting import psd_limits
     out_dir = Path(out_dir or cmp.out_dir)
     paths = []
     for rec, p in sorted(cmp.pairs().items()):
@@ -202,8 +203,11 @@ def plot_records(cmp, out_dir=None):
         k = int(np.argmax(np.abs(ref)))
         zoom = (t >= t[k] - 1.0) & (t <= t[k] + 1.0)
         fig, ax = plt.subplots(4, 1, figsize=(10, 11))
-        ax[0].plot(t, ref, "k", lw=0.8, label="reference")
-        for c, col in (("ATTC", "tab:blue"), ("DFCS", "tab:red")):
+        # the controller with the larger error is drawn first, so the better one is not hidden under
+        # it; the reference goes on top of both
+        order = sorted((("ATTC", "tab:blue"), ("DFCS", "tab:red")), key=lambda cc: -p[cc[0]]["rms_time_g"])
+        psds = []
+        for c, col in order:
             m = s[c]["at_m"] / G
             ax[0].plot(s[c]["t"], m, color=col, lw=0.5, alpha=0.6, label=c)
             err = band_limit(m, fs) - band_limit(ref, fs)  # the scored band, as in the metrics
@@ -212,13 +216,16 @@ def plot_records(cmp, out_dir=None):
             ax[2].plot(s[c]["t"][zoom], m[zoom], color=col, lw=1.0, label=c)
             f, P = signal.welch(m, fs=fs, nperseg=min(m.size, int(4 * fs)))
             ax[3].semilogy(f, P, color=col, lw=0.9, label=c)
-        ax[2].plot(t[zoom], ref[zoom], "k--", lw=1.0, label="reference")
+            psds.append(P)
+        ax[0].plot(t, ref, "k", lw=0.5, label="reference", zorder=3)
+        ax[2].plot(t[zoom], ref[zoom], "k--", lw=1.0, label="reference", zorder=3)
         f, P = signal.welch(ref, fs=fs, nperseg=min(ref.size, int(4 * fs)))
-        ax[3].semilogy(f, P, "k", lw=0.9, label="reference")
-        ax[0].set(xlabel="time [s]", ylabel="table acceleration [g]", title=f"{rec}: whole record")
+        ax[3].semilogy(f, P, "k", lw=0.9, label="reference", zorder=3)
+        psd_limits(ax[3], f, psds + [P])
+        ax[0].set(xlabel="time [s]", ylabel="table acceleration [g]", title=f"{rec}: whole record (ATTC, DFCS)")
         ax[1].set(xlabel="time [s]", ylabel="error [g]", title="tracking error (0-50 Hz, as scored)")
         ax[2].set(xlabel="time [s]", ylabel="[g]", title="zoom: 2 s around the peak")
-        ax[3].set(xlabel="frequency [Hz]", ylabel="PSD [g2/Hz]", xlim=(0, 60), title="power spectral density")
+        ax[3].set(xlabel="frequency [Hz]", ylabel="PSD [g2/Hz]", title="power spectral density")
         for a in ax:
             a.legend(fontsize=8, loc="upper right")
             a.grid(alpha=0.3)

@@ -9,6 +9,18 @@ from scipy import signal  # noqa: E402
 from .signals.at2 import G  # noqa: E402
 
 
+def psd_limits(ax, f, psds, fmax=60.0, decades=7.0):
+    """Fit a log PSD axis to what the band holds: from ``decades`` below the highest peak up to a
+    little above it (a numerically tiny tail would otherwise stretch it to 1e-24 and flatten the
+    part that matters)."""
+    f = np.asarray(f)
+    band = (f > 0) & (f <= fmax)
+    top = max(float(np.max(np.asarray(p)[band])) for p in psds)
+    if top > 0 and np.isfinite(top):
+        ax.set_ylim(top * 10.0 ** -decades, top * 3.0)
+    ax.set_xlim(0, fmax)
+
+
 def plot_tracking(path, t, reference, measured, title="", zoom=None):
     """Reference vs measured table acceleration: whole record, a zoom on the peak, and the PSDs."""
     t = np.asarray(t)
@@ -16,24 +28,25 @@ def plot_tracking(path, t, reference, measured, title="", zoom=None):
     m = np.asarray(measured) / G
     fs = 1.0 / np.median(np.diff(t))
     fig, ax = plt.subplots(3, 1, figsize=(10, 9))
-    ax[0].plot(t, r, "k", lw=0.8, label="reference")
-    ax[0].plot(t, m, "r", lw=0.6, alpha=0.8, label="measured")
+    # the measured trace underneath, wide and translucent; the reference thin on top, so both show
+    ax[0].plot(t, m, "r", lw=1.2, alpha=0.6, label="measured")
+    ax[0].plot(t, r, "k", lw=0.6, label="reference", zorder=3)
     ax[0].set_ylabel("table acceleration [g]")
     ax[0].legend(loc="upper right")
     ax[0].set_title(title)
     i = int(np.argmax(np.abs(r)))
     t1, t2 = zoom or (t[i] - 0.5, t[i] + 0.5)
     sel = (t >= t1) & (t <= t2)
-    ax[1].plot(t[sel], r[sel], "k", lw=1.0, label="reference")
-    ax[1].plot(t[sel], m[sel], "r", lw=0.8, label="measured")
+    ax[1].plot(t[sel], m[sel], "r", lw=1.6, alpha=0.6, label="measured")
+    ax[1].plot(t[sel], r[sel], "k", lw=0.9, label="reference", zorder=3)
     ax[1].set_ylabel("[g] (zoom)")
     ax[1].set_xlabel("time [s]")
     nper = min(r.size, int(4 * fs))
     f, pr = signal.welch(r, fs=fs, nperseg=nper)
     _, pm = signal.welch(m, fs=fs, nperseg=nper)
-    ax[2].semilogy(f, pr, "k", lw=1.0, label="reference")
-    ax[2].semilogy(f, pm, "r", lw=0.8, label="measured")
-    ax[2].set_xlim(0, 60)
+    ax[2].semilogy(f, pm, "r", lw=1.4, alpha=0.6, label="measured")
+    ax[2].semilogy(f, pr, "k", lw=0.8, label="reference", zorder=3)
+    psd_limits(ax[2], f, (pr, pm))
     ax[2].set_xlabel("frequency [Hz]")
     ax[2].set_ylabel("PSD [g$^2$/Hz]")
     ax[2].legend(loc="upper right")

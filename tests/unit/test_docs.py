@@ -1,4 +1,6 @@
-"""The FMU READMEs are Markdown: the models' reStructuredText docstrings are converted."""
+"""What a reader sees: the FMU READMEs in Markdown (converted from the docstrings), plot axes that fit."""
+import pytest
+
 from shakefmu.fmi.docs import fmu_readme, rst_to_markdown
 from shakefmu.fmus import ADAPTERS
 
@@ -16,3 +18,20 @@ def test_no_fmu_readme_carries_restructuredtext():
     for name in ADAPTERS:
         md = fmu_readme(name)
         assert ":math:" not in md and ".. math::" not in md and ":class:" not in md, name
+
+
+def test_psd_axis_fits_the_band_not_a_numerically_tiny_tail():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from shakefmu.plotting import psd_limits
+    f = np.linspace(0, 100, 401)
+    p = np.where(f < 20, 1e-3, 1e-24)  # a band-limited reference: 1e-24 beyond its band
+    _, ax = plt.subplots()
+    ax.semilogy(f, p)
+    psd_limits(ax, f, [p, 1e-8 * np.ones_like(f)])
+    lo, hi = ax.get_ylim()
+    assert lo == pytest.approx(1e-10) and hi == pytest.approx(3e-3)
+    assert ax.get_xlim() == (0.0, 60.0)
+    plt.close("all")

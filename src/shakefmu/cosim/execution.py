@@ -96,6 +96,7 @@ class RunResult:
     csv: Path
     recorder: object
     system: object
+    record: Path = None  #: the AT2 file the (first) GroundMotion played, None for a test signal
 
 
 def record_duration(path, pre=1.0, post=2.0):
@@ -229,4 +230,5 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     master = Master(system, overrides=overrides, observers=observers + extra, progress=progress,
                     record_every=record_every, in_process=in_process)
     info = master.run(stop_time)
-    return RunResult(info, rec_csv.final if rec_csv else None, mem, system)
+    played = _played_record(system, grounds[0], rec, overrides) if grounds else None
+    return RunResult(info, rec_csv.final if rec_csv else None, mem, system, played)
