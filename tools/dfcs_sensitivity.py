@@ -19,7 +19,7 @@ from shakefmu.metrics.tracking import tracking_metrics
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.signals.at2 import read_at2
 from shakefmu.signals.reference import TableLimits, make_reference
-from shakefmu.systems import DEFAULT_RECORD, identified_model
+from shakefmu.catalogue import DEFAULT_RECORD, identified_model
 
 REC = Path(__file__).resolve().parents[1] / "src" / "shakefmu" / "data" / "records" / DEFAULT_RECORD
 

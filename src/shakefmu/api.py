@@ -73,7 +73,7 @@ def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_
     SimulationResult
     """
     from .cosim.execution import run_system
-    from .systems import system_spec
+    from .catalogue import system_spec
     spec = system_spec(system)
     overrides = [f"{k}={v}" for k, v in (params or {}).items()]
     res = run_system(spec, record=record, stop_time=stop_time, params=overrides, progress=progress, csv=False,
@@ -90,7 +90,7 @@ def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_
 
 def systems():
     """The names of the shipped systems."""
-    from .systems import SYSTEMS
+    from .catalogue import SYSTEMS
     return list(SYSTEMS)
 
 

@@ -133,7 +133,7 @@ def cmd_records(args):
 def cmd_systems(args):
     """The shipped systems: one name per line, then where each spec is and what it runs."""
     from .cosim.ssp import read_ssd
-    from .systems import SYSTEMS, system_spec
+    from .catalogue import SYSTEMS, system_spec
     for name in SYSTEMS:
         print(name)
     if args.details:
@@ -151,7 +151,7 @@ def cmd_systems(args):
 
 def cmd_run(args):
     from .cosim.execution import run_system, scoring
-    from .systems import system_spec
+    from .catalogue import system_spec
     args.spec = system_spec(args.spec)
     if args.every < 1:
         raise ConfigurationError(f"--every must be >= 1, got {args.every}")
@@ -170,7 +170,7 @@ def cmd_run(args):
 def cmd_demo(args):
     from . import compare as cmp_
     from .fmi.build import build_all
-    from .systems import DEFAULT_RECORD, write_specs
+    from .catalogue import DEFAULT_RECORD, write_specs
     out = Path(args.out)
     print(f"building FMUs into {out / 'fmus'}")
     build_all(out / "fmus")
@@ -198,7 +198,7 @@ def cmd_demo(args):
 def cmd_identify(args):
     from .cosim.ssp import read_ssd
     from .design.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
-    from .systems import IDENTIFIED_DIR
+    from .catalogue import IDENTIFIED_DIR
     params = _plant_params(args)
     if args.data:
         if args.spec or params:
@@ -265,7 +265,7 @@ def _design_plant(model, plant_spec):
 
 def _plant_difference(plant, payload):
     """What in ``plant`` differs from the shipped table, as one line."""
-    from . import systems
+    from . import catalogue as systems
     shipped = systems._uniaxial("shipped", "DFCS", "../fmus", payload, "")
     base = {(q.component, q.name): q.value for q in shipped.parameters}
     diff = []
@@ -283,7 +283,7 @@ def cmd_design(args):
     from .design.attc import design_attc
     from .design.dfcs import design_dfcs
     from .design.fit import PlantModel
-    from . import systems
+    from . import catalogue as systems
     m = PlantModel.load(args.model)
     payload = bool(m.meta.get("specimen_storeys"))
     plant, source = _design_plant(m, args.plant)
@@ -314,7 +314,7 @@ def cmd_compare(args):
     out = Path(args.out)
     if specs is None:
         from .fmi.build import build_all
-        from .systems import write_specs
+        from .catalogue import write_specs
         build_all(out / "fmus")
         names = [f"uniaxial_{c}{'_payload' if args.payload else ''}" for c in ("attc", "dfcs")]
         specs = write_specs(out / "system_specs", fmu_dir="../fmus", names=names)[0].parent
@@ -387,7 +387,7 @@ def cmd_frf(args):
     dofs = [frf.LABELS.index(d) if d in frf.LABELS else -1 for d in args.dofs]
     if -1 in dofs:
         raise ConfigurationError(f"--dofs: each must be one of {', '.join(frf.LABELS)}, got {args.dofs}")
-    from .systems import system_spec
+    from .catalogue import system_spec
     meas, lin = [], []
     for spec in [system_spec(a) for a in args.spec]:
         how = ("all at once (multiple-input H1), " if args.simultaneous else "in turn, ") + f"{args.duration:g} s" + \
@@ -423,7 +423,7 @@ def cmd_compare6(args):
     out.mkdir(parents=True, exist_ok=True)
     if specs_dir is None:
         from .fmi.build import build_all
-        from .systems import write_specs
+        from .catalogue import write_specs
         build_all(out / "fmus")
         specs_dir = write_specs(out / "system_specs", fmu_dir="../fmus", names=["sixdof_adc", "sixdof_tvc"])[0].parent
     specs = {}
@@ -462,7 +462,7 @@ def cmd_compare6(args):
 
 def cmd_specs(args):
     from .fmi.docs import write_readmes
-    from .systems import write_specs
+    from .catalogue import write_specs
     root = _repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     for p in write_specs(out) + write_readmes(root / "fmus"):

@@ -390,7 +390,7 @@ def _run_specimen(task, system, params):
     bare table, or re-identified and re-designed), then run it. The campaign's params apply to the
     plant of the identification run too (not to its controller, which is the weak loop)."""
     import tempfile
-    from . import systems as shipped
+    from . import catalogue as shipped
     from .compare import run_metrics
     from .design.identify import identify
     from .cosim.execution import single_storey_params

@@ -360,7 +360,7 @@ def test_a_shipped_system_runs_by_name_outside_a_checkout(tmp_path, monkeypatch)
     """Without a checkout (a plain install) a shipped system's name writes its spec into the user
     cache, its FMUs are built next to it on the first run, and a wrong name gets the closest ones."""
     from shakefmu.errors import SpecError
-    from shakefmu.systems import system_spec
+    from shakefmu.catalogue import system_spec
     monkeypatch.setenv("SHAKEFMU_CACHE_DIR", str(tmp_path / "cache"))
     ssd = system_spec("uniaxial_attc", checkout=tmp_path / "not_a_checkout")
     assert ssd.is_file() and (tmp_path / "cache") in ssd.parents
@@ -378,7 +378,7 @@ def test_a_shipped_system_runs_by_name_outside_a_checkout(tmp_path, monkeypatch)
 
 def test_records_and_systems_list_one_name_a_line_then_details(tmp_path):
     from shakefmu.signals.at2 import shipped_records
-    from shakefmu.systems import SYSTEMS
+    from shakefmu.catalogue import SYSTEMS
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "records"], capture_output=True, text=True,
                        cwd=tmp_path, timeout=300)
     assert r.returncode == 0 and r.stdout.split() == [p.stem for p in shipped_records()], r.stderr

@@ -12,7 +12,7 @@ from shakefmu.design.coupling import coupled_oil_column
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.models.uniaxial import UniaxialParams
 from shakefmu.signals.test_signals import multisine
-from shakefmu.systems import STEP
+from shakefmu.catalogue import STEP
 
 
 def test_pair_reproduces_nakata_eq12_eq13(fmu_dir):

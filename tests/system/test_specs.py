@@ -9,7 +9,7 @@ from conftest import ROOT
 from shakefmu.cosim.master import Master
 from shakefmu.cosim.ssp import Parameter, read_ssd, read_ssv
 from shakefmu.errors import ConnectionCheckError, SpecError
-from shakefmu.systems import SYSTEMS, write_specs
+from shakefmu.catalogue import SYSTEMS, write_specs
 
 
 def test_shipped_specs_are_generated_from_the_package(tmp_path):
