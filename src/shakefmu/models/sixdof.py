@@ -379,9 +379,10 @@ def forward_kinematics(lm, q, k, iters, tol):
     return d2
 
 
-#: layout of the 6-DOF platform's work array (see :func:`_legs`)
-_W_R, _W_R_, _W_N, _W_L, _W_VU, _W_LD, _W_XA, _W_FS, _W_D1, _W_D2, _W_XT, _W_SIZE = \
-    0, 9, 33, 57, 65, 89, 97, 105, 113, 125, 137, 149
+#: the 6-DOF platform's work array: R at 0, r 9, n 33, l 57, vu 65, actuator velocities 89,
+#: displacements 97, end-stop forces 105 (:func:`_legs`), then two derivatives and a trial state at
+#: 113, 125, 137 (:func:`sixdof_step`); the kernels index it by these offsets
+_W_LD, _W_XA, _W_SIZE = 89, 97, 149
 
 
 @kernel()
@@ -566,14 +567,10 @@ class SixDofPlatform:
         self.p = (params or SixDofParams()).validate()
         p = self.p
         self.geo = Geometry(p)
-        self.m = p.mass
-        self.cb = p.cog
-        self.Ib = p.inertia_cog
-        self.gvec = np.array([0.0, 0.0, -p.g])
         self.stop = EndStop(0.5 * p.stroke, p.k_stop, p.c_stop)
         self._k = geometry_constants(self.geo.U, self.geo.B, self.geo.l0,
-                                     list(self.cb) + list(np.ravel(self.Ib)) + [self.m, p.g, self.stop.half_stroke,
-                                                                                self.stop.k, self.stop.c])
+                                     list(p.cog) + list(np.ravel(p.inertia_cog)) + [p.mass, p.g, self.stop.half_stroke,
+                                                                                  self.stop.k, self.stop.c])
         self._w = np.zeros(_W_SIZE)
         self._out = np.zeros(38)
         self._step = compiled(sixdof_step)
