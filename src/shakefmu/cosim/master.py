@@ -16,10 +16,10 @@ Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 import logging
-import sys
 import math
 import operator
 import signal
+import sys
 import threading
 import time as _time
 
@@ -297,17 +297,9 @@ class Master:
                     tqdm.write(line, file=sys.stderr)
                 except ImportError:
                     pass
-        said = []
-
-        def progress(line):
-            said.append(line)
-            say(line)
-        t0 = _time.perf_counter()
-        for name, mod in list(sys.modules.items()):
-            if name.startswith("sfmu_") and name.endswith(".models._jit") and hasattr(mod, "warm"):
-                mod.warm(progress)
-        # only a compile is worth reporting apart; loading from the cache is part of loading
-        self._compile_s = _time.perf_counter() - t0 if said else 0.0
+        # only a compile is reported apart; loading from the cache is part of loading
+        self._compile_s = sum(mod.warm(say) for name, mod in list(sys.modules.items())
+                              if name.startswith("sfmu_") and name.endswith(".models._jit") and hasattr(mod, "warm"))
 
     def _wire(self):
         """Slots: every output and every unconnected input gets a place in one value list; each
@@ -407,7 +399,7 @@ class Master:
         with ExitStack() as stack:
             self._load(stack)
             info.load_s = _time.perf_counter() - wall0
-            info.compile_s = getattr(self, "_compile_s", 0.0)
+            info.compile_s = self._compile_s
             info.calculated = self._calculated()
             self._wire()
             try:

@@ -212,24 +212,27 @@ def warm(progress=None):
     Returns
     -------
     float
-        Seconds spent.
+        Seconds spent compiling; 0.0 when every kernel loaded from the cache.
     """
     if _numba() is None:
         return 0.0
     kernel_modules()
     t0 = time.perf_counter()
-    said = False
+    cold = False
     for mod, funcs in list(_KERNELS.items()):
         for name, (fn, example) in funcs.items():
             if example is None:
                 continue
             disp = compiled(fn)
-            if not said and progress and not _cached(disp):
-                progress("compiling the model kernels (once for this version and Python) ...")
-                said = True
+            if not cold and not _cached(disp):
+                cold = True
+                if progress:
+                    progress("compiling the model kernels (once for this version and Python) ...")
             disp(*example())
+    if not cold:
+        return 0.0
     dt = time.perf_counter() - t0
-    if said and progress:
+    if progress:
         progress(f"compiled in {dt:.1f} s")
     return dt
 
