@@ -121,24 +121,18 @@ def _played_record(system, ground, rec, overrides):
         return None
 
 
-def _refuse_beyond_record(system, grounds, rec, overrides, stop_time, columns, record_every):
-    """Refuse a stop time past the end of the played record, saying how long and how large the run is."""
-    from fmpy import read_model_description
-    for g in grounds:
-        played = _played_record(system, g, rec, overrides)
-        if played is None:
+def _refuse_beyond_record(system, played, stop_time, ncol, record_every):
+    """Refuse a stop time past the end of the ``played`` records (one per GroundMotion, None for a test
+    signal), saying how long and how large the run is (``ncol`` recorded columns, time included)."""
+    for rec in played:
+        if rec is None:
             continue
-        end = record_duration(played)
+        end = record_duration(rec)
         if stop_time <= end + 1e-9:
             continue
         steps = int(round((stop_time - system.start_time) / system.step))
-        if columns:
-            ncol = len(columns) + 1
-        else:
-            ncol = 1 + sum(1 for c in system.components for v in read_model_description(str(c.path)).modelVariables
-                           if v.causality == "output" and v.type == "Real")
         size = steps / max(int(record_every), 1) * ncol * 23.0  # "%.17g" and a comma a value
-        raise SpecError(f"{system.path}: stop time {stop_time:g} s is past the end of {Path(played).stem} "
+        raise SpecError(f"{system.path}: stop time {stop_time:g} s is past the end of {Path(rec).stem} "
                         f"({end:g} s with its rest before and after): {steps:,} steps and about "
                         f"{size / 1e9:.3g} GB of CSV, the table at rest after {end:g} s. Leave the stop time "
                         "out to run the record, or allow it explicitly (--allow-beyond-record)")
@@ -176,12 +170,14 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         ensure_system_built(system)
     overrides = parse_params(params)
     from fmpy import read_model_description
-    grounds = []
+    grounds, n_outputs = [], 0
     for c in system.components:
         if not c.path.is_file():
             raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
-        if read_model_description(str(c.path)).modelName == "GroundMotion":
+        md = read_model_description(str(c.path))
+        if md.modelName == "GroundMotion":
             grounds.append(c.name)
+        n_outputs += sum(1 for v in md.modelVariables if v.causality == "output" and v.type == "Real")
     user_stop = stop_time is not None
     if rec is not None:
         if not grounds:
@@ -191,6 +187,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
                           Parameter(g, "signal", 0, "Integer", "", "--record")]
         if stop_time is None:
             stop_time = record_duration(rec)
+    played = [_played_record(system, g, rec, overrides) for g in grounds]
     if stop_time is not None:
         # a whole number of steps of every component: a record's length is rounded down (and said);
         # a stop time the user asked for is refused rather than silently cut
@@ -214,7 +211,8 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
                      float(stop_time), system.start_time + whole * k, k)
         stop_time = system.start_time + whole * k
         if user_stop and not allow_beyond_record:
-            _refuse_beyond_record(system, grounds, rec, overrides, stop_time, columns, record_every)
+            _refuse_beyond_record(system, played, stop_time, 1 + (len(columns) if columns else n_outputs),
+                                  record_every)
     extra, observers = list(observers), []
     rec_csv = None
     if csv:
@@ -230,5 +228,4 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     master = Master(system, overrides=overrides, observers=observers + extra, progress=progress,
                     record_every=record_every, in_process=in_process)
     info = master.run(stop_time)
-    played = _played_record(system, grounds[0], rec, overrides) if grounds else None
-    return RunResult(info, rec_csv.final if rec_csv else None, mem, system, played)
+    return RunResult(info, rec_csv.final if rec_csv else None, mem, system, played[0] if played else None)
