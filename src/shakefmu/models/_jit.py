@@ -155,6 +155,15 @@ def enabled():
     return _numba() is not None
 
 
+def constants(values):
+    """A kernel's constants as the path it takes wants them: a float64 array for numba (whose dispatch
+    of a tuple costs 30 times a call), a tuple of Python floats uncompiled (indexing a tuple gives
+    floats, an array numpy scalars whose arithmetic is slower)."""
+    import numpy as np
+    k = np.asarray(values, float).ravel()
+    return np.ascontiguousarray(k) if enabled() else tuple(k.tolist())
+
+
 def status():
     """One line for logs: which path the models take here, and why."""
     nb = _numba()
@@ -246,4 +255,4 @@ def _cached(disp):
         return True
 
 
-__all__ = ["kernel", "compiled", "enabled", "status", "warm"]
+__all__ = ["kernel", "compiled", "constants", "enabled", "status", "warm"]

@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from ._check import check_all, positive
-from ._jit import compiled, enabled, kernel
+from ._jit import compiled, constants, kernel
 from ..errors import ConfigurationError
 
 
@@ -255,7 +255,7 @@ class HydraulicActuator:
         p = self.p
         k = (float(self.order), p.tau, self._wv * self._wv, 2.0 * p.zeta_v * self._wv, self._Kq, p.Ps, p.Pr,
              p.Cl, p.A, p.beta, self._V0, self._Vmin)
-        return np.array(k) if enabled() else tuple(float(v) for v in k)
+        return constants(k)
 
     # -- state -----------------------------------------------------------------------------------
     def reset(self):

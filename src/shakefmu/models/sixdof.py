@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from ._check import check_all, finite
-from ._jit import compiled, enabled, kernel
+from ._jit import compiled, constants, kernel
 from .hydraulics import ActuatorParams, EndStop, end_stop_force
 from ..errors import ConfigurationError
 
@@ -262,8 +262,7 @@ def static_forces(p):
 def geometry_constants(U, B, l0, extra=()):
     """The constants of the 6-DOF kernels: U (24), B (24), l0 (8), then ``extra``; an array for the
     compiled kernels, a tuple of floats for the uncompiled ones."""
-    k = np.concatenate([np.ravel(U), np.ravel(B), np.ravel(l0), np.asarray(extra, float)])
-    return k if enabled() else tuple(k.tolist())
+    return constants(np.concatenate([np.ravel(U), np.ravel(B), np.ravel(l0), np.asarray(extra, float)]))
 
 
 @kernel()

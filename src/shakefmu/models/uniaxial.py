@@ -17,10 +17,8 @@ mass (cylinder mount) on a stiff isolated foundation, kb = 1e9 N/m (159 Hz alone
 from dataclasses import dataclass
 import math
 
-import numpy as np
-
 from ._check import check_all
-from ._jit import compiled, enabled, kernel
+from ._jit import compiled, constants, kernel
 from .hydraulics import EndStop, end_stop_force
 
 
@@ -112,7 +110,7 @@ class UniaxialPlatform:
         """The constants of :func:`uniaxial_rk4` (an array compiled, a tuple of floats uncompiled)."""
         p = self.p
         k = (p.ct, p.Fc, p.v_eps, p.mt, p.cb, p.kb, p.mb, self.stop.half_stroke, self.stop.k, self.stop.c)
-        return np.array(k, float) if enabled() else tuple(float(v) for v in k)
+        return constants(k)
 
     def reset(self):
         self.xt = self.vt = self.xb = self.vb = 0.0
