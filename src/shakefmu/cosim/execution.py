@@ -4,7 +4,7 @@ import logging
 import math
 from pathlib import Path
 
-from ..errors import SpecError
+from ..errors import RecordError, SpecError
 from ..fmi.build import ensure_system_built
 from ..signals.at2 import find_record, read_at2
 from .master import Master
@@ -114,10 +114,10 @@ def _played_record(system, ground, rec, overrides):
         return rec
     if int(vals.get("signal", 0)) != 0 or not vals.get("record"):
         return None
-    try:
+    try:  # a path, or the name of a record the FMU carries (the shipped ones)
         return find_record(Path(str(vals["record"])).name if not Path(str(vals["record"])).is_file()
                            else vals["record"])
-    except Exception:  # the FMU names a record it carries that this installation does not: its own check
+    except RecordError:  # one this installation does not ship: the FMU's own check says so
         return None
 
 
