@@ -5,6 +5,8 @@
 tables, plant parameters from the model defaults (docs/design.md section 5), controller parameters from
 the designs (:mod:`shakefmu.design`) for the identified models shipped in ``data/identified/``.
 """
+import logging
+import shutil
 from dataclasses import fields
 from pathlib import Path
 
@@ -14,6 +16,8 @@ from .fmi.build import adapter_class
 from .models.hydraulics import ActuatorParams
 from .models.specimen import SpecimenParams
 from .models.uniaxial import UniaxialParams
+
+log = logging.getLogger(__name__)
 
 #: base exchange step of the plant joint [s]. Gauss-Seidel keeps the oil-column damping exact even
 #: at 0.5 ms, but zero-order hold of the force adds half a step of delay to the plant (4.5 deg at
@@ -45,6 +49,8 @@ def _dataclass_values(obj, skip=()):
 
 
 IDENTIFIED_DIR = Path(__file__).parent / "data" / "identified"
+#: the checkout's system_specs/ as an installed wheel carries them (setup.py); absent in a checkout
+PACKAGED_SPECS = Path(__file__).parent / "data" / "system_specs"
 #: the weak stabilizing loop of the identification runs [V/m] (crossover near 0.7 Hz)
 IDENT_KP = 50.0
 
@@ -293,9 +299,10 @@ def write_specs(out_dir, fmu_dir="../fmus", names=None, systems=None):
 
 def system_spec(name_or_path, checkout=None):
     """The .ssd of a system: ``name_or_path`` itself if it is a file, else the shipped system of that
-    name -- the checkout's ``system_specs/<name>.ssd`` when shakefmu runs from one, otherwise one
-    written on demand under ``$SHAKEFMU_CACHE_DIR`` (default ``~/.cache/shakefmu``) ``/systems/<version>``,
-    whose FMUs are built next to it when it first runs.
+    name -- the checkout's ``system_specs/<name>.ssd`` when shakefmu runs from one, otherwise a copy
+    of the same files (an installed wheel carries them) under ``$SHAKEFMU_CACHE_DIR`` (default
+    ``~/.cache/shakefmu``) ``/systems/<version>/system_specs``, whose FMUs are built next to it when it
+    first runs.
 
     Parameters
     ----------
@@ -326,7 +333,14 @@ def system_spec(name_or_path, checkout=None):
     root = Path(os.environ.get("SHAKEFMU_CACHE_DIR") or Path.home() / ".cache" / "shakefmu")
     d = root / "systems" / __version__ / "system_specs"
     ssd = d / f"{name}.ssd"
-    if not ssd.is_file():
+    packaged = [PACKAGED_SPECS / f"{name}{ext}" for ext in (".ssd", ".ssv")]
+    if all(f.is_file() for f in packaged):  # a wheel's copy of the checkout's files: the same system
+        d.mkdir(parents=True, exist_ok=True)
+        for f in packaged:
+            if not (d / f.name).is_file() or (d / f.name).read_bytes() != f.read_bytes():
+                shutil.copyfile(f, d / f.name)
+    elif not ssd.is_file():
+        log.info("no packaged spec of %s: writing it from the catalogue into %s", name, d)
         write_specs(d, fmu_dir="../fmus", names=[name])
     return ssd
 

@@ -25,11 +25,13 @@ def cmd_build(args):
     for p in build_all(out, args.fmu or None):
         print(p)
     if args.ssp:
+        from .catalogue import SYSTEMS, system_spec
         from .cosim.ssp import pack_ssp, read_ssd
         from .fmi.build import ensure_system_built
-        specs = sorted((root / "system_specs").glob("*.ssd"))
-        if not specs:
-            raise ConfigurationError(f"--ssp: no system specs in {root / 'system_specs'}")
+        # in a checkout its system_specs/; from an installed package the shipped systems' specs in
+        # the user cache (written on demand), so an install packs the same archives
+        specs = (sorted((root / "system_specs").glob("*.ssd")) if _repo_dir() else
+                 [system_spec(n) for n in SYSTEMS])
         dest = Path(args.ssp_dir) if args.ssp_dir else root / "build" / "ssp"
         for spec in specs:
             ensure_system_built(read_ssd(spec))  # the FMUs the spec names (its own fmus/ folder)
@@ -198,7 +200,12 @@ def cmd_demo(args):
 def cmd_identify(args):
     from .cosim.ssp import read_ssd
     from .design.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
-    from .catalogue import IDENTIFIED_DIR
+    from .catalogue import IDENTIFIED_DIR, system_spec
+    if args.save and _repo_dir() is None:  # refused before the run: an install's models are not to rewrite
+        raise ConfigurationError(f"identify --save updates the shipped models of a source checkout; this shakefmu "
+                                 f"is an installed package ({IDENTIFIED_DIR.parent.parent}). Leave out --save: the "
+                                 f"model goes to {args.out}/, and 'shakefmu design {args.out}/<name>.json' designs "
+                                 f"for it")
     params = _plant_params(args)
     if args.data:
         if args.spec or params:
@@ -214,7 +221,8 @@ def cmd_identify(args):
         print(f"{args.data}: {u.size} samples at {fs:g} Hz ({u.size / fs:.1f} s)")
     else:
         if not args.spec:
-            raise ConfigurationError("identify: give a system SPEC (.ssd) or --data FILE.csv")
+            raise ConfigurationError("identify: give a system SPEC (.ssd or a shipped system's name) or --data FILE.csv")
+        args.spec = system_spec(args.spec)
         res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band),
                        kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params)
     m = res.model
@@ -250,8 +258,8 @@ def _design_plant(model, plant_spec):
     from .cosim.ssp import read_ssd
     from .design.identify import plant_parameters
     if plant_spec:
-        if not Path(plant_spec).is_file():
-            raise ConfigurationError(f"--plant: system spec {plant_spec} not found")
+        from .catalogue import system_spec
+        plant_spec = system_spec(plant_spec)
         return plant_parameters(read_ssd(plant_spec)), f"from {plant_spec} (--plant)"
     if model.meta.get("plant") is not None:
         extra = " with " + " ".join(model.meta["params"]) if model.meta.get("params") else ""

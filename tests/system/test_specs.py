@@ -22,8 +22,11 @@ def test_shipped_specs_are_generated_from_the_package(tmp_path):
         pn = {(p.component, p.name): p.value for p in read_ssv(tmp_path / f"{name}.ssv")}
         po = {(p.component, p.name): p.value for p in read_ssv(ROOT / "system_specs" / f"{name}.ssv")}
         assert pn.keys() == po.keys(), "run 'shakefmu specs' to regenerate system_specs/"
+        # the designs (a bisection over Riccati solutions) and the static preloads (a linear solve)
+        # move in their last digits with the LAPACK build: 2e-8 of ATTC's q_kf, 1e-11 Pa of a zero
+        # preload. An installed package therefore runs the checkout's files, not regenerated ones.
         for k in pn:
-            assert pn[k] == (pytest.approx(po[k], rel=1e-9) if isinstance(po[k], float) else po[k]), k
+            assert pn[k] == (pytest.approx(po[k], rel=1e-6, abs=1e-6) if isinstance(po[k], float) else po[k]), k
 
 
 def test_defaults_are_design_md_section5():
