@@ -82,7 +82,11 @@ def _report(res, score=None, seed=None, plot=None):
         if k.endswith(".factor") and abs(v - 1.0) > 1e-12:
             print(f"reference: {k.split('.')[0]} scaled the record by {v:.3g} to stay within the table's limits")
     if score is None:
+        if plot:
+            log.warning("--plot: %s has no reference source and platform to compare, so no plot", res.system.name)
         return None
+    if len(score.columns) > 2:
+        return _report_sixdof(res, score, seed, plot)
     ref, meas = score.columns
     m = table1(score.time, score[ref], score[meas])
     m["noise_seed"] = seed
@@ -106,6 +110,36 @@ def _report(res, score=None, seed=None, plot=None):
         on = f" on {Path(res.record).stem}" if res.record else ""
         plot_tracking(plot, t, score[ref], score[meas],
                       title=f"{res.system.name} ({ctrl}){on}: reference vs measured table acceleration")
+        print(f"plot: {plot}")
+    return m
+
+
+def _report_sixdof(res, score, seed, plot=None):
+    """The 6-DOF run's tracking per DOF (translations in g, rotations in rad/s2: their reference is
+    zero, so the error is the parasitic rotation), as compare-6dof scores it; the plot."""
+    import numpy as np
+    from .cosim.execution import SIXDOF_DOFS
+    from .metrics.tracking import tracking_metrics
+    from .signals.at2 import G
+    t, cols = score.time, score.columns
+    fs = 1.0 / float(np.median(np.diff(t)))
+    m = {"noise_seed": seed}
+    print(f"tracking (measured vs reference control-point acceleration, noise seed {seed}):")
+    print(f"  {'DOF':<4} {'RMS error':>12} {'NRMS':>8}   (reference peak)")
+    for k, d in enumerate(SIXDOF_DOFS):
+        u = 1.0 if k < 3 else G  # table1 reports in g; a rotation stays in rad/s2
+        r = tracking_metrics(score[cols[2 * k]] * u, score[cols[2 * k + 1]] * u, fs)
+        unit = "g" if k < 3 else "rad/s2"
+        m[f"rms_{d}"], m[f"peak_ref_{d}"] = r["rms_time_g"], r["pga_ref_g"]
+        nrms = f"{r['nrms_pct']:7.2f} %" if k < 3 and r["pga_ref_g"] > 0 else f"{'-':>9}"
+        print(f"  {d.upper() if k < 3 else 'R' + d[1]:<4} {r['rms_time_g']:9.5f} {unit:<6}{nrms}   "
+              f"({r['pga_ref_g']:.4g} {unit})")
+    if plot:
+        from .plotting import plot_tracking_6dof
+        ctrl = next((c.path.stem for c in res.system.components if c.name == "ctrl"), "")
+        on = f" on {Path(res.record).stem}" if res.record else ""
+        plot_tracking_6dof(plot, t, [score[c] for c in cols[0::2]], [score[c] for c in cols[1::2]],
+                           title=f"{res.system.name} ({ctrl}){on}: reference vs measured, per DOF")
         print(f"plot: {plot}")
     return m
 
@@ -496,8 +530,9 @@ def make_parser():
     v.set_defaults(func=cmd_validate)
     r = sub.add_parser("run", help="run an SSP system")
     r.add_argument("spec", help=".ssd file, or a shipped system's name (shakefmu systems)")
-    r.add_argument("--record", help="AT2 record for the GroundMotion component: a path, or a shipped record's "
-                                    "name (e.g. elcentro_1940_RSN6_I-ELC180)")
+    r.add_argument("--record", help="AT2 record for the GroundMotion component (a 6-DOF table: X, and its station's "
+                                    "other component Y): a path, or a shipped record's name (e.g. "
+                                    "elcentro_1940_RSN6_I-ELC180)")
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
     r.add_argument("--allow-beyond-record", action="store_true",
                    help="run a --stop-time past the end of the record (refused otherwise, with the run's size)")

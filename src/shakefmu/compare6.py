@@ -11,11 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .cosim.execution import SIXDOF_SCORE_EVERY
 from .errors import ConfigurationError, ShakefmuError
 from .frf import DOFS, LABELS, static_preload
 from .metrics.tracking import tracking_metrics
 from .parallel import map_jobs
-from .signals.at2 import G
+from .signals.at2 import G, station_mate
 
 log = logging.getLogger(__name__)
 
@@ -41,10 +42,7 @@ def shipped_pairs():
 def pair_for(record):
     """(x, y or None): ``record`` plays X, the other horizontal component of its station (the file in
     the same folder with the same event_year_RSN prefix) plays Y."""
-    record = Path(record)
-    mates = [p for p in _groups(record.parent.glob("*.AT2")).get("_".join(record.stem.split("_")[:3]), [])
-             if p.resolve() != record.resolve()]
-    return record, (mates[0] if mates else None)
+    return Path(record), station_mate(record)
 
 
 def run_metrics(spec, x, y=None, params=(), stop_time=None):
@@ -65,7 +63,7 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
                                                                                    for i in range(8)]
     params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0", *params]
     res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
-                     record_every=2, build=False, in_process=True)  # bit-identical to FMI, faster
+                     record_every=SIXDOF_SCORE_EVERY, build=False, in_process=True)  # bit-identical to FMI
     r = res.recorder
     fs = 1.0 / float(np.median(np.diff(r.time)))
     out = {"duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}

@@ -56,3 +56,63 @@ def plot_tracking(path, t, reference, measured, title="", zoom=None):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _clip_start(ax, t, series, settle=0.2):
+    """y-limits from the series after the first ``settle`` s, so a start-up transient does not hide
+    the record; the transient's peak is written on the axes when it is clipped."""
+    late = t > t[0] + settle
+    if late.sum() < 2:
+        return
+    hi = max(float(np.max(np.abs(y[late]))) for y in series) * 1.15 or 1.0
+    peak = max(float(np.max(np.abs(y))) for y in series)
+    ax.set_ylim(-hi, hi)
+    if peak > hi:
+        ax.text(0.01, 0.04, f"start-up transient up to {peak:.3g} (clipped)", transform=ax.transAxes, fontsize=7)
+
+
+def plot_tracking_6dof(path, t, references, measured, title=""):
+    """The 6-DOF table's tracking: per translation the reference with the measured acceleration, the
+    three errors, and the parasitic rotations (their reference is zero).
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    t : array_like
+        Sample times [s].
+    references, measured : sequence of array_like
+        Six series each, X, Y, Z [m/s2] and Rx, Ry, Rz [rad/s2].
+    title : str
+        The figure's title.
+    """
+    t = np.asarray(t)
+    fig, ax = plt.subplots(5, 1, figsize=(10, 13), sharex=True)
+    errs = []
+    for k, lab in enumerate("XYZ"):
+        r, m = np.asarray(references[k]) / G, np.asarray(measured[k]) / G
+        ax[k].plot(t, m, "r", lw=1.2, alpha=0.6, label="measured")
+        ax[k].plot(t, r, "k", lw=0.6, label="reference", zorder=3)
+        ax[k].set_ylabel(f"{lab} [g]")
+        ax[k].legend(loc="upper right", fontsize=8, ncol=2)
+        _clip_start(ax[k], t, (r, m))
+        errs.append(m - r)
+    for e, lab in zip(errs, "XYZ"):
+        ax[3].plot(t, e, lw=0.7, alpha=0.8, label=lab)
+    ax[3].set_ylabel("error [g]")
+    _clip_start(ax[3], t, errs)
+    rot = [np.asarray(measured[3 + k]) for k in range(3)]
+    for y, lab in zip(rot, ("Rx", "Ry", "Rz")):
+        ax[4].plot(t, y, lw=0.7, alpha=0.8, label=lab)
+    _clip_start(ax[4], t, rot)
+    ax[4].set_ylabel("parasitic rotation [rad/s$^2$]")
+    ax[4].set_xlabel("time [s]")
+    for a in ax[3:]:
+        a.legend(loc="upper right", fontsize=8, ncol=3)
+    ax[0].set_title(title)
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -117,6 +117,27 @@ def test_earthquake_in_three_components_under_both_controllers(tmp_path):
     assert (tmp_path / "sixdof_earthquakes.png").is_file()
 
 
+def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_path):
+    """``run sixdof_adc --record R`` plays R in X and its station's other component in Y, and its
+    per-DOF scores are compare-6dof's for that pair (through FMI there, in-process here)."""
+    from shakefmu.compare6 import pair_for, run_metrics
+    x = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
+    out, js, png = tmp_path / "r.csv", tmp_path / "r.json", tmp_path / "r.png"
+    r = cli(["run", "sixdof_adc", "--record", x.stem, "--stop-time", "2", "--out", out, "--json", js,
+             "--plot", png, "-q"], tmp_path)
+    exited_by_signal_after_finishing(r, js.is_file())
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Rx" in r.stdout and png.is_file()
+    got = json.loads(js.read_text())
+    _, y = pair_for(x)
+    assert y.stem == "kobe_1995_RSN1106_KJM090"
+    ref = run_metrics(SPECS / "sixdof_adc.ssd", x, y, stop_time=2.0)
+    for d in frf.DOFS:
+        assert got[f"rms_{d}"] == pytest.approx(ref[f"rms_{d}"], rel=1e-12, abs=0), d
+        assert got[f"peak_ref_{d}"] == pytest.approx(ref[f"peak_ref_{d}"], rel=1e-12, abs=0), d
+    assert got["peak_ref_x"] > 0 and got["peak_ref_y"] > 0 and got["rms_x"] > 0
+
+
 def test_reference_keeps_the_components_proportions(fmu_dir):
     """One factor for X, Y and Z: scaled beyond the limits, the record comes down as a whole."""
     fmu = str(fmu_dir / "SixDofMotion.fmu")

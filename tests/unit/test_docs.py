@@ -35,3 +35,33 @@ def test_psd_axis_fits_the_band_not_a_numerically_tiny_tail():
     assert lo == pytest.approx(1e-10) and hi == pytest.approx(3e-3)
     assert ax.get_xlim() == (0.0, 60.0)
     plt.close("all")
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+_PATHLIKE = __import__("re").compile(r"`((?:src|docs|tests|tools|system_specs|campaigns)/[\w./*-]+)`")
+
+
+def test_the_readme_is_a_guide_of_at_most_150_lines():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 150
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_link_and_file_a_doc_names_exists(doc):
+    import re
+    text = doc.read_text()
+    missing = [f"link to {t}" for t in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+               if not re.match(r"\w+://", t) and not (doc.parent / t).exists()]
+    for path in _PATHLIKE.findall(text):
+        hits = list(ROOT.glob(path)) if "*" in path else [ROOT / path]
+        if not (hits and all(h.exists() for h in hits)):
+            missing.append(f"names {path}")
+    assert not missing, f"{doc.name}: " + "; ".join(missing)
+
+
+def test_every_command_the_readme_shows_is_one_the_cli_has():
+    import re
+    from shakefmu.cli import make_parser
+    sub = next(a for a in make_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    named = set(re.findall(r"`shakefmu ([a-z][\w-]*)", (ROOT / "README.md").read_text()))
+    assert named and named <= set(sub.choices), named - set(sub.choices)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import RecordError, SpecError
 from ..fmi.build import ensure_system_built
-from ..signals.at2 import find_record, read_at2
+from ..signals.at2 import find_record, read_at2, station_mate
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
 from .ssp import Parameter, read_ssd
@@ -62,18 +62,30 @@ def single_storey_params(mass, freq, zeta, component="specimen"):
             f"{component}.c[1]={sp.c[0]!r}"]
 
 
+#: the 6-DOF table's DOFs, in the order of the SixDofMotion and SixDofPlatform variable names
+SIXDOF_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+#: a 6-DOF run is scored on every second step (2 kHz for the shipped systems), as compare-6dof scores
+SIXDOF_SCORE_EVERY = 2
+
+
 def scoring(spec, params=(), spool=False):
-    """What a run of the uniaxial system ``spec`` is scored on: (a recorder of the reference and
-    measured table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE`, and the noise seed
-    the platform runs with), or (None, None) for a system without a GroundMotion and a
-    UniaxialPlatform. ``spool`` keeps the samples on disk until the run ends (long runs)."""
+    """What a run of the system ``spec`` is scored on: (a recorder of the reference and measured
+    table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE` -- one pair, or for a 6-DOF
+    table one pair per DOF in :data:`SIXDOF_DOFS` order --, and the noise seed the platform runs
+    with), or (None, None) for a system with no reference source and platform to compare.
+    ``spool`` keeps the samples on disk until the run ends (long runs)."""
     from ..metrics.tracking import SCORE_RATE
     system = read_ssd(spec)
     by_model = {c.path.stem: c.name for c in system.components}
     ground, plat = by_model.get("GroundMotion"), by_model.get("UniaxialPlatform")
-    if not (ground and plat):
+    if ground and plat:
+        cols = [f"{ground}.a_ref", f"{plat}.at_m"]
+    elif by_model.get("SixDofMotion") and by_model.get("SixDofPlatform"):  # per DOF: reference, measured
+        ground, plat = by_model["SixDofMotion"], by_model["SixDofPlatform"]
+        cols = [c for d in SIXDOF_DOFS for c in (f"{ground}.a_ref_{d}", f"{plat}.a_{d}")]
+    else:
         return None, None
-    every = 1.0 / (SCORE_RATE * system.step)
+    every = 1.0 / (SCORE_RATE * system.step) if len(cols) == 2 else SIXDOF_SCORE_EVERY
     if abs(every - round(every)) > 1e-9 or round(every) < 1:
         raise SpecError(f"{system.path}: step {system.step:g} s does not divide the {SCORE_RATE:g} Hz scoring rate")
     seed = system.parameter_values(plat).get("seed", 1)
@@ -81,7 +93,7 @@ def scoring(spec, params=(), spool=False):
         if p.component == plat and p.name == "seed":
             seed = p.value
     cls = SpoolRecorder if spool else MemoryRecorder
-    return cls([f"{ground}.a_ref", f"{plat}.at_m"], every=int(round(every))), int(seed)
+    return cls(cols, every=int(round(every))), int(seed)
 
 
 def parse_params(params):
@@ -147,7 +159,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     ----------
     spec : path of the .ssd
     record : AT2 path, or a shipped record's name, for every GroundMotion component (sets ``record`` and
-        ``signal=0``)
+        ``signal=0``); a SixDofMotion plays it in X and its station's other horizontal component in Y
     stop_time : [s]; default: the record's duration if a record is given, else the spec's
     out : CSV path (default: ``results/<system>.csv``)
     params : iterable of "comp.name=value" strings or Parameter objects
@@ -170,24 +182,36 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         ensure_system_built(system)
     overrides = parse_params(params)
     from fmpy import read_model_description
-    grounds, n_outputs = [], 0
+    grounds, motions, n_outputs = [], [], 0
     for c in system.components:
         if not c.path.is_file():
             raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
         md = read_model_description(str(c.path))
         if md.modelName == "GroundMotion":
             grounds.append(c.name)
+        elif md.modelName == "SixDofMotion":
+            motions.append(c.name)
         n_outputs += sum(1 for v in md.modelVariables if v.causality == "output" and v.type == "Real")
     user_stop = stop_time is not None
     if rec is not None:
-        if not grounds:
-            raise SpecError(f"{system.path}: --record given but the system has no GroundMotion component")
+        if not grounds and not motions:
+            raise SpecError(f"{system.path}: --record given but the system has no GroundMotion or SixDofMotion "
+                            f"component to play it")
         for g in grounds:
             overrides += [Parameter(g, "record", str(rec), "String", "", "--record"),
                           Parameter(g, "signal", 0, "Integer", "", "--record")]
+        # a 6-DOF table plays the record in X and its station's other horizontal component in Y
+        # (Z stays the system's vertical_ratio x X), as compare-6dof does
+        mate = station_mate(rec) if motions else None
+        for m in motions:
+            overrides += [Parameter(m, "record_x", str(rec), "String", "", "--record"),
+                          Parameter(m, "record_y", str(mate or ""), "String", "", "--record"),
+                          Parameter(m, "signal", 0, "Integer", "", "--record")]
+        if motions:
+            log.info("6-DOF: %s plays X, %s Y", rec.stem, mate.stem if mate else "nothing")
         if stop_time is None:
-            stop_time = record_duration(rec)
-    played = [_played_record(system, g, rec, overrides) for g in grounds]
+            stop_time = max(record_duration(r) for r in (rec, mate) if r is not None)
+    played = [_played_record(system, g, rec, overrides) for g in grounds] + [rec for _ in motions if rec]
     if stop_time is not None:
         # a whole number of steps of every component: a record's length is rounded down (and said);
         # a stop time the user asked for is refused rather than silently cut

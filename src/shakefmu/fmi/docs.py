@@ -121,7 +121,7 @@ def fmu_readme(name):
              f"Adapter: `shakefmu.fmus.{ADAPTERS[name]}`; model: `{MODEL_MODULES[name]}`. "
              f"Built by `shakefmu build {name}` into `fmus/{name}.fmu` (a build output, not committed).", "",
              "## Requirements", "", REQUIREMENT + " No execution tool is needed (`needsExecutionTool=\"false\"`); "
-             "see the project README, \"Giving an FMU to a colleague\".", "",
+             "see the project's docs/interop.md, \"What each tool needs\".", "",
              "## Equations", "", rst_to_markdown(inspect.cleandoc(mod.__doc__ or "")), "",
              "## Variables", "", "| name | causality | type | unit | start | depends on | description |",
              "|---|---|---|---|---|---|---|"]

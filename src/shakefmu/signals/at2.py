@@ -142,3 +142,14 @@ def find_record(name):
     if p.name == str(p) and key in shipped:
         return shipped[key]
     raise RecordError(not_found("record", os.fspath(name), list(shipped), "file"))
+
+
+def station_mate(record):
+    """The other horizontal component of ``record``'s station: the AT2 file next to it with the same
+    ``event_year_RSN`` name prefix (PEER's naming), or None when it has none."""
+    record = Path(record)
+    key = "_".join(record.stem.split("_")[:3])
+    mates = sorted(p for p in record.parent.glob("*.AT2")
+                   if "_".join(p.stem.split("_")[:3]) == key and p.resolve() != record.resolve())
+    return mates[0] if mates else None
+
