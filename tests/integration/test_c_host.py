@@ -11,6 +11,8 @@ from fmpy import read_model_description
 
 from conftest import ROOT
 
+pytestmark = pytest.mark.interop
+
 STEPS, H = 400, 2.5e-4
 
 

@@ -124,6 +124,7 @@ print(json.dumps({"clean": clean, "res": res}), flush=True)
 '''
 
 
+@pytest.mark.interop
 def test_fmus_run_in_a_clean_venv_with_only_numpy_scipy_and_fmpy(fmu_dir, tmp_path):
     """A new virtual environment with numpy, scipy and fmpy installed, nothing else (the versions of
     this environment, so pip takes them from its cache): every FMU runs there."""

@@ -5,9 +5,12 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from fmpy.util import read_csv
 
 from conftest import ROOT
+
+pytestmark = pytest.mark.slow
 
 
 def _rss_mb(pid):

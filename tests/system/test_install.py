@@ -13,6 +13,8 @@ import pytest
 import shakefmu
 from conftest import ROOT
 
+pytestmark = pytest.mark.interop
+
 REC = "elcentro_1940_RSN6_I-ELC180"
 COLS = ["ground.a_ref", "platform.at_m", "platform.xa"]
 

@@ -16,6 +16,8 @@ from shakefmu.cosim.master import Master, _feedthrough
 from shakefmu.cosim.observers import MemoryRecorder
 from shakefmu.cosim.ssp import NS, _schema, _to_jacobi, pack_ssp, read_ssd
 
+pytestmark = [pytest.mark.interop, pytest.mark.slow]
+
 STEP = 1e-4
 #: fmpy.ssp counts time by adding up the step: a step exact in binary (122 us, still a stable Jacobi
 #: step for the plant joint) keeps its times those of shakefmu's master, t0 + n h, to the last bit

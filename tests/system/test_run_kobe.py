@@ -4,12 +4,15 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from fmpy.util import read_csv
 
 from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.models.uniaxial import UniaxialParams
 from shakefmu.signals.reference import TableLimits
+
+pytestmark = pytest.mark.slow
 
 
 def test_run_uniaxial_attc_on_kobe(tmp_path):

@@ -7,6 +7,8 @@ import pytest
 from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
 from helpers import csv_rows as rows, spec_copy, sweep_cli
 
+pytestmark = [pytest.mark.campaign, pytest.mark.slow]
+
 RECORD = "kobe_1995_RSN1106_KJM000.AT2"
 
 
