@@ -16,6 +16,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -227,6 +228,7 @@ def bench(tmp):
 
 def campaign(tmp):
     cmd = ["sweep", str(ROOT / "campaigns" / "table1.yaml"), "--workers", "2", "--out", str(tmp / "sweep")]
+    shutil.rmtree(tmp / "sweep", ignore_errors=True)  # a re-run would skip the finished tasks: time them all
     t0 = time.monotonic()
     sh(cmd, tmp)
     wall = time.monotonic() - t0
@@ -266,6 +268,7 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", choices=list(SECTIONS), help="regenerate these sections only")
     ap.add_argument("--list", action="store_true", help="list the sections")
     ap.add_argument("--out", default=str(DOC), help=f"the file to write [{DOC.relative_to(ROOT)}]")
+    ap.add_argument("--keep", metavar="DIR", help="keep each section's outputs (JSON, plots) in DIR/<section>")
     a = ap.parse_args(argv)
     if a.list:
         for k, (title, _) in SECTIONS.items():
@@ -276,8 +279,13 @@ def main(argv=None):
     for name in a.only or list(SECTIONS):
         title, fn = SECTIONS[name]
         t0 = time.monotonic()
-        with tempfile.TemporaryDirectory() as tmp:
-            cmds, body = fn(Path(tmp))
+        if a.keep:
+            work = Path(a.keep).resolve() / name
+            work.mkdir(parents=True, exist_ok=True)
+            cmds, body = fn(work)
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                cmds, body = fn(Path(tmp))
         stamp = _stamp(time.monotonic() - t0)
         runs = ("It runs:\n\n" + "\n".join(f"    shakefmu {c}" for c in cmds)) if cmds else \
             "It calls the library directly."

@@ -13,7 +13,7 @@ import numpy as np
 from scipy import signal
 
 from .errors import ConfigurationError, ShakefmuError
-from .metrics.tracking import band_limit, table1, tracking_metrics
+from .metrics.tracking import band_limit, table1
 from .parallel import map_jobs
 from .signals.at2 import G
 

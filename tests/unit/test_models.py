@@ -116,3 +116,23 @@ def test_specimen_static_and_frequency():
     assert w[0] / (2 * np.pi) == pytest.approx(3.0, rel=1e-3)
     with pytest.raises(ConfigurationError, match=r"m\[1\]"):
         ShearBuilding(SpecimenParams(m=[0.0], k=[1.0], c=[0.0]))
+
+
+@pytest.mark.parametrize("linear", [False, True])
+@pytest.mark.parametrize("pL0", [6.1e5, -2.0e6])
+def test_a_preloaded_actuator_rests_with_the_spool_open_that_holds_its_load(linear, pL0):
+    """A preloaded actuator starts at the spool opening whose flow makes up the leakage, so with that
+    command and the piston held it keeps its load pressure; started closed it would lose it."""
+    p = ActuatorParams(pL0=pL0, Cl=2e-11, valve_order=2, f_v=120.0, linear=linear)
+    a = HydraulicActuator(p)
+    x0 = a.rest_opening
+    assert a.xv == x0 and x0 * pL0 > 0
+    for _ in range(400):  # 0.1 s
+        a.step(2.5e-4, x0, 0.0, 0.0)
+    assert a.load_pressure == pytest.approx(pL0, rel=1e-9) and a.xv == pytest.approx(x0, rel=1e-12)
+    closed = HydraulicActuator(p)
+    closed.xv = 0.0
+    for _ in range(40):  # 10 ms with the spool held closed
+        closed.step(2.5e-4, 0.0, 0.0, 0.0)
+    assert abs(closed.load_pressure - pL0) > 0.05 * abs(pL0)
+    assert HydraulicActuator(ActuatorParams(linear=linear)).rest_opening == 0.0  # no preload: closed

@@ -259,13 +259,27 @@ class HydraulicActuator:
 
     # -- state -----------------------------------------------------------------------------------
     def reset(self):
-        """Rest at the centre: spool closed, chambers at (Ps + Pr) / 2 -+ pL0 / 2 (pL = pL0)."""
-        self.xv = 0.0
+        """Rest at the centre: chambers at (Ps + Pr) / 2 -+ pL0 / 2 (pL = pL0), the spool at
+        :attr:`rest_opening`, where its flow makes up the leakage at pL0 (closed when pL0 = 0)."""
+        self.xv = self.rest_opening
         self.xvd = 0.0
         pm = 0.5 * (self.p.Ps + self.p.Pr)
         self.p1 = pm + 0.5 * self.p.pL0
         self.p2 = pm - 0.5 * self.p.pL0
         self.pL = self.p.pL0
+
+    @property
+    def rest_opening(self):
+        """Spool opening [V] that holds the load pressure pL0 against the leakage with the piston at
+        rest: C_l pL0 = K_q x_v sqrt((Ps - Pr - |pL0|) / 2) (orifice flow, both chambers alike), or
+        C_l pL0 = k_v x_v (linear flow). A preloaded actuator holds its load with the valve open, so
+        a closed spool at the start would let the load sink until the controller opens it."""
+        p = self.p
+        if p.pL0 == 0.0 or p.Cl == 0.0:
+            return 0.0
+        if self.linear:
+            return p.Cl * p.pL0 / p.kv
+        return p.Cl * p.pL0 / (self._Kq * math.sqrt(0.5 * (p.Ps - p.Pr - abs(p.pL0))))
 
     def get_state(self):
         """Internal state as a list of floats (exact round trip with :meth:`set_state`)."""
