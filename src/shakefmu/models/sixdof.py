@@ -256,7 +256,11 @@ def static_forces(p):
     w = np.zeros(6)
     w[:3] = m * g
     w[3:] = cross(p.cog, m * g)
-    return -np.linalg.lstsq(J.T, w, rcond=None)[0]
+    f = -np.linalg.lstsq(J.T, w, rcond=None)[0]
+    # where the exact force is zero (the horizontals, by symmetry) least squares leaves round-off,
+    # 1e-15 N against 1e3 N, whose digits vary with the LAPACK build: make it the zero it is
+    f[np.abs(f) < 1e-12 * np.max(np.abs(f))] = 0.0
+    return f
 
 
 def geometry_constants(U, B, l0, extra=()):
