@@ -456,22 +456,27 @@ def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
     colors = ("tab:blue", "tab:red", "tab:green", "tab:purple")
     for k, (i, j) in enumerate(cells[:16]):
         a = ax.flat[k]
+        top = 6.0 if i == j else 10.0
         for m, col in zip(frfs, colors):
             if j not in m.excited:
                 continue
-            sel = (m.f > 0) & (m.f <= f_max)
-            a.semilogx(m.f[sel], 20 * np.log10(np.abs(m.H[sel, i, j])), color=col, lw=0.9, label=m.controller)
+            # only where the input was excited: outside its band H1 divides noise by noise
+            sel = (m.f >= m.band[0]) & (m.f <= min(f_max, m.band[1]))
+            db = 20 * np.log10(np.abs(m.H[sel, i, j]))
+            a.semilogx(m.f[sel], db, color=col, lw=0.9, label=m.controller)
+            top = max(top, float(np.nanmax(db)) + 3.0)  # a peak above the default range stays in view
         for m, col in zip(linear or [], colors):
-            sel = (m.f > 0) & (m.f <= f_max)
-            a.semilogx(m.f[sel], 20 * np.log10(np.abs(m.H[sel, i, j])), "--", color=col, lw=0.8, alpha=0.7,
-                       label=m.controller)
+            sel = (m.f >= frfs[0].band[0]) & (m.f <= min(f_max, frfs[0].band[1]))
+            db = 20 * np.log10(np.abs(m.H[sel, i, j]))
+            a.semilogx(m.f[sel], db, "--", color=col, lw=0.8, alpha=0.7, label=m.controller)
+            top = max(top, float(np.nanmax(db)) + 3.0)
         a.set_title(f"h{i + 1}{j + 1}: {LABELS[j]} in -> {LABELS[i]} out", fontsize=9)
         a.axvspan(*COUPLING_BAND, color="0.9", zorder=0)
         if i == j:
-            a.set_ylim(-12, 6)
+            a.set_ylim(-12, top)
             a.axhline(-3, color="k", lw=0.5, ls=":")
         else:
-            a.set_ylim(-80, 10)
+            a.set_ylim(-80, top)
             a.axhline(-20, color="k", lw=0.5, ls=":")
         a.grid(True, which="both", alpha=0.3)
         a.tick_params(labelsize=8)
