@@ -98,10 +98,11 @@ def _report(res, score=None, seed=None, plot=None):
             lim[key] = float(np.max(np.abs(data[c])))
     m.update(lim)
     print(f"tracking (measured vs reference table acceleration, at {m['score_rate_hz']:g} Hz, noise seed {seed}):")
-    print(f"  time-domain RMS error   {m['rms_time_g']:.4f} g")
+    # three significant digits: a quiet stretch of a record scores in the 1e-4 g range
+    print(f"  time-domain RMS error   {m['rms_time_g']:.3g} g")
     print(f"  frequency-domain RMS    {m['rms_freq_g2hz']:.3e} g^2/Hz")
-    print(f"  NRMS                    {m['nrms_pct']:.2f} %")
-    print(f"  peak error              {m['peak_err_g']:.4f} g  (reference PGA {m['pga_ref_g']:.3f} g)")
+    print(f"  NRMS                    {m['nrms_pct']:.3g} %")
+    print(f"  peak error              {m['peak_err_g']:.3g} g  (reference PGA {m['pga_ref_g']:.3g} g)")
     for k, v in lim.items():
         print(f"  {k:<23} {v:.4g}")
     if plot:

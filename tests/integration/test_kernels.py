@@ -28,7 +28,7 @@ def _run(spec, out, env_extra, seconds=5.0):
     return rows[0], np.array(rows[1:], float)
 
 
-@pytest.mark.parametrize("spec", ["uniaxial_attc", "sixdof_adc"])
+@pytest.mark.parametrize("spec", ["uniaxial_attc", pytest.param("sixdof_adc", marks=pytest.mark.slow)])
 def test_compiled_and_uncompiled_paths_give_the_same_earthquake_run(spec, tmp_path):
     """5 s of El Centro 1940 through the built FMUs, with numba and with SHAKEFMU_JIT=0 (the
     source as it is): every recorded output agrees to 1e-12 of its own peak (they are bit-identical
@@ -55,6 +55,7 @@ def _probe(code, env_extra, cwd, *args):
 WARM = "from shakefmu.models import _jit; _jit.warm(print); print(_jit.status())"
 
 
+@pytest.mark.slow
 def test_an_fmu_unpacked_anywhere_loads_the_kernels_its_build_compiled(fmu_dir, tmp_path):
     """numba keys its own cache by the source's path and time, which every unpacking of an FMU changes;
     shakefmu keys it by content. The first run of an FMU compiles its bundle's kernels; the same FMU

@@ -19,6 +19,7 @@ def identified():
     return identify(SPECS / "uniaxial_identify.ssd", duration=60.0)
 
 
+@pytest.mark.slow
 def test_identification_recovers_nakata_eqs_12_13(identified):
     m = identified.model
     hx, ha = analytic_frfs(read_ssd(SPECS / "uniaxial_identify.ssd"))
@@ -38,6 +39,7 @@ def test_identification_recovers_nakata_eqs_12_13(identified):
     assert np.min(identified.coh_xa[(identified.f > 0.5) & (identified.f < 25)]) > 0.95
 
 
+@pytest.mark.slow
 def test_eq21_matches_the_co_simulated_closed_loop():
     spec = SPECS / "uniaxial_attc.ssd"
     f, H, coh = compare.closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, segment=4.0)
@@ -51,6 +53,7 @@ def test_eq21_matches_the_co_simulated_closed_loop():
     assert np.max(np.abs(20 * np.log10(np.abs(H[sel])))) < 0.5
 
 
+@pytest.mark.slow
 def test_compare_cli_scores_both_controllers(tmp_path):
     out = tmp_path / "cmp.json"
     rec = PKG_RECORDS / "lomaprieta_1989_RSN753_CLS000.AT2"

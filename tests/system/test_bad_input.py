@@ -356,6 +356,7 @@ def test_sigterm_keeps_the_previous_result_and_marks_the_partial_one(spec, tmp_p
     assert 0 < meta["t_end"] < 150 and d.size == meta["rows"] and d["time"][-1] == pytest.approx(meta["t_end"])
 
 
+@pytest.mark.slow
 def test_a_shipped_system_runs_by_name_outside_a_checkout(tmp_path, monkeypatch):
     """Without a checkout (a plain install) a shipped system's name writes its spec into the user
     cache, its FMUs are built next to it on the first run, and a wrong name gets the closest ones."""

@@ -27,6 +27,7 @@ _C = 2 * 0.03 * math.sqrt(_K * 400)
     ("uniaxial_identify_payload", ["--param", "actuator.beta=5e8", "--specimen", "400,4,0.03"],
      {"actuator.beta": 5e8, "specimen.m[1]": 400.0, "specimen.k[1]": _K, "specimen.c[1]": _C}),
 ])
+@pytest.mark.slow
 def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, args, expected):
     """Identify a table unlike the shipped one (--param, and a specimen by mass, frequency and
     damping), design: every plant parameter of both written specs (actuator, platform, specimen)
@@ -67,6 +68,7 @@ def test_a_specimen_by_frequency_and_damping_is_checked():
         specimen_params("400,-4,0.03")
 
 
+@pytest.mark.slow
 def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):
     """--plant SPEC puts that spec's plant in; a model that names no readable plant is refused."""
     import json
@@ -109,6 +111,7 @@ def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
         spec_for(empty, "ATTC")
 
 
+@pytest.mark.slow
 def test_identify_from_measured_data_recovers_the_plant(tmp_path):
     """identify --data on a noisy co-simulated CSV (what a lab's controller would log: command,
     displacement, acceleration): the same model and fit quality as the co-simulated identification
@@ -146,6 +149,7 @@ def test_identify_data_errors_name_the_problem(tmp_path):
     assert r.returncode == 2 and "SPEC" in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_run_and_compare_score_a_run_alike(tmp_path):
     """One scoring path: `run --json` (with or without a thinned CSV) and compare's run_metrics give
     the same Table-1 numbers for the same run, and say the rate and noise seed they used."""

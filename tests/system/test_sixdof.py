@@ -33,6 +33,7 @@ def frf_x(tmp_path_factory):
     return json.loads(out.read_text()), r.stdout, d
 
 
+@pytest.mark.slow
 def test_frf_json_has_the_documented_fields(frf_x):
     doc, stdout, d = frf_x
     adc, tvc = doc["frf"]
@@ -61,6 +62,7 @@ def _measured(m):
     return f, h, coh
 
 
+@pytest.mark.slow
 def test_co_simulated_tracking_matches_the_linear_model(frf_x):
     """h11 of both controllers against closed_loop_frf of their own parameters, where coherent (TVC
     below its lightly damped 35 Hz peak, which the nonlinear valve raises by about 1 dB)."""
@@ -76,6 +78,7 @@ def test_co_simulated_tracking_matches_the_linear_model(frf_x):
         assert m["bandwidth_hz"][0] > 50.0
 
 
+@pytest.mark.slow
 def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x):
     """TVC's Ry response to X (the load's offset centre of gravity) is what the linear model predicts;
     ADC's is far lower, and lower than TVC's on the X column as a whole."""
@@ -95,6 +98,7 @@ def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x):
     assert s["lower_in"] >= 3 and s["improvement_median_db"] > 0
 
 
+@pytest.mark.slow
 def test_earthquake_in_three_components_under_both_controllers(tmp_path):
     out = tmp_path / "eq.json"
     recs = [PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2", PKG_RECORDS / "kobe_1995_RSN1106_KJM090.AT2"]
@@ -117,6 +121,7 @@ def test_earthquake_in_three_components_under_both_controllers(tmp_path):
     assert (tmp_path / "sixdof_earthquakes.png").is_file()
 
 
+@pytest.mark.slow
 def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_path):
     """``run sixdof_adc --record R`` plays R in X and its station's other component in Y, and its
     per-DOF scores are compare-6dof's for that pair (through FMI there, in-process here)."""

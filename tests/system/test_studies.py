@@ -49,6 +49,7 @@ def simultaneous():
     return out
 
 
+@pytest.mark.slow
 def test_simultaneous_frf_tracks_the_linear_model_on_the_diagonal(simultaneous):
     m, lin = simultaneous["adc"]
     assert m.excited == list(range(6)) and "multiple-input" in m.meta["method"]
@@ -58,6 +59,7 @@ def test_simultaneous_frf_tracks_the_linear_model_on_the_diagonal(simultaneous):
         assert np.max(np.abs(db(m.H[1:][sel, j, j]) - db(lin.H[sel, j, j]))) < 1.0, frf.LABELS[j]
 
 
+@pytest.mark.slow
 def test_a_payload_error_reaches_the_plant_and_not_the_design(simultaneous):
     """With the payload 50 % heavier than the design assumes, TVC's X->Ry and Y->Rx coupling is what
     the linear model of that plant (nominal gains) predicts, and ADC's coupling rises far above its
@@ -104,6 +106,7 @@ def test_static_preload_holds_the_perturbed_plant():
     assert "act3" not in {p.component for p in frf.static_preload(system, ["act3.pL0=0.0"])}
 
 
+@pytest.mark.campaign
 def test_robustness_campaign_end_to_end(tmp_path):
     """Two controllers x (nominal + one heavy-payload sample): rows with tracking and coupling
     metrics, the linear model's coupling of the perturbed plant, and the report."""
@@ -131,6 +134,7 @@ def test_robustness_campaign_end_to_end(tmp_path):
     assert rep["robustness"]["sixdof_adc"]["samples"] == 1
 
 
+@pytest.mark.campaign
 def test_specimen_study_end_to_end(tmp_path):
     """Bare table and a 250 kg / 3 Hz specimen, with the bare-table design and re-identified: the
     re-identification runs, its model changes the design, and the report tabulates both."""
