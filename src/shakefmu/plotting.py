@@ -9,6 +9,16 @@ from scipy import signal  # noqa: E402
 from .signals.at2 import G  # noqa: E402
 
 
+def _finish(fig, ax, path):
+    """Grid every axes, lay out, write ``path`` and free the figure; return the path."""
+    for a in np.ravel(ax):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def psd_limits(ax, f, psds, fmax=60.0, decades=7.0):
     """Fit a log PSD axis to what the band holds: from ``decades`` below the highest peak up to a
     little above it (a numerically tiny tail would otherwise stretch it to 1e-24 and flatten the
@@ -50,12 +60,7 @@ def plot_tracking(path, t, reference, measured, title="", zoom=None):
     ax[2].set_xlabel("frequency [Hz]")
     ax[2].set_ylabel("PSD [g$^2$/Hz]")
     ax[2].legend(loc="upper right")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, path)
 
 
 def _clip_start(ax, t, series, settle=0.2):
@@ -110,9 +115,4 @@ def plot_tracking_6dof(path, t, references, measured, title=""):
     for a in ax[3:]:
         a.legend(loc="upper right", fontsize=8, ncol=3)
     ax[0].set_title(title)
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, path)
