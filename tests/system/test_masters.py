@@ -124,30 +124,34 @@ def _plant_and_command(col):
     return c not in ("ground", "ref") and (v in ("at", "Fa", "u") or v.startswith(("a_", "u[", "aa[")))
 
 
-#: the archive against the shipped Gauss-Seidel system at the shipped step, first 5 s, worst plant
-#: or command signal relative to its peak (README, "Other masters"). 2 % except where the shipped
-#: system is itself converged no closer: there the table is still at sensor-noise level and the
-#: loop feeds the noise back, and the same Gauss-Seidel system at the archive's step differs from
-#: the shipped one by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 2.5 % (TVC); measured 5.5 %, 5.1 % and
-#: 3.2 %. Against Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
+#: the archive against the shipped Gauss-Seidel system at the shipped step, worst plant or command
+#: signal relative to its peak (docs/interop.md). 2 % except where the shipped system is itself
+#: converged no closer: there the table is still near sensor-noise level and the loop feeds the
+#: noise back, and the same Gauss-Seidel system at the archive's step differs from the shipped one
+#: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.4 %. Against
+#: Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
 ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof_tvc": 0.04}
-ARCHIVE_RUN = 5.0
+#: how long each archive runs [s]: 5 s of the uniaxial systems' records; 10 s on the 6-DOF table,
+#: whose first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
+#: 0.0014 m/s2 the schemes differ by is 5 %; by 10 s it peaks at 0.9 m/s2)
+ARCHIVE_RUNS = {"sixdof_adc": 10.0, "sixdof_tvc": 10.0}
 
 
 @pytest.mark.parametrize("name", [n for n, _ in SYSTEMS])
 def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_path, name):
-    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s of the
-    system's shipped input: every real finite; the same as shakefmu's master on that archive
+    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s (6-DOF: 10 s)
+    of the system's shipped input: every real finite; the same as shakefmu's master on that archive
     (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     spec = spec_copy(tmp_path, fmu_dir, name)
+    stop = ARCHIVE_RUNS.get(name, 5.0)  # [s]
     zipfile.ZipFile(pack_ssp(spec, tmp_path)).extractall(tmp_path / "x")
     arch = read_ssd(tmp_path / "x" / "SystemStructure.ssd")
     h = arch.step
-    n = int(round(ARCHIVE_RUN / h))
+    n = int(round(stop / h))
     ex = CosimExecution.from_ssp_file(str(tmp_path / "x"), step_size=int(round(h * 1e9)))
     obs = CosimObserver.create_time_series(buffer_size=n + 10)
     ex.add_observer(obs)
@@ -157,9 +161,9 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
             if v.causality == 2 and v.type == 0:
                 refs[f"{sl.name.decode()}.{v.name.decode()}"] = (sl.index, v.reference)
                 obs.start_time_series(sl.index, v.reference, CosimVariableType.REAL)
-    assert ex.simulate_until(int(round(ARCHIVE_RUN * 1e9)))
+    assert ex.simulate_until(int(round(stop * 1e9)))
     ours = MemoryRecorder()
-    assert Master(arch, observers=[ours], refresh_feedthrough=False).run(ARCHIVE_RUN).complete
+    assert Master(arch, observers=[ours], refresh_feedthrough=False).run(stop).complete
     for col, (idx, vr) in refs.items():
         t_ns, _, vals = obs.time_series_real_samples(idx, vr, from_step=1, sample_count=n)
         vals = np.asarray(vals)
@@ -174,7 +178,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     fine.algorithm = "gauss-seidel"
     fine.parameters += [b for b in binds if b.name != "extrapolate_inputs"]
     gs_fine = MemoryRecorder()
-    assert Master(fine, observers=[gs_fine]).run(ARCHIVE_RUN).complete
+    assert Master(fine, observers=[gs_fine]).run(stop).complete
     cols = [c for c in gs_fine.columns if _plant_and_command(c)]
     assert len(cols) >= 3
     every = int(round(read_ssd(spec).step / h))  # compared at the system's communication points
@@ -182,7 +186,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     worst = max(err, key=err.get)
     assert err[worst] <= 0.02, (worst, err[worst])
     # and the shipped system at its own step
-    gs = run(spec, ARCHIVE_RUN)
+    gs = run(spec, stop)
     assert "identify" in name or moved(gs), "the run is too short to matter"
     err = {c: np.max(np.abs(ours[c][::every] - gs[c])) / np.max(np.abs(gs[c])) for c in cols}
     worst = max(err, key=err.get)
