@@ -11,6 +11,8 @@ pythonfmu writes no units, no ``InitialUnknowns`` and no output dependencies; th
 value references pythonfmu assigned, checked name by name), so ``fmpy validate`` reports 0 problems
 and every output declares its true dependencies.
 """
+import contextlib
+import fcntl
 import hashlib
 import importlib
 import logging
@@ -331,7 +333,14 @@ def build_fmu(model_name, dest_dir):
             description=cls.description, version=f"{__version__}+{tag}")
         _rewrite_zip(built, md, model_name, launcher())
         target = dest_dir / f"{model_name}.fmu"
-        shutil.move(str(built), target)
+        # copied beside the target and renamed onto it: a process loading the FMU meanwhile reads
+        # the old file or the new one, never half of one
+        part = dest_dir / f".{model_name}.fmu.{os.getpid()}.part"
+        try:
+            shutil.copyfile(built, part)
+            os.replace(part, target)
+        finally:
+            part.unlink(missing_ok=True)
     problems = validate_fmu(target)
     if problems:
         raise FMUError(f"{target.name} fails validation:\n  " + "\n  ".join(problems))
@@ -355,6 +364,20 @@ def built_tag(path):
     return v.split("+", 1)[1] if "+" in v else ""
 
 
+@contextlib.contextmanager
+def _build_lock(folder):
+    """Hold an exclusive lock on ``folder``'s builds: processes that find the same FMU missing at
+    once (parallel runs, test workers) build it one after the other, and the later one finds it
+    built."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".shakefmu-build.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def ensure_built(path):
     """Build a shakefmu FMU at ``path`` if it is missing or stale; return True if it was built."""
     path = Path(path)
@@ -363,6 +386,14 @@ def ensure_built(path):
         return False
     if path.is_file() and built_tag(path) == bundle_hash():
         return False
+    with _build_lock(path.parent):
+        if path.is_file() and built_tag(path) == bundle_hash():
+            return False  # built by another process while this one waited
+        return _build_in_subprocess(path)
+
+
+def _build_in_subprocess(path):
+    name = path.stem
     log.info("building %s (%s)", path.name, "stale" if path.is_file() else "missing")
     # in a fresh process: a host that has loaded a pythonfmu FMU may have imported pythonfmu from
     # that FMU's resources, a copy without the binaries a build needs
