@@ -1,6 +1,6 @@
 """Where ATTC's advantage over DFCS comes from: displacement-sensor noise and the DFCS loop gain.
 
-Runs the uniaxial loop without FMI (shakefmu.cosim.direct: the same model and controller classes)
+Runs the uniaxial loop without FMI (shakefmu.studies.direct: the same model and controller classes)
 on one record, for the shipped ATTC design and for DFCS designed from the same identified model at
 several gain margins, with and without the displacement-sensor noise (both with the load-pressure
 compensation of the shipped systems).
@@ -10,7 +10,7 @@ compensation of the shipped systems).
 import argparse
 from pathlib import Path
 
-from shakefmu.cosim.direct import simulate_uniaxial
+from shakefmu.studies.direct import simulate_uniaxial
 from shakefmu.control.dfcs import DFCS
 from shakefmu.control.valve import DeltaPCompensation
 from shakefmu.design.attc import design_attc

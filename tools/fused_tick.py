@@ -10,7 +10,7 @@ import numpy as np
 import numba
 from shakefmu.models.hydraulics import HydraulicActuator, actuator_rk4
 from shakefmu.models.uniaxial import UniaxialPlatform, uniaxial_rk4
-from shakefmu.models._jit import compiled
+from shakefmu.models.jit import compiled
 
 a, p = HydraulicActuator(), UniaxialPlatform()
 ka, kp = a._k, p._k

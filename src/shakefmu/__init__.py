@@ -1,5 +1,5 @@
 """shakefmu: servo-hydraulic shake tables as FMI 2.0 co-simulation components."""
-__version__ = "0.1.0"
+from .version import __version__  # noqa: F401
 
 from .errors import (ShakefmuError, ConfigurationError, RecordError, SpecError,  # noqa: F401
                      ConnectionCheckError, FMUError, SimulationError, LimitError)

@@ -44,8 +44,8 @@ COMMON_STEP = 1e-4  #: the common Jacobi step for the three masters [s] (docs/de
 
 
 def _specs_dir():
-    from .cli import _repo_dir
-    root = _repo_dir() or Path.cwd()
+    from .catalogue import repo_dir
+    root = repo_dir() or Path.cwd()
     d = root / "system_specs"
     if not (d / f"{UNIAXIAL}.ssd").is_file():
         raise ConfigurationError(f"system specs not found in {d} (run 'shakefmu bench' from the project, or "
@@ -96,8 +96,8 @@ def _run_master(spec, duration, in_process, common, csv_dir):
         raise SimulationError(f"benchmark run of {system.name} did not complete: {info.reason}")
     # outputs fed through from an input are compared out: shakefmu's master re-reads them after the
     # inputs are new, the other masters report them as computed during the step
-    from .cosim.master import _feedthrough
-    fed = {f"{c}.{o}" for c, f in m.fmus.items() for o, d in _feedthrough(f).items() if d}
+    from .cosim.master import feedthrough
+    fed = {f"{c}.{o}" for c, f in m.fmus.items() for o, d in feedthrough(f).items() if d}
     final = {k: v for k, v in zip(m.columns, m.values) if k not in fed}
     return dict(wall_s=wall, load_s=info.load_s, steps=info.steps, calls_per_step=_calls_per_step(m),
                 final=final)
@@ -296,7 +296,7 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
     uni, six = specs / f"{UNIAXIAL}.ssd", specs / f"{SIXDOF}.ssd"
     for s in (uni, six):
         ensure_system_built(read_ssd(s))
-    from .models import _jit
+    from .models import jit as _jit
     _jit.warm(say)  # a cold kernel cache compiles here, not inside the first case's timing
     say(_jit.status())
     cases = {}

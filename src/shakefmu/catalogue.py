@@ -70,7 +70,7 @@ PLANT_COMPONENTS = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platfo
 
 
 def _set_plant(s, plant):
-    """Bind ``plant`` ({FMU model name: {parameter: value}}, as :func:`shakefmu.design.identify.plant_parameters`
+    """Bind ``plant`` ({FMU model name: {parameter: value}}, as :func:`shakefmu.studies.identify.plant_parameters`
     gives it) over the defaults of the uniaxial system ``s``."""
     for model, values in (plant or {}).items():
         comp = PLANT_COMPONENTS.get(model)
@@ -297,6 +297,18 @@ def write_specs(out_dir, fmu_dir="../fmus", names=None, systems=None):
     return paths
 
 
+def repo_dir():
+    """The source checkout this package runs from, if any (the home of ``fmus/`` and
+    ``system_specs/``), else None (an installed package).
+
+    Returns
+    -------
+    Path or None
+    """
+    root = Path(__file__).resolve().parents[2]
+    return root if (root / "system_specs").is_dir() else None
+
+
 def system_spec(name_or_path, checkout=None):
     """The .ssd of a system: ``name_or_path`` itself if it is a file, else the shipped system of that
     name -- the checkout's ``system_specs/<name>.ssd`` when shakefmu runs from one, otherwise a copy
@@ -316,7 +328,7 @@ def system_spec(name_or_path, checkout=None):
         Naming the closest shipped systems, and all of them.
     """
     import os
-    from . import __version__
+    from .version import __version__
     from .errors import not_found
     p = Path(os.fspath(name_or_path))
     if p.is_file():

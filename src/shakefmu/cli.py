@@ -6,21 +6,16 @@ import os
 import sys
 from pathlib import Path
 
-from . import __version__
+from .version import __version__
+from .catalogue import repo_dir
 from .errors import ConfigurationError, ShakefmuError, SimulationError
 
 log = logging.getLogger("shakefmu")
 
 
-def _repo_dir():
-    """The source checkout this package runs from, if any (for fmus/ and system_specs/)."""
-    root = Path(__file__).resolve().parents[2]
-    return root if (root / "system_specs").is_dir() else None
-
-
 def cmd_build(args):
     from .fmi.build import build_all
-    root = _repo_dir() or Path.cwd()
+    root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "fmus"
     for p in build_all(out, args.fmu or None):
         print(p)
@@ -30,7 +25,7 @@ def cmd_build(args):
         from .fmi.build import ensure_system_built
         # in a checkout its system_specs/; from an installed package the shipped systems' specs in
         # the user cache (written on demand), so an install packs the same archives
-        specs = (sorted((root / "system_specs").glob("*.ssd")) if _repo_dir() else
+        specs = (sorted((root / "system_specs").glob("*.ssd")) if repo_dir() else
                  [system_spec(n) for n in SYSTEMS])
         dest = Path(args.ssp_dir) if args.ssp_dir else root / "build" / "ssp"
         for spec in specs:
@@ -42,7 +37,7 @@ def cmd_build(args):
 def cmd_validate(args):
     from .cosim.ssp import read_ssd
     from .fmi.build import validate_fmu
-    root = _repo_dir() or Path.cwd()
+    root = repo_dir() or Path.cwd()
     fmus = [Path(p) for p in args.paths if p.endswith(".fmu")] or sorted((root / "fmus").glob("*.fmu"))
     specs = [Path(p) for p in args.paths if p.endswith(".ssd")] or sorted((root / "system_specs").glob("*.ssd"))
     problems = 0
@@ -205,7 +200,7 @@ def cmd_run(args):
 
 
 def cmd_demo(args):
-    from . import compare as cmp_
+    from .studies import uniaxial as cmp_
     from .fmi.build import build_all
     from .catalogue import DEFAULT_RECORD, write_specs
     out = Path(args.out)
@@ -234,9 +229,9 @@ def cmd_demo(args):
 
 def cmd_identify(args):
     from .cosim.ssp import read_ssd
-    from .design.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
+    from .studies.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
     from .catalogue import IDENTIFIED_DIR, system_spec
-    if args.save and _repo_dir() is None:  # refused before the run: an install's models are not to rewrite
+    if args.save and repo_dir() is None:  # refused before the run: an install's models are not to rewrite
         raise ConfigurationError(f"identify --save updates the shipped models of a source checkout; this shakefmu "
                                  f"is an installed package ({IDENTIFIED_DIR.parent.parent}). Leave out --save: the "
                                  f"model goes to {args.out}/, and 'shakefmu design {args.out}/<name>.json' designs "
@@ -291,7 +286,7 @@ def _design_plant(model, plant_spec):
     """(plant, where it came from) for the specs a design writes: ``--plant SPEC``, else the plant the
     identification ran (recorded in the model), else the identification spec the model names."""
     from .cosim.ssp import read_ssd
-    from .design.identify import plant_parameters
+    from .studies.identify import plant_parameters
     if plant_spec:
         from .catalogue import system_spec
         plant_spec = system_spec(plant_spec)
@@ -338,7 +333,7 @@ def cmd_design(args):
           f"{a.gm_db:.1f} dB / {a.pm_deg:.1f} deg at {a.f_c:.2f} Hz; preview {1e3 * a.preview:.3f} ms")
     print(f"DFCS: kp {d.kp:.1f} V/m, ki {d.ki:.1f} V/(m.s); loop {d.gm_db:.1f} dB / {d.pm_deg:.1f} deg at "
           f"{d.f_c:.2f} Hz; preview {1e3 * d.preview:.3f} ms")
-    root = _repo_dir() or Path.cwd()
+    root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     table = {f"uniaxial_attc{'_payload' if payload else ''}":
              lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m, plant=plant),
@@ -350,9 +345,9 @@ def cmd_design(args):
 
 
 def cmd_compare(args):
-    from . import compare as cmp_
+    from .studies import uniaxial as cmp_
     from .cosim.ssp import read_ssd
-    root = _repo_dir()
+    root = repo_dir()
     specs = Path(args.specs) if args.specs else (root / "system_specs" if root else None)
     out = Path(args.out)
     if specs is None:
@@ -411,8 +406,8 @@ def cmd_bench(args):
 
 
 def cmd_sweep(args):
-    from .sweep import load_campaign, sweep
-    root = _repo_dir() or Path.cwd()
+    from .campaigns import load_campaign, sweep
+    root = repo_dir() or Path.cwd()
     camp = load_campaign(args.campaign, specs_dir=root / "system_specs")
     out = Path(args.out) if args.out else Path("results") / "sweep" / camp.name
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
@@ -423,7 +418,7 @@ def cmd_sweep(args):
 
 
 def cmd_frf(args):
-    from . import frf
+    from .studies import sixdof_frf as frf
     from .cosim.ssp import read_ssd
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -459,8 +454,8 @@ def cmd_frf(args):
 
 
 def cmd_compare6(args):
-    from . import compare6
-    root = _repo_dir()
+    from .studies import sixdof_earthquakes as compare6
+    root = repo_dir()
     specs_dir = Path(args.specs) if args.specs else (root / "system_specs" if root else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -506,7 +501,7 @@ def cmd_compare6(args):
 def cmd_specs(args):
     from .fmi.docs import write_readmes
     from .catalogue import write_specs
-    root = _repo_dir() or Path.cwd()
+    root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     for p in write_specs(out) + write_readmes(root / "fmus"):
         print(p)
@@ -681,7 +676,7 @@ SIMULATING = ("run", "demo", "compare", "compare-6dof", "frf", "identify", "desi
 
 
 def _warm(args):
-    from .models import _jit
+    from .models import jit as _jit
     quiet = getattr(args, "quiet", False)
     _jit.warm(None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     log.info("%s", _jit.status())

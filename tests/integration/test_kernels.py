@@ -52,7 +52,7 @@ def _probe(code, env_extra, cwd, *args):
     return r.stdout
 
 
-WARM = "from shakefmu.models import _jit; _jit.warm(print); print(_jit.status())"
+WARM = "from shakefmu.models import jit as _jit; _jit.warm(print); print(_jit.status())"
 
 
 @pytest.mark.slow

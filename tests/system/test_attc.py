@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import PKG_RECORDS, ROOT
-from shakefmu import compare
+from shakefmu.studies import uniaxial as compare
 from shakefmu.cosim.ssp import read_ssd
-from shakefmu.design.identify import analytic_frfs, identify
+from shakefmu.studies.identify import analytic_frfs, identify
 
 SPECS = ROOT / "system_specs"
 

@@ -397,7 +397,7 @@ def test_a_campaign_without_dask_says_which_extra_to_install(tmp_path, monkeypat
     """dask.distributed is the campaigns' extra, not a core dependency: without it a sweep says how to
     get it, and nothing else needs it."""
     from shakefmu.errors import ConfigurationError
-    from shakefmu.sweep import load_campaign, sweep
+    from shakefmu.campaigns import load_campaign, sweep
     camp = tmp_path / "c.yaml"
     camp.write_text("name: c\nsystems: [uniaxial_attc]\nrecords: [kobe_1995_RSN1106_KJM000]\nstop_time: 1\n")
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if not installed

@@ -12,7 +12,7 @@ from lxml import etree
 from conftest import ROOT
 from helpers import spec_copy
 from shakefmu.cosim.fmu import FMUInstance
-from shakefmu.cosim.master import Master, _feedthrough
+from shakefmu.cosim.master import Master, feedthrough
 from shakefmu.cosim.observers import MemoryRecorder
 from shakefmu.cosim.ssp import NS, _schema, _to_jacobi, pack_ssp, read_ssd
 
@@ -72,7 +72,7 @@ def fed_through(spec):
     """Outputs that depend directly on an input, as component.variable."""
     out = set()
     for c in read_ssd(spec).components:
-        out |= {f"{c.name}.{o}" for o, d in _feedthrough(FMUInstance(c.name, c.path)).items() if d}
+        out |= {f"{c.name}.{o}" for o, d in feedthrough(FMUInstance(c.name, c.path)).items() if d}
     return out
 
 

@@ -98,7 +98,7 @@ def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):
 def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
     """compare --specs DIR with a payload design's output and no --payload: the one spec per controller
     is found; a folder without them names what it looked for and what it has."""
-    from shakefmu.compare import spec_for
+    from shakefmu.studies.uniaxial import spec_for
     from shakefmu.errors import ConfigurationError
     for n in ("uniaxial_attc_payload", "uniaxial_dfcs_payload"):
         (tmp_path / f"{n}.ssd").write_text("")
@@ -117,7 +117,7 @@ def test_identify_from_measured_data_recovers_the_plant(tmp_path):
     displacement, acceleration): the same model and fit quality as the co-simulated identification
     of those very samples, and the known plant (Nakata eqs. 12-13 of the bare table) in magnitude."""
     import numpy as np
-    from shakefmu.design.identify import analytic_frfs
+    from shakefmu.studies.identify import analytic_frfs
     spec = ROOT / "system_specs" / "uniaxial_identify.ssd"
     r = cli(["identify", spec, "--duration", "60", "--out", tmp_path / "sim", "--save-data", tmp_path / "lab.csv",
              "-q"], tmp_path)
@@ -154,7 +154,7 @@ def test_run_and_compare_score_a_run_alike(tmp_path):
     """One scoring path: `run --json` (with or without a thinned CSV) and compare's run_metrics give
     the same Table-1 numbers for the same run, and say the rate and noise seed they used."""
     import json
-    from shakefmu.compare import run_metrics
+    from shakefmu.studies.uniaxial import run_metrics
     spec = ROOT / "system_specs" / "uniaxial_attc.ssd"
     record = ROOT / "src" / "shakefmu" / "data" / "records" / "kobe_1995_RSN1106_KJM000.AT2"
     got = []

@@ -10,7 +10,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
-from shakefmu import frf
+from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
 
 SPECS = ROOT / "system_specs"
@@ -125,7 +125,7 @@ def test_earthquake_in_three_components_under_both_controllers(tmp_path):
 def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_path):
     """``run sixdof_adc --record R`` plays R in X and its station's other component in Y, and its
     per-DOF scores are compare-6dof's for that pair (through FMI there, in-process here)."""
-    from shakefmu.compare6 import pair_for, run_metrics
+    from shakefmu.studies.sixdof_earthquakes import pair_for, run_metrics
     x = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
     out, js, png = tmp_path / "r.csv", tmp_path / "r.json", tmp_path / "r.png"
     r = cli(["run", "sixdof_adc", "--record", x.stem, "--stop-time", "2", "--out", out, "--json", js,

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import ROOT, exited_by_signal_after_finishing
 from helpers import csv_rows, sweep_cli
-from shakefmu import frf
+from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.models.sixdof import Geometry
 
@@ -182,7 +182,7 @@ def test_bad_study_keys_are_refused_by_name(tmp_path, kind, extra, words):
 
 
 def test_campaign_task_counts():
-    from shakefmu.sweep import load_campaign
+    from shakefmu.campaigns import load_campaign
     rob = load_campaign(ROOT / "campaigns" / "adc_robustness.yaml")
     assert len(rob.tasks) == 2 * (1 + 16) and rob.kind == "sixdof" and "coupling_db" in rob.columns
     pay = load_campaign(ROOT / "campaigns" / "attc_payload.yaml")

@@ -56,7 +56,7 @@ def test_campaign_runs_reports_failures_and_skips_what_is_done(campaign, tmp_pat
 
 
 def test_montecarlo_draws_are_reproducible(campaign):
-    from shakefmu.sweep import load_campaign
+    from shakefmu.campaigns import load_campaign
     body = "montecarlo:\n  samples: 4\n  seed: 7\n  uniform: {actuator.beta: [0.56e9, 0.84e9]}\n"
     a, b = load_campaign(campaign(body)).tasks, load_campaign(campaign(body)).tasks
     assert [t.params for t in a] == [t.params for t in b] and len(a) == 4

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shakefmu.control.attc import ATTC
-from shakefmu.cosim.direct import simulate_uniaxial
+from shakefmu.studies.direct import simulate_uniaxial
 from shakefmu.design.attc import (_zoh_model, controller_frfs, design_attc, kalman_gain, loop_margins,
                                   noise_gain, zoh_plant_frf)
 from shakefmu.design.fit import PlantModel

@@ -1,7 +1,7 @@
-"""The drift map of an ATTC-vs-DFCS grid campaign (shakefmu.sweep): ratios, crossings, the plot."""
+"""The drift map of an ATTC-vs-DFCS grid campaign (shakefmu.campaigns): ratios, crossings, the plot."""
 import json
 
-from shakefmu.sweep import _attc_dfcs_pairs, _drift_report
+from shakefmu.campaigns.report import _attc_dfcs_pairs, _drift_report
 
 
 def _rows(ratio):

@@ -8,7 +8,7 @@ from scipy import signal
 
 from shakefmu.control.lti import BiquadBank
 from shakefmu.control.sixdof import ADC, TVC, SixDofModel
-from shakefmu.cosim.direct import simulate_sixdof
+from shakefmu.studies.direct import simulate_sixdof
 from shakefmu.design.sixdof import blend_crossover, closed_loop_frf, design_adc, design_tvc, plant_frf
 from shakefmu.errors import ConfigurationError
 from shakefmu.models.hydraulics import HydraulicActuator
@@ -204,7 +204,7 @@ def test_model_errors_break_the_linear_decoupling_that_adc_builds_on(model):
 def test_mimo_h1_recovers_a_known_multi_input_system():
     """Three uncorrelated inputs, two outputs through known filters: the multiple-input H1 estimate
     equals each filter's response (scipy freqz) and the multiple coherence is near 1."""
-    from shakefmu.frf import mimo_h1
+    from shakefmu.studies.sixdof_frf import mimo_h1
     rng = np.random.default_rng(0)
     fs, n = 1000.0, 2 ** 17
     x = rng.standard_normal((3, n))

@@ -30,8 +30,8 @@ import math
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..models._check import finite, nonnegative, positive
-from ..models._jit import compiled
+from ..models.checks import finite, nonnegative, positive
+from ..models.jit import compiled
 from .lti import DiscreteLTI, kalman_correct, lti_step
 
 

@@ -14,7 +14,7 @@ command saturates (anti-windup).
 import math
 
 from .lti import DiscreteLTI
-from ..models._check import finite, nonnegative, positive
+from ..models.checks import finite, nonnegative, positive
 
 
 class DFCS:

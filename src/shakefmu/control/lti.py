@@ -2,7 +2,7 @@
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..models._jit import compiled, kernel
+from ..models.jit import compiled, kernel
 
 
 def _lti_example():

@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..models._check import finite, nonnegative, positive
+from ..models.checks import finite, nonnegative, positive
 from ..models.hydraulics import ActuatorParams
 from ..models.sixdof import Geometry, SixDofParams
 from .lti import BiquadBank

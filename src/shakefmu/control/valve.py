@@ -13,7 +13,7 @@ with the pressure ratio limited to ``r_max`` so the correction stays bounded nea
 """
 import math
 
-from ..models._check import positive
+from ..models.checks import positive
 
 
 class DeltaPCompensation:

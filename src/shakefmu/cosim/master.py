@@ -124,7 +124,7 @@ def _check_connection(con, fa, fb, where):
         raise ConnectionCheckError(f"{where}connection {con}: unit mismatch ('{ua or '-'}' -> '{ub or '-'}')")
 
 
-def _feedthrough(fmu):
+def feedthrough(fmu):
     """{output name: set of input names it depends on directly}."""
     out = {}
     for u in fmu.md.outputs:
@@ -142,7 +142,7 @@ def find_algebraic_loop(system, fmus):
     for con in system.connections:
         edges.setdefault(con.start, set()).add(con.end)
     for c in system.components:
-        for o, ins in _feedthrough(fmus[c.name]).items():
+        for o, ins in feedthrough(fmus[c.name]).items():
             for i in ins:
                 edges.setdefault((c.name, i), set()).add((c.name, o))
     state, stack = {}, []
@@ -299,14 +299,14 @@ class Master:
                     pass
         # only a compile is reported apart; loading from the cache is part of loading
         self._compile_s = sum(mod.warm(say) for name, mod in list(sys.modules.items())
-                              if name.startswith("sfmu_") and name.endswith(".models._jit") and hasattr(mod, "warm"))
+                              if name.startswith("sfmu_") and name.endswith(".models.jit") and hasattr(mod, "warm"))
 
     def _wire(self):
         """Slots: every output and every unconnected input gets a place in one value list; each
         component's outputs sit together, those without direct feedthrough first."""
         self.slot = {}
         self.columns = []
-        fts = {c.name: _feedthrough(self.fmus[c.name]) for c in self.system.components}
+        fts = {c.name: feedthrough(self.fmus[c.name]) for c in self.system.components}
         outs_of = {}
         for c in self.system.components:
             f = self.fmus[c.name]

@@ -19,7 +19,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import SpecError
-from ..fmi.units import base_unit
+from ..fmi.units import base_unit, literal
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -294,14 +294,6 @@ def _q(prefix, tag):
     return etree.QName(NS[prefix], tag)
 
 
-def _fmt(v, typ):
-    if typ == "Boolean":
-        return "true" if v else "false"
-    if typ == "Real":
-        return repr(float(v))
-    return str(v)
-
-
 def _units_el(parent_prefix, units):
     el = etree.Element(_q(parent_prefix, "Units"))
     for u in sorted(units):
@@ -319,7 +311,7 @@ def write_ssv(path, name, parameters, component_level=False):
     units = set()
     for p in parameters:
         pe = etree.SubElement(ps, _q("ssv", "Parameter"), name=p.name if component_level else f"{p.component}.{p.name}")
-        attrs = {"value": _fmt(p.value, p.type)}
+        attrs = {"value": literal(p.value, p.type)}
         if p.type == "Real" and p.unit:
             attrs["unit"] = p.unit
             units.add(p.unit)

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ..control.sixdof import TVCGains
-from ..models._check import positive
+from ..models.checks import positive
 from .margins import fast_margins, frd_margins
 
 DOFS = ("X", "Y", "Z", "Rx", "Ry", "Rz")

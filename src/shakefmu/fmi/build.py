@@ -26,17 +26,16 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .. import __version__
+from ..version import __version__
 from ..errors import FMUError
 from ..fmus import ADAPTERS
-from ..cosim.ssp import _fmt  # one literal format for modelDescription and SSV
-from .units import base_unit
+from .units import base_unit, literal
 
 log = logging.getLogger(__name__)
 
 PKG = Path(__file__).resolve().parents[1]
 #: the parts of shakefmu an FMU carries (numpy/scipy only)
-BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py", "fmus/sixdof_common.py"]
+BUNDLED = ["errors.py", "models", "control", "signals", "fmi/runtime.py", "fmus/common.py", "fmus/sixdof_common.py"]
 RECORDS = PKG / "data" / "records"
 #: the C launcher that fronts pythonfmu's binary on Linux (see launcher())
 LAUNCHER_C = PKG / "fmi" / "launcher.c"
@@ -123,7 +122,7 @@ def rewrite_model_description(xml_bytes, table, default_experiment=None, descrip
         if v.type == "Real" and v.unit:
             tattrs["unit"] = v.unit
         if v.start is not None and v.causality in ("parameter", "input"):
-            tattrs["start"] = _fmt(v.start, v.type)
+            tattrs["start"] = literal(v.start, v.type)
         ET.SubElement(sv, v.type, tattrs)
     for v in table:
         if v.type == "Real" and v.unit:
@@ -397,7 +396,7 @@ def _build_in_subprocess(path):
     log.info("building %s (%s)", path.name, "stale" if path.is_file() else "missing")
     # in a fresh process: a host that has loaded a pythonfmu FMU may have imported pythonfmu from
     # that FMU's resources, a copy without the binaries a build needs
-    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "build", "--out", str(path.parent), name],
+    r = subprocess.run([sys.executable, "-m", "shakefmu.fmi.build", str(path.parent), name],
                        capture_output=True, text=True)
     if r.returncode != 0 or not path.is_file():
         raise FMUError(f"building {path} failed: {(r.stderr or r.stdout).strip()[-1500:]}")
@@ -409,3 +408,22 @@ def ensure_system_built(system):
     it once before their workers start: workers building the same file at once would race."""
     for c in system.components:
         ensure_built(c.path)
+
+
+def _main(argv=None):
+    """``python -m shakefmu.fmi.build DIR [NAME...]``: build into DIR in a fresh process (what
+    :func:`ensure_built` runs)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args:
+        sys.stderr.write("usage: python -m shakefmu.fmi.build DIR [NAME...]\n")
+        return 2
+    try:
+        build_all(args[0], args[1:] or None)
+    except FMUError as e:
+        sys.stderr.write(f"error: {e}\n")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main())

@@ -40,3 +40,26 @@ def base_unit(name):
         return UNITS[name]
     except KeyError:
         raise SpecError(f"unknown unit {name!r} (known: {', '.join(sorted(UNITS))})") from None
+
+
+def literal(value, typ):
+    """``value`` of FMI/SSP type ``typ`` as the text both a modelDescription start value and an SSV
+    parameter carry (one format, so the two read back the same): ``true``/``false``, the shortest
+    repr of a Real that round-trips, or ``str``.
+
+    Parameters
+    ----------
+    value : bool, int, float or str
+        The value.
+    typ : str
+        ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+
+    Returns
+    -------
+    str
+    """
+    if typ == "Boolean":
+        return "true" if value else "false"
+    if typ == "Real":
+        return repr(float(value))
+    return str(value)

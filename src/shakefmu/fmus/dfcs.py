@@ -3,7 +3,8 @@ from pythonfmu import DefaultExperiment
 
 from shakefmu.control.dfcs import DFCS as Controller
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import DELTA_P_VARIABLES, SAMPLE_PERIOD_VARIABLES, SampledControllerSlave, Var, array
+from shakefmu.fmi.runtime import Var, array
+from shakefmu.fmus.common import DELTA_P_VARIABLES, SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
 
 N_COEF = 12
 

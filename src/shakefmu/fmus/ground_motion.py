@@ -8,7 +8,8 @@ import math
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import ReferenceSlave, Var, reference_rows
+from shakefmu.fmi.runtime import Var, reference_rows
+from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
 from shakefmu.signals.reference import TableLimits, make_reference

@@ -5,7 +5,8 @@ signal arrays with per-DOF units.
 Bundled into the 6-DOF FMUs, so it imports relatively (the bundle is not named shakefmu)."""
 import numpy as np
 
-from ..fmi.runtime import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave, Var, array
+from ..fmi.runtime import Var, array
+from .common import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
 from ..models.sixdof import SixDofParams, actuator_params
 
 DOFS = ("x", "y", "z", "rx", "ry", "rz")

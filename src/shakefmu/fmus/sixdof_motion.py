@@ -11,7 +11,8 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError, LimitError
-from shakefmu.fmi.runtime import ReferenceSlave, Var, reference_rows
+from shakefmu.fmi.runtime import Var, reference_rows
+from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.fmus.sixdof_common import DOFS, element_properties, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2

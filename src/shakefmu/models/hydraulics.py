@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
-from ._check import check_all, positive
-from ._jit import compiled, constants, kernel
+from .checks import check_all, positive
+from .jit import compiled, constants, kernel
 from ..errors import ConfigurationError
 
 

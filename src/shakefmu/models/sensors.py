@@ -1,7 +1,7 @@
 """Sensor realism: seeded white measurement noise and optional quantization."""
 import numpy as np
 
-from ._check import nonnegative
+from .checks import nonnegative
 
 #: sensor noise of the shipped tables (RMS, white at the plant rate): displacement [m], acceleration [m/s2]
 NOISE_X, NOISE_A = 2.0e-6, 0.01

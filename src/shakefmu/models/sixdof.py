@@ -41,8 +41,8 @@ import math
 
 import numpy as np
 
-from ._check import check_all, finite
-from ._jit import compiled, constants, kernel
+from .checks import check_all, finite
+from .jit import compiled, constants, kernel
 from .hydraulics import ActuatorParams, EndStop, end_stop_force
 from ..errors import ConfigurationError
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ._check import positive, nonnegative
+from .checks import positive, nonnegative
 from ..errors import ConfigurationError
 
 MAX_STOREYS = 5

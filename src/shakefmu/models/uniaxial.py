@@ -17,8 +17,8 @@ mass (cylinder mount) on a stiff isolated foundation, kb = 1e9 N/m (159 Hz alone
 from dataclasses import dataclass
 import math
 
-from ._check import check_all
-from ._jit import compiled, constants, kernel
+from .checks import check_all
+from .jit import compiled, constants, kernel
 from .hydraulics import EndStop, end_stop_force
 
 

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigurationError, LimitError
-from ..models._check import positive, nonnegative
+from ..models.checks import positive, nonnegative
 from .at2 import G
 
 

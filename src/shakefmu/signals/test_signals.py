@@ -2,7 +2,7 @@
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..models._check import positive
+from ..models.checks import positive
 
 
 def band_limited_random(duration, fs, f_lo, f_hi, rms=1.0, seed=0, order=4):

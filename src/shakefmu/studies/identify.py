@@ -29,7 +29,7 @@ from ..cosim.ssp import Parameter, read_ssd
 from ..errors import SpecError
 from ..fmi.build import ensure_built
 from ..signals.test_signals import band_limited_random
-from .fit import fit_plant
+from ..design.fit import fit_plant
 
 log = logging.getLogger(__name__)
 

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .cosim.execution import SIXDOF_SCORE_EVERY
-from .errors import ConfigurationError, ShakefmuError
-from .frf import DOFS, LABELS, static_preload
-from .metrics.tracking import tracking_metrics
-from .parallel import map_jobs
-from .signals.at2 import G, station_mate
+from ..cosim.execution import SIXDOF_SCORE_EVERY
+from ..errors import ConfigurationError, ShakefmuError
+from .sixdof_frf import DOFS, LABELS, static_preload
+from ..metrics.tracking import tracking_metrics
+from ..cosim.batch import map_jobs
+from ..signals.at2 import G, station_mate
 
 log = logging.getLogger(__name__)
 
@@ -53,10 +53,10 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
     ----------
     spec : .ssd path; x, y : AT2 records for X and Y (Z: the system's vertical_ratio x X)
     params : further "comp.name=value" overrides (a perturbed plant starts at its static preload,
-        :func:`shakefmu.frf.static_preload`); stop_time : [s] (default: the system's)
+        :func:`shakefmu.studies.sixdof_frf.static_preload`); stop_time : [s] (default: the system's)
     """
-    from .cosim.execution import run_system
-    from .cosim.ssp import read_ssd
+    from ..cosim.execution import run_system
+    from ..cosim.ssp import read_ssd
     if params:
         params = list(params) + static_preload(read_ssd(spec), params)
     cols = [f"ref.a_ref_{d}" for d in DOFS] + [f"platform.a_{d}" for d in DOFS] + [f"platform.xa[{i + 1}]"
@@ -90,8 +90,8 @@ def _run_one(job):
 
 def compare(pairs, specs, stop_time=None, jobs=1, progress=True):
     """Run every record pair under each system of ``specs`` ({controller: .ssd}); return the runs."""
-    from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_system_built
+    from ..cosim.ssp import read_ssd
+    from ..fmi.build import ensure_system_built
     for sp in specs.values():
         ensure_system_built(read_ssd(sp))
     jobs_ = [(str(sp), c, str(x), str(y) if y else None, stop_time) for x, y in pairs for c, sp in specs.items()]

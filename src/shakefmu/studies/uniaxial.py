@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from .errors import ConfigurationError, ShakefmuError
-from .metrics.tracking import band_limit, table1
-from .parallel import map_jobs
-from .signals.at2 import G
+from ..errors import ConfigurationError, ShakefmuError
+from ..metrics.tracking import band_limit, table1
+from ..cosim.batch import map_jobs
+from ..signals.at2 import G
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +53,7 @@ def run_metrics(spec, record, params=(), stop_time=None):
     -------
     (dict of metrics [g, g2/Hz, %, m, V, s], the run's MemoryRecorder)
     """
-    from .cosim.execution import run_system, scoring
+    from ..cosim.execution import run_system, scoring
     score, seed = scoring(spec, params)
     # shakefmu's own FMUs in-process: the same adapter code without the FMI calls, bit-identical to the
     # FMI run (tests/system/test_masters.py) and about 1.5 times faster
@@ -140,8 +140,8 @@ def compare(records, specs_dir, out_dir, payload=False, seeds=(1,), jobs=1, stop
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = {c: spec_for(specs_dir, c, payload) for c in controllers}
-    from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_system_built
+    from ..cosim.ssp import read_ssd
+    from ..fmi.build import ensure_system_built
     for sp in specs.values():
         ensure_system_built(read_ssd(sp))
     jobs_ = []
@@ -190,7 +190,7 @@ def plot_records(cmp, out_dir=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .plotting import psd_limits
+    from ..plotting import psd_limits
     out_dir = Path(out_dir or cmp.out_dir)
     paths = []
     for rec, p in sorted(cmp.pairs().items()):
@@ -268,7 +268,7 @@ def closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, seed=3, segm
     The GroundMotion plays band-limited random acceleration (RMS ``rms`` [m/s2]) through the
     system's controller; returns (f [Hz], H [1], coherence [1]).
     """
-    from .cosim.execution import run_system
+    from ..cosim.execution import run_system
     params = ["ground.signal=1", f"ground.f0={band[0]}", f"ground.f1={band[1]}", f"ground.amplitude={rms}",
               f"ground.length={duration}", f"ground.seed={seed}"]
     res = run_system(spec, stop_time=duration + 3.0, params=params, progress=False, csv=False,
@@ -313,7 +313,7 @@ def plot_closed_loop(path, panels, f_max=60.0):
 
 def default_records():
     """Every record shipped with shakefmu."""
-    from .signals.at2 import shipped_records
+    from ..signals.at2 import shipped_records
     recs = shipped_records()
     if not recs:
         raise ConfigurationError("no records shipped with this installation (shakefmu/data/records)")
@@ -328,9 +328,9 @@ def _coeffs(par, name):
 
 def controller_of(system):
     """(kind, sampled controller, preview [s]) rebuilt from a uniaxial system's parameters."""
-    from .control.attc import ATTC
-    from .control.dfcs import DFCS
-    from .control.valve import DeltaPCompensation
+    from ..control.attc import ATTC
+    from ..control.dfcs import DFCS
+    from ..control.valve import DeltaPCompensation
     c = system.component("ctrl")
     dt = system.step * c.decimation
     par = system.parameter_values("ctrl")
@@ -353,8 +353,8 @@ def controller_of(system):
 def theory_frf(system, f):
     """Closed-loop acceleration FRF of a uniaxial system from its parameters (eq. 21 for ATTC), with the
     analytic plant of its actuator and platform parameters (Nakata eqs. 12-13; bare table only)."""
-    from .design.attc import closed_loop_at, closed_loop_at_dfcs
-    from .design.identify import plant_polynomials
+    from ..design.attc import closed_loop_at, closed_loop_at_dfcs
+    from .identify import plant_polynomials
     kind, ctl, pre = controller_of(system)
     polys = plant_polynomials(system)
     if polys is None:

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from .errors import ConfigurationError
-from .parallel import map_jobs
-from .signals.at2 import G
+from ..errors import ConfigurationError
+from ..cosim.batch import map_jobs
+from ..signals.at2 import G
 
 log = logging.getLogger(__name__)
 
@@ -166,7 +166,7 @@ def mimo_h1(x, y, **welch):
 def _excite(job):
     """One co-simulation with random excitation (in a worker process, or here): the H1 estimate from the
     excited DOFs' reference accelerations to the six control-point accelerations [paper units]."""
-    from .cosim.execution import run_system
+    from ..cosim.execution import run_system
     spec, inputs, params, stop, segment, trim = job
     cols = [f"ref.a_ref_{DOFS[j]}" for j in inputs] + [f"platform.a_{d}" for d in DOFS]
     res = run_system(spec, stop_time=stop, params=params, progress=False, csv=False, columns=cols,
@@ -212,8 +212,8 @@ def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     -------
     FrfMatrix
     """
-    from .cosim.ssp import read_ssd
-    from .fmi.build import ensure_system_built
+    from ..cosim.ssp import read_ssd
+    from ..fmi.build import ensure_system_built
     system = read_ssd(spec)
     names = {c.name for c in system.components}
     if not {"ref", "ctrl", "platform"} <= names:
@@ -292,9 +292,9 @@ def _fill(cls, vals, names=None):
 def model_of(system):
     """(SixDofModel, controller parameters): the model a 6-DOF system's controller was designed on,
     rebuilt from its ``ctrl`` parameters."""
-    from .control.sixdof import SixDofModel
-    from .fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
-    from .models.sixdof import SixDofParams, actuator_params
+    from ..control.sixdof import SixDofModel
+    from ..fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
+    from ..models.sixdof import SixDofParams, actuator_params
     par = system.parameter_values("ctrl")
     missing = [n for n, *_ in PLATFORM_SCALARS + ACTUATOR_MODEL if n not in par]
     missing += [f"{n}[1]" for n, *_ in PLATFORM_ARRAYS if f"{n}[1]" not in par]
@@ -323,10 +323,10 @@ def actuator_names(system):
 def plant_of(system, params=()):
     """The plant a 6-DOF system runs, with ``params`` ("comp.name=value") applied: (SixDofModel of the
     platform and act1, the eight actuators' ActuatorParams)."""
-    from .control.sixdof import SixDofModel
-    from .cosim.execution import parse_params
-    from .models.hydraulics import ActuatorParams
-    from .models.sixdof import SixDofParams
+    from ..control.sixdof import SixDofModel
+    from ..cosim.execution import parse_params
+    from ..models.hydraulics import ActuatorParams
+    from ..models.sixdof import SixDofParams
     ov = parse_params(params)
     plat = _fill(SixDofParams, _component_values(system, "platform", ov))
     acts = [_fill(ActuatorParams, _component_values(system, a, ov)) for a in actuator_names(system)]
@@ -338,9 +338,9 @@ def plant_of(system, params=()):
 def static_preload(system, params=()):
     """``act<i>.pL0`` overrides that hold the platform of ``system`` (with ``params``) at rest: a plant
     with another payload starts from its own equilibrium. Actuators whose pL0 is given keep it."""
-    from .cosim.execution import parse_params
-    from .cosim.ssp import Parameter
-    from .models.sixdof import SixDofPlatform
+    from ..cosim.execution import parse_params
+    from ..cosim.ssp import Parameter
+    from ..models.sixdof import SixDofPlatform
     ov = parse_params(params)
     model, acts = plant_of(system, ov)
     forces = SixDofPlatform(model.plat).static_forces()
@@ -353,8 +353,8 @@ def linear_frf(system, f, params=()):
     """The linear model's FRF matrix (:func:`shakefmu.design.sixdof.closed_loop_frf`) for a system's
     controller as designed (its ``ctrl`` parameters) on the system's plant with ``params`` applied
     (:func:`plant_of`), in the paper's units."""
-    from .control.sixdof import TVCGains
-    from .design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
+    from ..control.sixdof import TVCGains
+    from ..design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
     kind = controller_name(system)
     model, par = model_of(system)
     plant, acts = plant_of(system, params)

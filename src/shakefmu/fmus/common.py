@@ -1,0 +1,126 @@
+"""Bases shared by several adapters (bundled into every FMU, so it imports relatively): the reference
+sources' (:class:`ReferenceSlave`) and the sampled controllers' (:class:`SampledControllerSlave`,
+with the sample-period and load-pressure compensation rows they carry)."""
+import math
+import os
+
+from ..errors import ConfigurationError
+from ..control.valve import DeltaPCompensation
+from ..fmi.runtime import ShakeSlave, Var
+
+
+#: the sample-period row every controller adapter carries (SampledControllerSlave)
+SAMPLE_PERIOD_VARIABLES = [
+    Var("Ts", "parameter", "s", "control period; 0: the communication step. With Ts > 0 the controller "
+        "samples at the multiples of Ts and holds its outputs in between, so a master may step it faster "
+        "(a Jacobi master then passes the command on after one short step, not one control period)", 0.0),
+]
+
+#: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve)
+DELTA_P_VARIABLES = [
+    Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", False, "Boolean"),
+    Var("Ps", "parameter", "Pa", "supply pressure (for dp_comp)", 20.7e6),
+    Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", 0.35e6),
+    Var("pL", "input", "Pa", "measured actuator load pressure (for dp_comp)", 0.0),
+]
+
+
+class ReferenceSlave(ShakeSlave):
+    """Base of the reference sources (GroundMotion, SixDofMotion): outputs looked up at the current time
+    by the subclass's ``_seek(t)``, so the time is the whole state; records found by path or bundled."""
+
+    def record_path(self, rec):
+        """``rec`` as given if it is a file, else the record of that name bundled in the FMU."""
+        rec = str(rec)
+        if os.path.isfile(rec):
+            return rec
+        bundled = os.path.join(self.resources or "", "records", os.path.basename(rec))
+        if os.path.isfile(bundled):
+            return bundled
+        raise ConfigurationError(f"{type(self).__name__}: record file not found: {rec!r} (neither a path nor "
+                                 "a record bundled in the FMU)")
+
+    def step(self, t, h):
+        self._seek(t + h)
+
+    def get_model_state(self):
+        return {"t": self.t}
+
+    def set_model_state(self, s):
+        self._seek(float(s["t"]))
+
+    def is_finite(self):
+        return True  # no continuous state: the outputs are table look-ups
+
+
+class SampledControllerSlave(ShakeSlave):
+    """Base of the controller adapters: a sampled controller (``self.ctrl``) discretized for the rate
+    of its first step, which must stay fixed. Subclasses provide :meth:`make_controller` and
+    :meth:`sample`; ``setup`` must call ``super().setup()``."""
+
+    NAME = "controller"
+
+    #: control period used to check the parameters at initialization [s]; the real one is the
+    #: first step's
+    PROBE_DT = 5e-4
+
+    def setup(self):
+        self.ctrl = None
+        self.dt = None
+        if not (self.Ts >= 0.0 and math.isfinite(self.Ts)):
+            raise ConfigurationError(f"{self.NAME}: parameter 'Ts' must be >= 0 s (0: the communication step), "
+                                     f"got {self.Ts}")
+        self.make_controller(self.Ts or self.PROBE_DT)  # refuse bad parameters while initializing
+
+    def make_controller(self, h):
+        """Return the controller for the control period ``h`` [s]."""
+        raise NotImplementedError
+
+    def sample(self):
+        """One control sample from the current inputs."""
+        raise NotImplementedError
+
+    def _make(self, h):
+        self.ctrl = self.make_controller(h)
+        self.dt = h
+
+    def delta_p(self):
+        """The load-pressure compensation the parameters ask for (None when off)."""
+        if not self.dp_comp:
+            return None
+        return DeltaPCompensation(self.Ps, self.Pr)
+
+    def step(self, t, h):
+        Ts = self.Ts
+        if Ts > 0.0:
+            if self.ctrl is None:
+                ratio = Ts / h
+                if abs(ratio - round(ratio)) > 1e-6 or ratio < 1.0 - 1e-9:
+                    raise ConfigurationError(f"{self.NAME}: the control period Ts={Ts} s must be a whole multiple "
+                                             f"of the communication step ({h} s)")
+                self._make(Ts)
+            k = t / Ts
+            if abs(k - round(k)) <= 1e-6:  # a sampling instant (time is rounded to the nanosecond)
+                self.sample()
+            return
+        if self.ctrl is None:
+            self._make(h)
+        elif abs(h - self.dt) > 1e-9 * self.dt:  # hosts that count time in ns round the step
+            raise ConfigurationError(f"{self.NAME} runs at a fixed rate: step changed from {self.dt} s to {h} s")
+        self.sample()
+
+    def _out(self, name):
+        return getattr(self.ctrl, name) if self._ready and self.ctrl else 0.0
+
+    def get_model_state(self):
+        return {"dt": self.dt, "ctrl": self.ctrl.get_state() if self.ctrl else None}
+
+    def set_model_state(self, s):
+        if s["dt"] is None:
+            self.ctrl, self.dt = None, None
+        else:
+            self._make(s["dt"])
+            self.ctrl.set_state(s["ctrl"])
+
+    def is_finite(self):
+        return True  # a sampled controller with a bounded (saturated) output
