@@ -30,21 +30,30 @@ class SimulationResult(np.ndarray):
         return path
 
     def plot(self, columns=None, ax=None):
-        """Plot ``columns`` (default: every output) against time on ``ax`` (default: a new figure).
+        """Plot ``columns`` (default: every output) against time on ``ax`` (default: a new pyplot
+        figure, to show in an interactive session or a notebook).
+
+        Parameters
+        ----------
+        columns : list of str, optional
+            Recorded outputs, ``"component.variable"``.
+        ax : matplotlib.axes.Axes, optional
+            Where to draw.
 
         Returns
         -------
-        matplotlib.axes.Axes
+        matplotlib.figure.Figure
+            The figure drawn on (``fig.savefig(path)`` writes it).
         """
-        import matplotlib.pyplot as plt
         if ax is None:
+            import matplotlib.pyplot as plt
             _, ax = plt.subplots(figsize=(9, 4))
         for n in columns or self.dtype.names[1:]:
             ax.plot(self["time"], self[n], label=n, lw=0.9)
         ax.set_xlabel("time [s]")
         ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
-        return ax
+        return ax.figure
 
 
 def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_process=False, progress=False):

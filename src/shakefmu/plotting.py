@@ -1,12 +1,34 @@
-"""Plots people would rather look at than read (matplotlib, Agg backend)."""
-import matplotlib
+"""Plots people would rather look at than read.
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy import signal  # noqa: E402
+Figures are :class:`matplotlib.figure.Figure` objects made without pyplot: writing a PNG needs no
+backend, so nothing here switches the caller's (an interactive session, a notebook) and no figure
+is left open in pyplot's registry."""
+import numpy as np
+from matplotlib.figure import Figure
+from scipy import signal
 
-from .signals.at2 import G  # noqa: E402
+from .signals.at2 import G
+
+
+def subplots(nrows=1, ncols=1, figsize=None, **kw):
+    """A new figure and its axes, as :func:`matplotlib.pyplot.subplots` returns them.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Grid of axes.
+    figsize : tuple of float, optional
+        Width and height in inches.
+    **kw
+        Passed to :meth:`matplotlib.figure.Figure.subplots` (``sharex``, ``squeeze`` ...).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : matplotlib.axes.Axes or numpy.ndarray of them
+    """
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def _finish(fig, ax, path):
@@ -15,7 +37,6 @@ def _finish(fig, ax, path):
         a.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -37,7 +58,7 @@ def plot_tracking(path, t, reference, measured, title="", zoom=None):
     r = np.asarray(reference) / G
     m = np.asarray(measured) / G
     fs = 1.0 / np.median(np.diff(t))
-    fig, ax = plt.subplots(3, 1, figsize=(10, 9))
+    fig, ax = subplots(3, 1, figsize=(10, 9))
     # the measured trace underneath, wide and translucent; the reference thin on top, so both show
     ax[0].plot(t, m, "r", lw=1.2, alpha=0.6, label="measured")
     ax[0].plot(t, r, "k", lw=0.6, label="reference", zorder=3)
@@ -92,7 +113,7 @@ def plot_tracking_6dof(path, t, references, measured, title=""):
         The figure's title.
     """
     t = np.asarray(t)
-    fig, ax = plt.subplots(5, 1, figsize=(10, 13), sharex=True)
+    fig, ax = subplots(5, 1, figsize=(10, 13), sharex=True)
     errs = []
     for k, lab in enumerate("XYZ"):
         r, m = np.asarray(references[k]) / G, np.asarray(measured[k]) / G

@@ -1,4 +1,7 @@
 """What a reader sees: the FMU READMEs in Markdown (converted from the docstrings), plot axes that fit."""
+import subprocess
+import sys
+
 import pytest
 
 from shakefmu.fmi.docs import fmu_readme, rst_to_markdown
@@ -21,20 +24,16 @@ def test_no_fmu_readme_carries_restructuredtext():
 
 
 def test_psd_axis_fits_the_band_not_a_numerically_tiny_tail():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
-    from shakefmu.plotting import psd_limits
+    from shakefmu.plotting import psd_limits, subplots
     f = np.linspace(0, 100, 401)
     p = np.where(f < 20, 1e-3, 1e-24)  # a band-limited reference: 1e-24 beyond its band
-    _, ax = plt.subplots()
+    _, ax = subplots()
     ax.semilogy(f, p)
     psd_limits(ax, f, [p, 1e-8 * np.ones_like(f)])
     lo, hi = ax.get_ylim()
     assert lo == pytest.approx(1e-10) and hi == pytest.approx(3e-3)
     assert ax.get_xlim() == (0.0, 60.0)
-    plt.close("all")
 
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
@@ -65,3 +64,30 @@ def test_every_command_the_readme_shows_is_one_the_cli_has():
     sub = next(a for a in make_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
     named = set(re.findall(r"`shakefmu ([a-z][\w-]*)", (ROOT / "README.md").read_text()))
     assert named and named <= set(sub.choices), named - set(sub.choices)
+
+
+def test_plots_leave_the_callers_matplotlib_backend_alone(tmp_path):
+    """Writing a study's PNG must not switch an interactive session's backend."""
+    code = ("import matplotlib; matplotlib.use('pdf'); import numpy as np\n"
+            "from shakefmu import plotting\n"
+            "import shakefmu.studies.uniaxial, shakefmu.studies.sixdof_frf, shakefmu.campaigns\n"
+            "t = np.linspace(0, 2, 2001); a = np.sin(2 * np.pi * 3 * t)\n"
+            f"plotting.plot_tracking({str(tmp_path / 'p.png')!r}, t, a, 1.01 * a, title='x')\n"
+            "import matplotlib.pyplot as plt; print(matplotlib.get_backend(), len(plt.get_fignums()))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split() == ["pdf", "0"]
+    assert (tmp_path / "p.png").stat().st_size > 10_000
+
+
+def test_a_result_plots_on_the_axes_given_and_returns_its_figure():
+    import numpy as np
+    from matplotlib.figure import Figure
+    from shakefmu.api import SimulationResult
+    r = np.zeros(5, dtype=[("time", float), ("a.x", float), ("b.y", float)]).view(SimulationResult)
+    r["time"] = np.arange(5.0)
+    r["a.x"] = 2.0
+    ax = Figure().subplots()
+    fig = r.plot(["a.x"], ax=ax)
+    assert fig is ax.figure and [ln.get_label() for ln in ax.get_lines()] == ["a.x"]
+    assert list(ax.get_lines()[0].get_ydata()) == [2.0] * 5

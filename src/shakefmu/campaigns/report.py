@@ -61,20 +61,13 @@ def report(results, out_dir):
     return med
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _records_plot(rows, out, results):
     import numpy as np
-    plt = _plt()
+    from ..plotting import subplots
     systems = sorted({r["system"] for r in rows})
     records = sorted({r["record"] for r in rows})
     key = "rms_time_g" if "rms_time_g" in rows[0] else "rms_x"
-    fig, ax = plt.subplots(figsize=(min(16.0, max(6.0, 0.5 * len(records) + 2.0)), 4.5))
+    fig, ax = subplots(figsize=(min(16.0, max(6.0, 0.5 * len(records) + 2.0)), 4.5))
     width = 0.8 / len(systems)
     for j, s in enumerate(systems):
         vals = [np.median([float(r[key]) for r in rows if r["system"] == s and r["record"] == rec] or
@@ -86,13 +79,12 @@ def _records_plot(rows, out, results):
     ax.legend(fontsize=8, framealpha=0.9)
     fig.tight_layout()
     fig.savefig(out / "report.png", dpi=120)
-    plt.close(fig)
 
 
 def _specimen_report(rows, out, lines):
     """NRMS per (system, re-identified, mass, frequency); the plot and the table."""
     import numpy as np
-    plt = _plt()
+    from ..plotting import subplots
     systems = sorted({r["system"] for r in rows})
     masses = sorted({float(r["specimen_mass_kg"]) for r in rows})
     freqs = sorted({float(r["specimen_freq_hz"]) for r in rows if r["specimen_freq_hz"] not in ("", None)})
@@ -103,7 +95,7 @@ def _specimen_report(rows, out, lines):
 
     def val(s, reid, m, f):
         return table.get((s, reid, m, None if m == 0 else f), float("nan"))
-    fig, ax = plt.subplots(len(systems), 2, figsize=(12, 4.2 * len(systems)), squeeze=False, sharey=True)
+    fig, ax = subplots(len(systems), 2, figsize=(12, 4.2 * len(systems)), squeeze=False, sharey=True)
     for i, s in enumerate(systems):
         for j, reid in enumerate((False, True)):
             a = ax[i, j]
@@ -123,7 +115,6 @@ def _specimen_report(rows, out, lines):
     fig.suptitle("Specimen on the uniaxial table: tracking error over specimen mass and frequency")
     fig.tight_layout()
     fig.savefig(out / "report_specimen.png", dpi=110)
-    plt.close(fig)
     summary = {}
     for s in systems:
         lines += [f"## {s}: NRMS [%], designed for the bare table / re-identified", "",
@@ -168,7 +159,7 @@ def _drift_report(rows, out, lines):
     records), as a map over the two parameters varied most (a line for one), with ratio = 1 drawn
     and the crossings listed."""
     import numpy as np
-    plt = _plt()
+    from ..plotting import subplots
     pairs = _attc_dfcs_pairs(rows)
     ratio = {}
     for (rec, params), (ra, rd) in pairs.items():
@@ -199,7 +190,7 @@ def _drift_report(rows, out, lines):
         if crossings:
             lines += [f"ATTC/DFCS crosses 1 at {axes_[0]} = " + ", ".join(f"{x:.5g}" for x in crossings)
                       + " (linear between grid points)", ""]
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = subplots(figsize=(7.5, 5.5))
     if len(axes_) >= 2:
         kx, ky = axes_[0], axes_[1]
         xs = sorted({p[kx] for p, _ in points})
@@ -230,7 +221,6 @@ def _drift_report(rows, out, lines):
                  fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "report_drift.png", dpi=110)
-    plt.close(fig)
     return {"points": [{**p, "attc_over_dfcs": r} for p, r in points], "attc_better": len(points) - len(worse),
             "grid_points": len(points), "crossings": crossings}
 
@@ -239,7 +229,7 @@ def _robustness_report(rows, out, lines):
     """Spread of coupling and tracking over the Monte-Carlo samples per system; per sample, how the
     first system's coupling compares with the second's (ADC vs TVC); what drives the coupling."""
     import numpy as np
-    plt = _plt()
+    from ..plotting import subplots
     systems = sorted({r["system"] for r in rows})
     keys = ["coupling_rot_trans_db", "coupling_worst_db", "coupling_median_db", "lin_coupling_rot_trans_db",
             "rms_x", "rms_y", "rms_z", "rms_rx", "rms_ry", "rms_rz", "bandwidth_min_trans_hz", "diagonal_dev_max_db"]
@@ -293,7 +283,7 @@ def _robustness_report(rows, out, lines):
                 drivers.setdefault(k, {})[s] = float(spearmanr(x, y).statistic)
     top = sorted(drivers, key=lambda k: -max(abs(v) for v in drivers[k].values()))[:4]
     summary["drivers_spearman"] = {k: drivers[k] for k in top}
-    fig, ax = plt.subplots(2, 4, figsize=(18, 8))
+    fig, ax = subplots(2, 4, figsize=(18, 8))
     for k, a_ in zip(("coupling_rot_trans_db", "coupling_worst_db", "lin_coupling_rot_trans_db", "coupling_median_db"),
                      ax[0]):
         data = [[x for r in samples if r["system"] == s if (x := _num(r, k)) is not None] for s in systems]
@@ -321,7 +311,6 @@ def _robustness_report(rows, out, lines):
                  "(star), and the parameters it follows most (Spearman rho)", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "report_robustness.png", dpi=100)
-    plt.close(fig)
     if top:
         lines += ["Parameters the rotation-from-translation coupling follows most (Spearman rank correlation): "
                   + "; ".join(f"{k}: " + ", ".join(f"{s} {v:+.2f}" for s, v in drivers[k].items()) for k in top), ""]

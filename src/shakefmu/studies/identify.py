@@ -230,15 +230,13 @@ def write_data(path, ident):
 
 def plot_identification(path, ident, analytic=None):
     """Fig. 4: magnitude, phase and coherence of u -> xa and u -> at, measured vs fitted (and analytic)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import subplots
     f = ident.f
     band = ident.model.meta.get("band_hz", [0.1, 30.0])
     sel = (f >= band[0] * 0.8) & (f <= min(f[-1], 60.0))
     ff = f[sel]
     mx, ma = ident.model.frf(ff)
-    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    fig, ax = subplots(3, 2, figsize=(11, 8), sharex=True)
     for j, (H, M, coh, lab) in enumerate(((ident.H_xa, mx, ident.coh_xa, "u -> xa [m/V]"),
                                           (ident.H_at, ma, ident.coh_at, "u -> at [m/s2/V]"))):
         ax[0, j].loglog(ff, np.abs(H[sel]), ".", ms=2, label="measured (H1)")
@@ -262,7 +260,6 @@ def plot_identification(path, ident, analytic=None):
     fig.suptitle(f"Identification of {ident.model.meta.get('system', '')} (shaded: outside the excitation band)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

@@ -129,9 +129,7 @@ def table(runs):
 
 def plot(path, runs):
     """RMS error per DOF, ADC vs TVC, one group per record."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import subplots
     by = {}
     for r in runs:
         if "error" not in r:
@@ -139,7 +137,7 @@ def plot(path, runs):
     recs = sorted(p for p in by if all(c in by[p] for c in CONTROLLERS))
     if not recs:
         return None
-    fig, ax = plt.subplots(2, 3, figsize=(15, 7), sharex=True)
+    fig, ax = subplots(2, 3, figsize=(15, 7), sharex=True)
     x = np.arange(len(recs))
     for k, (a, d) in enumerate(zip(ax.flat, DOFS)):
         for off, c in ((-0.2, "ADC"), (0.2, "TVC")):
@@ -154,7 +152,6 @@ def plot(path, runs):
     fig.suptitle("6-DOF table, three-component earthquakes: tracking error per DOF (rotations: parasitic motion)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 

@@ -446,12 +446,10 @@ def report_summary(s):
 def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
     """Figs. 8-9: the diagonal terms (left block) and the Ry-related off-diagonal terms (right block) of
     each FrfMatrix; ``linear`` optional modelled matrices drawn dashed."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import subplots
     ry = 4
     pairs = pairs or [(i, ry) for i in range(6) if i != ry] + [(ry, j) for j in range(6) if j != ry]
-    fig, ax = plt.subplots(4, 4, figsize=(16, 12), sharex=True)
+    fig, ax = subplots(4, 4, figsize=(16, 12), sharex=True)
     cells = [(j, j) for j in range(6)] + list(pairs)
     colors = ("tab:blue", "tab:red", "tab:green", "tab:purple")
     for k, (i, j) in enumerate(cells[:16]):
@@ -491,16 +489,13 @@ def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
                  "translations in g, rotations in rad/s2; shaded: 1-50 Hz", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
 def plot_matrix(path, frfs):
     """Heat maps of the coupling figure (max over 1-50 Hz of |h_ij| in dB) for each FrfMatrix."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(1, len(frfs), figsize=(5.2 * len(frfs), 4.6), squeeze=False)
+    from ..plotting import subplots
+    fig, ax = subplots(1, len(frfs), figsize=(5.2 * len(frfs), 4.6), squeeze=False)
     for a, m in zip(ax[0], frfs):
         c = np.array([[np.nan if v is None else v for v in row] for row in m.coupling_max_db()])
         im = a.imshow(c, vmin=-60, vmax=0, cmap="viridis")
@@ -515,7 +510,6 @@ def plot_matrix(path, frfs):
         fig.colorbar(im, ax=a, shrink=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 

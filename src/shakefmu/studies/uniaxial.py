@@ -187,10 +187,7 @@ def table(cmp):
 
 def plot_records(cmp, out_dir=None):
     """Fig. 6 per record: wide and zoomed time histories and the PSDs, reference vs ATTC vs DFCS."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..plotting import psd_limits
+    from ..plotting import psd_limits, subplots
     out_dir = Path(out_dir or cmp.out_dir)
     paths = []
     for rec, p in sorted(cmp.pairs().items()):
@@ -202,7 +199,7 @@ def plot_records(cmp, out_dir=None):
         fs = 1.0 / float(np.median(np.diff(t)))
         k = int(np.argmax(np.abs(ref)))
         zoom = (t >= t[k] - 1.0) & (t <= t[k] + 1.0)
-        fig, ax = plt.subplots(4, 1, figsize=(10, 11))
+        fig, ax = subplots(4, 1, figsize=(10, 11))
         # the controller with the larger error is drawn first, so the better one is not hidden under
         # it; the reference goes on top of both
         order = sorted((("ATTC", "tab:blue"), ("DFCS", "tab:red")), key=lambda cc: -p[cc[0]]["rms_time_g"])
@@ -232,21 +229,18 @@ def plot_records(cmp, out_dir=None):
         fig.tight_layout()
         path = out_dir / f"{rec}.png"
         fig.savefig(path, dpi=100)
-        plt.close(fig)
         paths.append(path)
     return paths
 
 
 def plot_summary(cmp, path):
     """Table 1 as bars: time-domain RMS error per record, ATTC vs DFCS."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import subplots
     pairs = {r: p for r, p in sorted(cmp.pairs().items()) if "ATTC" in p and "DFCS" in p}
     if not pairs:
         return None
     x = np.arange(len(pairs))
-    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(pairs) + 2), 4.5))
+    fig, ax = subplots(figsize=(max(6, 0.6 * len(pairs) + 2), 4.5))
     ax.bar(x - 0.2, [p["ATTC"]["rms_time_g"] for p in pairs.values()], 0.4, label="ATTC")
     ax.bar(x + 0.2, [p["DFCS"]["rms_time_g"] for p in pairs.values()], 0.4, label="DFCS")
     ax.set_xticks(x)
@@ -258,7 +252,6 @@ def plot_summary(cmp, path):
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
@@ -291,10 +284,8 @@ def plot_closed_loop(path, panels, f_max=60.0):
 
     ``panels``: {controller: [(label, f, H, style), ...]}, one column each.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(2, len(panels), figsize=(6 * len(panels), 7), sharex=True, squeeze=False)
+    from ..plotting import subplots
+    fig, ax = subplots(2, len(panels), figsize=(6 * len(panels), 7), sharex=True, squeeze=False)
     for j, (name, curves) in enumerate(panels.items()):
         for label, f, H, style in curves:
             sel = (f > 0) & (f <= f_max) & np.isfinite(H)
@@ -307,7 +298,6 @@ def plot_closed_loop(path, panels, f_max=60.0):
             a.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
