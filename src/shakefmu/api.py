@@ -97,6 +97,56 @@ def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_
     return out
 
 
+def execution(system, record=None, params=None, outputs=None, in_process=False, record_every=1):
+    """A system ready to step, as libcosim's and fmpy's execution objects are: enter it to
+    instantiate and initialize its FMUs, step it, read and save its state, leave it to free them.
+
+    >>> import shakefmu
+    >>> with shakefmu.execution("uniaxial_attc", record="elcentro_1940_RSN6_I-ELC180") as ex:
+    ...     ex.simulate_until(5.0)
+    ...     state = ex.save_state()
+    ...     ex.step(400)                      # 0.1 s in 0.25 ms ticks
+    ...     at = ex.value("platform", "at_m")
+    ...     ex.restore_state(state)           # back to t = 5 s
+
+    Parameters
+    ----------
+    system : str or path
+        A shipped system's name (:func:`systems`) or an .ssd file.
+    record : str or path, optional
+        A shipped record's name or an AT2 file, played as :func:`simulate` plays it.
+    params : dict, optional
+        Parameter overrides, ``{"platform.mt": 300.0}``.
+    outputs : list of str, optional
+        ``component.variable`` names its :class:`~shakefmu.cosim.observers.MemoryRecorder`
+        (``ex.recorder``) keeps (default: all).
+    in_process : bool
+        Call shakefmu's own FMUs' adapters directly (bit-identical to the FMI run, faster).
+    record_every : int
+        Keep every n-th tick [1].
+
+    Returns
+    -------
+    shakefmu.cosim.master.Execution
+        Not yet entered.
+    """
+    from .catalogue import system_spec
+    from .cosim.execution import parse_params, record_overrides
+    from .cosim.master import Execution
+    from .cosim.observers import MemoryRecorder
+    from .cosim.ssp import read_ssd
+    from .fmi.build import ensure_system_built
+    s = read_ssd(system_spec(system))
+    ensure_system_built(s)
+    overrides = parse_params([f"{k}={v}" for k, v in (params or {}).items()])
+    if record is not None:
+        overrides += record_overrides(s, record)[0]
+    rec = MemoryRecorder(list(outputs) if outputs else None)
+    ex = Execution(s, overrides=overrides, observers=[rec], in_process=in_process, record_every=record_every)
+    ex.recorder = rec
+    return ex
+
+
 def systems():
     """The names of the shipped systems."""
     from .catalogue import SYSTEMS
@@ -109,4 +159,4 @@ def records():
     return [p.stem for p in shipped_records()]
 
 
-__all__ = ["simulate", "systems", "records", "SimulationResult"]
+__all__ = ["simulate", "execution", "systems", "records", "SimulationResult"]

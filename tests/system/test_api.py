@@ -53,3 +53,21 @@ def test_the_api_example_runs_as_written(tmp_path, monkeypatch):
     res = doctest.testmod(shakefmu.api, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert res.attempted >= 3 and res.failed == 0
     assert 'shakefmu.simulate("uniaxial_attc", record="elcentro_1940_RSN6_I-ELC180"' in (ROOT / "README.md").read_text()
+
+
+def test_an_execution_by_name_steps_the_run_simulate_gives(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = shakefmu.simulate("uniaxial_attc", record=REC, stop_time=1.0, params={"platform.mt": 300.0}, outputs=COLS)
+    with shakefmu.execution("uniaxial_attc", record=REC, params={"platform.mt": 300.0}, outputs=COLS) as ex:
+        ex.simulate_until(0.5)
+        s = ex.save_state()
+        ex.simulate_until(1.0)
+        end = [ex.value(*c.split(".")) for c in COLS]
+        ex.restore_state(s)
+        ex.simulate_until(1.0)
+        assert [ex.value(*c.split(".")) for c in COLS] == end
+    assert list(os.listdir(tmp_path)) == []
+    assert end == [r[c][-1] for c in COLS] and abs(end[1]) > 0
+    rec = ex.recorder  # what it recorded: the run to 1 s, then again from 0.5 s
+    assert rec.columns == COLS and rec.time.size == 4001 + 2000
+    assert np.array_equal(rec.data[:4001], np.column_stack([r[c] for c in COLS]))

@@ -150,6 +150,67 @@ def _refuse_beyond_record(system, played, stop_time, ncol, record_every):
                         "out to run the record, or allow it explicitly (--allow-beyond-record)")
 
 
+def _sources(system):
+    """The system's GroundMotion and SixDofMotion components, and its count of Real outputs."""
+    from fmpy import read_model_description
+    grounds, motions, n_outputs = [], [], 0
+    for c in system.components:
+        if not c.path.is_file():
+            raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
+        md = read_model_description(str(c.path))
+        if md.modelName == "GroundMotion":
+            grounds.append(c.name)
+        elif md.modelName == "SixDofMotion":
+            motions.append(c.name)
+        n_outputs += sum(1 for v in md.modelVariables if v.causality == "output" and v.type == "Real")
+    return grounds, motions, n_outputs
+
+
+def record_overrides(system, record, grounds=None, motions=None):
+    """The parameters that make ``system`` play ``record``: every GroundMotion plays it; a
+    SixDofMotion plays it in X and its station's other horizontal component in Y (Z stays the
+    system's vertical ratio of X), as compare-6dof does.
+
+    Parameters
+    ----------
+    system : System
+        The system (its FMUs built).
+    record : str or Path
+        A shipped record's name or an AT2 file.
+    grounds, motions : list of str, optional
+        The GroundMotion and SixDofMotion components (default: found from the FMUs).
+
+    Returns
+    -------
+    overrides : list of Parameter
+    mate : Path or None
+        The Y record of a 6-DOF system.
+
+    Raises
+    ------
+    SpecError
+        If the system has nothing to play a record.
+    """
+    rec = find_record(record)
+    if grounds is None or motions is None:
+        grounds, motions, _ = _sources(system)
+    if not grounds and not motions:
+        raise SpecError(f"{system.path}: --record given but the system has no GroundMotion or SixDofMotion "
+                        f"component to play it")
+    overrides = []
+    for g in grounds:
+        overrides += [Parameter(g, "record", str(rec), "String", "", "--record"),
+                      Parameter(g, "signal", 0, "Integer", "", "--record")]
+    mate = station_mate(rec) if motions else None
+    for m in motions:
+        overrides += [Parameter(m, "record_x", str(rec), "String", "", "--record"),
+                      Parameter(m, "record_y", str(mate or ""), "String", "", "--record"),
+                      Parameter(m, "signal", 0, "Integer", "", "--record")]
+    if motions:
+        log.info("6-DOF: %s plays X, %s Y", rec.stem, mate.stem if mate else "nothing")
+    return overrides, mate
+
+
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
                build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False,
                allow_beyond_record=False):
@@ -181,34 +242,12 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     if build:
         ensure_system_built(system)
     overrides = parse_params(params)
-    from fmpy import read_model_description
-    grounds, motions, n_outputs = [], [], 0
-    for c in system.components:
-        if not c.path.is_file():
-            raise SpecError(f"{system.path}: component {c.name}: FMU not found at {c.path}")
-        md = read_model_description(str(c.path))
-        if md.modelName == "GroundMotion":
-            grounds.append(c.name)
-        elif md.modelName == "SixDofMotion":
-            motions.append(c.name)
-        n_outputs += sum(1 for v in md.modelVariables if v.causality == "output" and v.type == "Real")
+    grounds, motions, n_outputs = _sources(system)
     user_stop = stop_time is not None
+    mate = None
     if rec is not None:
-        if not grounds and not motions:
-            raise SpecError(f"{system.path}: --record given but the system has no GroundMotion or SixDofMotion "
-                            f"component to play it")
-        for g in grounds:
-            overrides += [Parameter(g, "record", str(rec), "String", "", "--record"),
-                          Parameter(g, "signal", 0, "Integer", "", "--record")]
-        # a 6-DOF table plays the record in X and its station's other horizontal component in Y
-        # (Z stays the system's vertical_ratio x X), as compare-6dof does
-        mate = station_mate(rec) if motions else None
-        for m in motions:
-            overrides += [Parameter(m, "record_x", str(rec), "String", "", "--record"),
-                          Parameter(m, "record_y", str(mate or ""), "String", "", "--record"),
-                          Parameter(m, "signal", 0, "Integer", "", "--record")]
-        if motions:
-            log.info("6-DOF: %s plays X, %s Y", rec.stem, mate.stem if mate else "nothing")
+        more, mate = record_overrides(system, rec, grounds, motions)
+        overrides += more
         if stop_time is None:
             stop_time = max(record_duration(r) for r in (rec, mate) if r is not None)
     played = [_played_record(system, g, rec, overrides) for g in grounds] + [rec for _ in motions if rec]

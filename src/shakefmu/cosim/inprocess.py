@@ -8,6 +8,8 @@ master loop, models, controllers, parameters and results, minus the cost of FMI.
 
 Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
 """
+import copy
+
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
@@ -63,6 +65,17 @@ class _SlaveCalls:
 
     def freeInstance(self):
         self._drain()
+
+    def getFMUstate(self):
+        # a copy, as the binary's state is: the slave goes on changing its own objects
+        return copy.deepcopy(self.slave._get_fmu_state())
+
+    def setFMUstate(self, state):
+        self.slave._set_fmu_state(copy.deepcopy(state))
+        self._drain()
+
+    def freeFMUstate(self, state):
+        pass
 
     def setReal(self, vr, values):
         self.slave.set_real(list(vr), [float(v) for v in values])

@@ -30,32 +30,43 @@ from .ssp import Parameter
 log = logging.getLogger(__name__)
 
 
-# The loop's three moves on one component row (see Master._fast for the row's fields).
+class _Row:
+    """One component as the loop sees it: its decimation, pointer and raw fmi2 calls, and its input
+    and output buffers with their places in the value list."""
+
+    __slots__ = ("d", "c", "set_real", "get_real", "do_step", "n_in", "in_vr", "in_buf", "src1", "gather",
+                 "n_out", "out_vr", "out_buf", "o0", "o1", "name")
+
+    def __init__(self, **kw):
+        for k, v in kw.items():
+            setattr(self, k, v)
+
+
+# The loop's three moves on one component row.
 def _take_inputs(r, vals):
-    if r[5]:
-        if r[8] >= 0:
-            r[7][0] = vals[r[8]]
+    if r.n_in:
+        if r.src1 >= 0:  # one input: no gather
+            r.in_buf[0] = vals[r.src1]
         else:
-            r[7][:] = r[9](vals)
+            r.in_buf[:] = r.gather(vals)
 
 
 def _advance(r, t, h):
-    d, c, set_real, _, do_step, n_in, in_vr, in_buf = r[:8]
-    if n_in:
-        st = set_real(c, in_vr, n_in, in_buf)
+    if r.n_in:
+        st = r.set_real(r.c, r.in_vr, r.n_in, r.in_buf)
         if st > 1:
-            raise _CallFailed("fmi2SetReal", st, r[15])
-    st = do_step(c, t, d * h, 1)
+            raise _CallFailed("fmi2SetReal", st, r.name)
+    st = r.do_step(r.c, t, r.d * h, 1)
     if st > 1:
-        raise _CallFailed("fmi2DoStep", st, r[15])
+        raise _CallFailed("fmi2DoStep", st, r.name)
 
 
 def _read_outputs(r, vals):
-    if r[10]:
-        st = r[3](r[1], r[11], r[10], r[12])
+    if r.n_out:
+        st = r.get_real(r.c, r.out_vr, r.n_out, r.out_buf)
         if st > 1:
-            raise _CallFailed("fmi2GetReal", st, r[15])
-        vals[r[13]:r[14]] = r[12]
+            raise _CallFailed("fmi2GetReal", st, r.name)
+        vals[r.o0:r.o1] = r.out_buf
 
 
 def _refresh(ft_rows, vals):
@@ -96,6 +107,29 @@ class RunInfo:
     #: the components' Real calculated parameters after initialization, "comp.name" -> value (e.g. the
     #: factor a GroundMotion scaled its record by to stay within the table's limits)
     calculated: dict = field(default_factory=dict)
+
+
+_TYPE_OF = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+
+
+def _dict_params(params):
+    out = []
+    for key, value in params.items():
+        comp, _, name = str(key).partition(".")
+        if not (comp and name) or type(value) not in _TYPE_OF:
+            raise SpecError(f"params: {key!r}: {value!r} must be 'component.name': a bool, int, float or str")
+        out.append(Parameter(comp, name, value, _TYPE_OF[type(value)], "", "params"))
+    return out
+
+
+@dataclass(eq=False)
+class ExecutionState:
+    """A saved state of an :class:`Execution` (:meth:`Execution.save_state`): its tick, the value list
+    and every FMU's fmi2FMUstate, freed when the execution ends."""
+
+    n: int
+    values: list
+    fmu_states: dict
 
 
 def _check_connection(con, fa, fb, where):
@@ -169,14 +203,29 @@ def find_algebraic_loop(system, fmus):
     return None
 
 
-class Master:
-    """Co-simulation master for one :class:`~shakefmu.cosim.ssp.System`.
+class Execution:
+    """Co-simulation of one :class:`~shakefmu.cosim.ssp.System` by shakefmu's master.
+
+    Run it whole with :meth:`run`, or step it::
+
+        with Execution(system, params={"platform.mt": 300.0}) as ex:
+            ex.simulate_until(1.0)
+            s = ex.save_state()
+            ex.step(40)
+            a = ex.value("platform", "at")
+            ex.restore_state(s)   # and again from t = 1 s
+
+    Entering instantiates and initializes the FMUs and gives the observers the start row; leaving
+    frees them (an execution is entered once).
 
     Parameters
     ----------
     system : System
+        The system, as :func:`~shakefmu.cosim.ssp.read_ssd` reads it.
     overrides : list of Parameter, optional
         Parameter values applied after the system's own (``--param``).
+    params : dict, optional
+        More of them as ``{"component.name": value}`` (a bool, int, float or str value).
     observers : list
         Objects with ``start(columns, t0)``, ``record(t, values)`` and ``finish(info)``.
     manipulators : list of callables ``f(n, t, master)``
@@ -200,9 +249,9 @@ class Master:
     """
 
     def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False,
-                 in_process=False, zero_start=False, refresh_feedthrough=True):
+                 in_process=False, zero_start=False, refresh_feedthrough=True, params=None):
         self.system = system.check()
-        self.overrides = list(overrides)
+        self.overrides = list(overrides) + _dict_params(params or {})
         self.observers = list(observers)
         self.manipulators = list(manipulators)
         self.record_every = int(record_every)
@@ -369,38 +418,20 @@ class Master:
         except KeyError:
             raise SpecError(f"{component}.{name} is not an unconnected Real input") from None
 
-    def value(self, component, name):
-        """Current value of an output or unconnected input."""
-        return self.values[self.slot[(component, name)]]
-
-    # -- run ---------------------------------------------------------------------------------------
-    def run(self, stop_time=None):
-        """Run from the system's start time to ``stop_time`` [s] (default: the system's).
-
-        Returns
-        -------
-        RunInfo
-        """
+    # -- an execution, stepped by the caller --------------------------------------------------------
+    def __enter__(self):
+        """Instantiate and initialize the FMUs, wire them, and give the observers the start row."""
         s = self.system
-        stop = s.stop_time if stop_time is None else float(stop_time)
-        h = s.step
-        t0 = s.start_time
-        if not (math.isfinite(stop) and stop > t0):
-            raise SpecError(f"stop time {stop} s must be after the start time {t0} s")
-        n_ticks = int(round((stop - t0) / h))
-        if abs(n_ticks * h - (stop - t0)) > 1e-9 * max(1.0, abs(stop)):
-            raise SpecError(f"stop time {stop} s is not a whole number of steps of {h} s after {t0} s")
-        for c in s.components:
-            if n_ticks % int(c.decimation):
-                raise SpecError(f"decimation {c.decimation} of {c.name} does not divide the {n_ticks} steps "
-                                f"of the run (stop time {stop} s)")
-        info = RunInfo(False, t0, 0, 0.0)
-        wall0 = _time.perf_counter()
-        with ExitStack() as stack:
-            self._load(stack)
-            info.load_s = _time.perf_counter() - wall0
-            info.compile_s = self._compile_s
-            info.calculated = self._calculated()
+        self._wall0 = _time.perf_counter()
+        self.info = RunInfo(False, s.start_time, 0, 0.0)
+        self._stack = ExitStack()
+        self._finished = False
+        self._states = []
+        try:
+            self._load(self._stack)
+            self.info.load_s = _time.perf_counter() - self._wall0
+            self.info.compile_s = self._compile_s
+            self.info.calculated = self._calculated()
             self._wire()
             try:
                 self._read_all()
@@ -408,45 +439,205 @@ class Master:
                     self._refresh_feedthrough()
             except _CallFailed as e:
                 raise SimulationError(f"component {e.name} failed before the first step ({e.function}): "
-                                      f"{self.fmus[e.name].last_error()}", e.name, t0) from None
-            info.columns = list(self.columns)
+                                      f"{self.fmus[e.name].last_error()}", e.name, s.start_time) from None
+            self.info.columns = list(self.columns)
             for ob in self.observers:
-                ob.start(self.columns, t0)
-                ob.record(t0, self.values)
+                ob.start(self.columns, s.start_time)
+                ob.record(s.start_time, self.values)
             if self.zero_start:
-                for con in self.system.connections:
+                for con in s.connections:
                     self.values[self.slot[con.start]] = 0.0
-            # Ctrl-C only sets a flag the loop checks between ticks: a KeyboardInterrupt raised inside
-            # an FMU's Python code would cross into pythonfmu as a fatal error
+            self._rows = self._fast()
+            self._ft = self._ft_rows(self.loop_ft_plan)
+            by_rate = {}  # observers record every record_every ticks, or at their own ``every``
+            for ob_ in self.observers:
+                by_rate.setdefault(int(getattr(ob_, "every", None) or self.record_every), []).append(ob_)
+            self._groups = tuple(by_rate.items())
+            self.n = 0
             self._interrupted = []
-            old_handlers = {}
-            if threading.current_thread() is threading.main_thread():
-                # SIGTERM (a job scheduler, kill) ends the run the same way: what was computed is kept,
-                # marked incomplete
-                for sig in (signal.SIGINT, signal.SIGTERM):
-                    old_handlers[sig] = signal.signal(sig, lambda num, _f: self._interrupted.append(num))
+            self._initial = None
+        except BaseException:
+            self._stack.close()
+            raise
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        """Tell the observers how the execution ended (complete unless an exception leaves it) and free
+        every FMU and state."""
+        try:
+            if not self._finished:
+                if exc_type is None:
+                    self.info.complete = True
+                    self.info.t_end = self.time
+                    self.info.steps = self.n
+                elif not self.info.reason:
+                    self.info.reason = f"{exc_type.__name__}: {exc}"
+                self._finish(self.info, self._wall0)
+        finally:
+            self._free_states()
+            self._stack.close()
+        return False
+
+    @property
+    def time(self):
+        """The current communication point [s] (``t0 + n h``)."""
+        return self.system.start_time + self.n * self.system.step
+
+    def step(self, n=1):
+        """Advance ``n`` base steps (ticks) of the system.
+
+        Parameters
+        ----------
+        n : int
+            Ticks; each component steps on the ticks its decimation falls on.
+
+        Raises
+        ------
+        SimulationError
+            A component failed, the run diverged, or Ctrl-C / SIGTERM arrived (the ticks before it
+            are kept).
+        """
+        n = int(n)
+        if n < 0:
+            raise SpecError(f"step: n must be >= 0, got {n}")
+        self._run_ticks(self.n + n, progress=False)
+
+    def simulate_until(self, t):
+        """Advance to time ``t`` [s], which must be a whole number of the system's steps ahead (and,
+        for every component, of its own steps)."""
+        self._run_ticks(self._tick_of(t, "simulate_until"), progress=self.progress)
+
+    def _tick_of(self, t, what):
+        s = self.system
+        t = float(t)
+        k = int(round((t - s.start_time) / s.step)) if math.isfinite(t) else -1
+        if not math.isfinite(t) or abs(s.start_time + k * s.step - t) > 1e-9 * max(1.0, abs(t)):
+            raise SpecError(f"{what}: {t} s is not a whole number of steps of {s.step} s after {s.start_time} s")
+        if k < self.n:
+            raise SpecError(f"{what}: {t} s is before the current time {self.time:.9g} s")
+        for c in s.components:
+            if k % int(c.decimation):
+                raise SpecError(f"{what}: decimation {c.decimation} of {c.name} does not divide the {k} steps to "
+                                f"{t} s")
+        return k
+
+    def value(self, component, name):
+        """The current value of an output or unconnected input, as the last tick left it."""
+        try:
+            return self.values[self.slot[(component, name)]]
+        except KeyError:
+            raise SpecError(f"{component}.{name} is not a Real output or unconnected input of the system") from None
+
+    # -- states ------------------------------------------------------------------------------------
+    def save_state(self):
+        """The state of the whole execution now: every FMU's (fmi2GetFMUstate) and the master's
+        values and tick. Freed when the execution ends.
+
+        Returns
+        -------
+        ExecutionState
+        """
+        fmu_states = {}
+        for name, f in self.fmus.items():
             try:
-                self._loop(n_ticks, t0, h, info)
-                info.complete = True
-                info.t_end = t0 + n_ticks * h
-                info.steps = n_ticks
-            except KeyboardInterrupt:
-                by = "SIGTERM" if signal.SIGTERM in self._interrupted else "the user"
-                info.reason = f"interrupted by {by} at t={info.t_end:.6g} s"
-                self._finish(info, wall0)
-                raise SimulationError(info.reason, None, info.t_end) from None
-            except SimulationError as e:
-                info.reason = str(e)
-                self._finish(info, wall0)
-                raise
-            finally:
-                for sig, handler in old_handlers.items():
-                    if handler is not None:  # None: installed from C, not restorable from Python
-                        signal.signal(sig, handler)
-            self._finish(info, wall0)
-        return info
+                fmu_states[name] = f.fmu.getFMUstate()
+            except Exception as e:
+                raise SimulationError(f"component {name} cannot save its state: {e} {f.last_error()}", name,
+                                      self.time) from None
+        st = ExecutionState(self.n, list(self.values), fmu_states)
+        self._states.append(st)
+        return st
+
+    def restore_state(self, state):
+        """Go back (or forward) to a state :meth:`save_state` returned. Observers keep what they
+        recorded and go on recording from that state's time."""
+        if state not in self._states:
+            raise SpecError("restore_state: that state is not one of this execution's")
+        for name, f in self.fmus.items():
+            try:
+                f.fmu.setFMUstate(state.fmu_states[name])
+            except Exception as e:
+                raise SimulationError(f"component {name} cannot restore its state: {e} {f.last_error()}", name,
+                                      self.time) from None
+        self.values[:] = state.values
+        self.n = state.n
+
+    def reset(self):
+        """Back to the state right after initialization (the first call saves it first if no tick ran
+        yet; after ticks without a saved start, say so)."""
+        if self._initial is None:
+            if self.n:
+                raise SpecError("reset: the start state was not saved; call reset() (or save_state()) before "
+                                "the first step")
+            self._initial = self.save_state()
+            return
+        self.restore_state(self._initial)
+
+    def _free_states(self):
+        for st in self._states:
+            for name, handle in st.fmu_states.items():
+                f = self.fmus.get(name)
+                if f is not None and f.fmu is not None:
+                    try:
+                        f.fmu.freeFMUstate(handle)
+                    except Exception:  # freeing must never hide the run's own outcome
+                        log.warning("[%s] freeing a saved state failed", name)
+        self._states = []
+
+    # -- run ---------------------------------------------------------------------------------------
+    def run(self, stop_time=None):
+        """Run from the system's start time to ``stop_time`` [s] (default: the system's): enter the
+        execution, simulate until then, free everything.
+
+        Returns
+        -------
+        RunInfo
+        """
+        s = self.system
+        stop = s.stop_time if stop_time is None else float(stop_time)
+        t0 = s.start_time
+        if not (math.isfinite(stop) and stop > t0):
+            raise SpecError(f"stop time {stop} s must be after the start time {t0} s")
+        n_ticks = int(round((stop - t0) / s.step))
+        if abs(n_ticks * s.step - (stop - t0)) > 1e-9 * max(1.0, abs(stop)):
+            raise SpecError(f"stop time {stop} s is not a whole number of steps of {s.step} s after {t0} s")
+        for c in s.components:
+            if n_ticks % int(c.decimation):
+                raise SpecError(f"decimation {c.decimation} of {c.name} does not divide the {n_ticks} steps "
+                                f"of the run (stop time {stop} s)")
+        with self:
+            self.simulate_until(stop)
+        return self.info
+
+    def _run_ticks(self, n_to, progress):
+        """The loop from the current tick to ``n_to``, with Ctrl-C and SIGTERM turned into a flag the
+        loop checks between ticks (a KeyboardInterrupt raised inside an FMU's Python code would cross
+        into pythonfmu as a fatal error)."""
+        info = self.info
+        old_handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            # SIGTERM (a job scheduler, kill) ends the run the same way: what was computed is kept,
+            # marked incomplete
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old_handlers[sig] = signal.signal(sig, lambda num, _f: self._interrupted.append(num))
+        try:
+            self._loop(self.n, n_to, info, progress)
+        except KeyboardInterrupt:
+            by = "SIGTERM" if signal.SIGTERM in self._interrupted else "the user"
+            info.reason = f"interrupted by {by} at t={info.t_end:.6g} s"
+            self._finish(info, self._wall0)
+            raise SimulationError(info.reason, None, info.t_end) from None
+        except SimulationError as e:
+            info.reason = str(e)
+            self._finish(info, self._wall0)
+            raise
+        finally:
+            for sig, handler in old_handlers.items():
+                if handler is not None:  # None: installed from C, not restorable from Python
+                    signal.signal(sig, handler)
 
     def _finish(self, info, wall0):
+        self._finished = True
         info.wall_s = _time.perf_counter() - wall0
         if not info.complete:  # the ticks done before the stop
             info.steps = int(round((info.t_end - self.system.start_time) / self.system.step))
@@ -457,21 +648,22 @@ class Master:
                 log.exception("observer failed while finishing")
 
     def _fast(self):
-        """Per component, the tuple the loop unpacks: decimation, component pointer, the raw set, get
-        and step calls, and the input and output buffers with their places in the value list."""
+        """Per component, the :class:`_Row` the loop reads."""
         rows = []
         for p in self.plan:
             inst = p["fmu"]
             set_real, get_real, do_step = inst.raw_calls()
-            getter = operator.itemgetter(*p["src"]) if p["n_in"] > 1 else None
             slots = p["out_slots"]
             contiguous = bool(slots) and slots == list(range(slots[0], slots[0] + len(slots)))
             if p["n_out"] and not contiguous:
                 raise RuntimeError(f"internal error: outputs of {p['name']} are not contiguous")
             o0 = slots[0] if slots else 0
-            rows.append((p["d"], inst.fmu.component, set_real, get_real, do_step,
-                         p["n_in"], p["in_vr"], p["in_buf"], p["src"][0] if p["n_in"] == 1 else -1, getter,
-                         p["n_out"], p["out_vr"], p["out_buf"], o0, o0 + p["n_out"], p["name"]))
+            rows.append(_Row(d=p["d"], c=inst.fmu.component, set_real=set_real, get_real=get_real, do_step=do_step,
+                             n_in=p["n_in"], in_vr=p["in_vr"], in_buf=p["in_buf"],
+                             src1=p["src"][0] if p["n_in"] == 1 else -1,
+                             gather=operator.itemgetter(*p["src"]) if p["n_in"] > 1 else None,
+                             n_out=p["n_out"], out_vr=p["out_vr"], out_buf=p["out_buf"], o0=o0, o1=o0 + p["n_out"],
+                             name=p["name"]))
         return rows
 
     def _read_all(self):
@@ -503,22 +695,18 @@ class Master:
         every value in the list belongs to the same instant (at the start and at each tick end)."""
         _refresh(self._ft_rows(self.ft_plan), self.values)
 
-    def _loop(self, n_ticks, t0, h, info):
+    def _loop(self, n_from, n_to, info, progress):
         vals = self.values
-        rows = self._fast()
+        rows = self._rows
+        t0, h = self.system.start_time, self.system.step
         gs = self.system.algorithm == "gauss-seidel"
-        observers = self.observers
         manip = self.manipulators
-        every = self.record_every
-        # observers record every record_every ticks, or at their own ``every``
-        by_rate = {}
-        for ob_ in observers:
-            by_rate.setdefault(int(getattr(ob_, "every", None) or every), []).append(ob_)
-        groups = tuple(by_rate.items())
+        groups = self._groups
         isfinite = math.isfinite
-        ft = self._ft_rows(self.loop_ft_plan)
+        ft = self._ft
+        n_ticks = n_to - n_from
         bar = None
-        if self.progress:
+        if progress and n_ticks > 0:
             try:
                 from tqdm import tqdm
                 bar = tqdm(total=n_ticks, unit="step", disable=None, leave=False, mininterval=0.5)
@@ -527,9 +715,9 @@ class Master:
         # the bar moves by wall time (tqdm redraws at most every 0.5 s, with its rate and ETA): a
         # chunk of at most 1000 ticks, so a long run shows progress within a second, not per 0.5 %
         chunk = max(1, min(n_ticks // 200, 1000))
-        t = t0
+        t = t0 + n_from * h
         try:
-            for n in range(n_ticks):
+            for n in range(n_from, n_to):
                 t = t0 + n * h
                 info.t_end = t
                 if self._interrupted:
@@ -538,19 +726,19 @@ class Master:
                     m(n, t, self)
                 if gs:
                     for r in rows:
-                        if n % r[0] == 0:
+                        if n % r.d == 0:
                             _take_inputs(r, vals)
                             _advance(r, t, h)
                             _read_outputs(r, vals)
                 else:  # every input from the values at the start of the tick; a component's
                     # outputs are passed on when its step ends, at the time they belong to (as libcosim)
-                    due = [r for r in rows if n % r[0] == 0]
+                    due = [r for r in rows if n % r.d == 0]
                     for r in due:
                         _take_inputs(r, vals)
                     for r in due:
                         _advance(r, t, h)
                     for r in rows:
-                        if (n + 1) % r[0] == 0:
+                        if (n + 1) % r.d == 0:
                             _read_outputs(r, vals)
                 if ft:
                     _refresh(ft, vals)
@@ -564,7 +752,8 @@ class Master:
                         for ob_ in obs:
                             ob_.record(tn, vals)
                 info.t_end = t0 + (n + 1) * h
-                if bar is not None and (n + 1) % chunk == 0:
+                self.n = n + 1
+                if bar is not None and (n + 1 - n_from) % chunk == 0:
                     bar.update(chunk)
         except _CallFailed as e:
             status = {2: "discard", 3: "error", 4: "fatal"}.get(e.status, str(e.status))
@@ -576,4 +765,7 @@ class Master:
         finally:
             if bar is not None:
                 bar.close()
-        return n_ticks
+
+
+#: the name the run wrapper had: the same class
+Master = Execution

@@ -1,0 +1,86 @@
+"""The execution object: stepped in pieces it is the whole run, bit for bit; a saved state
+restored gives the same continuation; reset goes back to the start; bad calls are refused by name."""
+import numpy as np
+import pytest
+
+from helpers import spec_copy
+from shakefmu.cosim.master import Execution, Master
+from shakefmu.cosim.observers import MemoryRecorder
+from shakefmu.cosim.ssp import read_ssd
+from shakefmu.errors import SpecError
+
+STOP = 0.25  # [s]: 1000 ticks of the 0.25 ms plant joint, the controller stepping every other one
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory, fmu_dir):
+    return spec_copy(tmp_path_factory.mktemp("ex"), fmu_dir, "uniaxial_attc")
+
+
+@pytest.mark.parametrize("in_process", [False, True], ids=["fmi", "in-process"])
+def test_stepped_in_pieces_is_the_whole_run(spec, in_process):
+    whole = MemoryRecorder()
+    info = Master(read_ssd(spec), observers=[whole], in_process=in_process).run(STOP)
+    assert info.complete and info.steps == 1000
+    pieces = MemoryRecorder()
+    with Execution(read_ssd(spec), observers=[pieces], in_process=in_process) as ex:
+        ex.step(1)  # an odd tick: the controller (decimation 2) is between its steps
+        ex.step(333)
+        ex.simulate_until(0.1)
+        assert ex.time == pytest.approx(0.1) and ex.n == 400
+        ex.simulate_until(STOP)
+        last = ex.value("platform", "at_m")
+    assert pieces.data.shape == whole.data.shape and np.array_equal(pieces.data, whole.data)
+    assert last == whole["platform.at_m"][-1] and np.max(np.abs(whole["platform.at_m"])) > 0.01
+    assert ex.info.complete and ex.info.t_end == pytest.approx(STOP)
+
+
+@pytest.mark.parametrize("in_process", [False, True], ids=["fmi", "in-process"])
+def test_a_restored_state_continues_as_the_first_time(spec, in_process):
+    cols = [("platform", "at_m"), ("actuator", "Fa"), ("ctrl", "u")]
+    with Execution(read_ssd(spec), in_process=in_process) as ex:
+        ex.reset()  # saves the start
+        ex.simulate_until(0.1)
+        s = ex.save_state()
+        first = []
+        for _ in range(200):
+            ex.step()
+            first.append([ex.value(c, v) for c, v in cols])
+        ex.restore_state(s)
+        assert ex.n == 400
+        again = []
+        for _ in range(200):
+            ex.step()
+            again.append([ex.value(c, v) for c, v in cols])
+        ex.reset()
+        assert ex.n == 0
+        ex.simulate_until(0.1)
+        ex.step(200)
+        from_start = [ex.value(c, v) for c, v in cols]
+    assert first == again and len({tuple(r) for r in first}) > 100  # it moved, and the same way
+    assert from_start == first[-1]
+
+
+def test_params_given_as_a_dict_reach_the_fmus(spec):
+    with Execution(read_ssd(spec), params={"platform.mt": 300.0, "platform.seed": 3}) as ex:
+        assert ex.fmus["platform"].get_value("mt") == 300.0 and ex.fmus["platform"].get_value("seed") == 3
+
+
+def test_bad_calls_are_refused_by_name(spec):
+    with pytest.raises(SpecError, match="params: 'mt'"):
+        Execution(read_ssd(spec), params={"mt": 300.0})
+    with Execution(read_ssd(spec)) as ex:
+        ex.step(10)
+        with pytest.raises(SpecError, match="before the current time"):
+            ex.simulate_until(0.001)
+        with pytest.raises(SpecError, match="not a whole number of steps"):
+            ex.simulate_until(0.01001)
+        with pytest.raises(SpecError, match="decimation 2 of"):
+            ex.simulate_until(0.01 + 0.00025)
+        with pytest.raises(SpecError, match="platform.nothing"):
+            ex.value("platform", "nothing")
+        with pytest.raises(SpecError, match="start state was not saved"):
+            ex.reset()
+        with pytest.raises(SpecError, match="not one of this execution's"):
+            ex.restore_state(object())
+        assert ex.n == 10
