@@ -1,8 +1,10 @@
-"""The uniaxial loop stepped directly in Python, without FMI: the same model and controller classes
-the FMUs wrap, in the order of the shipped Gauss-Seidel systems.
+"""The uniaxial and 6-DOF loops stepped directly in Python, without a master or FMI: the same model
+and controller classes the FMUs wrap, in the order of the shipped Gauss-Seidel systems.
 
-It is the no-FMI floor of the benchmarks and a quick way to study designs; the FMU systems remain
-the product (their results agree with this loop to within the sensor-noise draw order).
+A quick way to study designs, and the floor under the master's own cost; the FMU systems remain
+the product. Built from the objects a system's adapters made, these loops give that system's
+signals to 1e-12 of their peak (uniaxial, the reference looked up at the times the FMUs round to
+the nanosecond) and bit for bit (6-DOF): tests/system/test_direct.py.
 """
 import numpy as np
 
