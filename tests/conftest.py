@@ -20,6 +20,17 @@ def fmu_dir(tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="session")
+def specs(tmp_path_factory, fmu_dir):
+    """The shipped system specs copied into a temporary folder, their FMUs the session's: tests run
+    the shipped systems without building into the checkout."""
+    d = tmp_path_factory.mktemp("specs")
+    for f in sorted((ROOT / "system_specs").glob("*.ss[dv]")):
+        text = f.read_text()
+        (d / f.name).write_text(text.replace("../fmus/", f"{fmu_dir}/") if f.suffix == ".ssd" else text)
+    return d
+
+
 def exited_by_signal_after_finishing(r, done):
     """pythonfmu 0.7 sometimes corrupts the heap while the host process tears down (after every
     FMI call returned and the results are written). Report that as a known failure (xfail, shown

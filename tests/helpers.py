@@ -65,3 +65,37 @@ def sweep_cli(args, cwd, timeout=1200):
 def csv_rows(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def cli_main(args, cwd, timeout=None):
+    """shakefmu's CLI run in this process through ``main(argv)``, from ``cwd``, its output and log
+    captured: a :class:`subprocess.CompletedProcess` as the same command in its own process gives
+    (for tests not about the process itself: signals, exit handlers, a foreign FMU's crash). An
+    uncaught exception is not caught here: it fails the test, as a traceback would."""
+    import contextlib
+    import io
+    import logging
+    import os
+    from shakefmu.cli import main
+    args = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    handler = logging.StreamHandler(err)  # where basicConfig would send the log in a process of its own
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    handler.setLevel(logging.INFO if "-v" in args or "--verbose" in args else logging.WARNING)
+    root = logging.getLogger()
+    level = root.level
+    root.addHandler(handler)
+    root.setLevel(min(level or logging.WARNING, handler.level))
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(args)
+            except SystemExit as e:  # argparse's usage errors
+                rc = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    finally:
+        os.chdir(old)
+        root.removeHandler(handler)
+        root.setLevel(level)
+    return subprocess.CompletedProcess(["shakefmu"] + args, rc, out.getvalue(), err.getvalue())

@@ -11,15 +11,14 @@ import pytest
 
 from tests.conftest import PKG_RECORDS, ROOT
 
-SPECS = ROOT / "system_specs"
 RECORD = PKG_RECORDS / "elcentro_1940_RSN6_I-ELC180.AT2"  #: strong shaking from 1.5 s on
 
 
-def _run(spec, out, env_extra, seconds=5.0):
+def _run(specs, spec, out, env_extra, seconds=5.0):
     env = dict(os.environ, **env_extra)
     record = ["--record", str(RECORD)] if spec.startswith("uniaxial") else [
         "--param", f"ref.record_x={RECORD}", "--param", f"ref.record_y={RECORD.with_name('elcentro_1940_RSN6_I-ELC180.AT2')}"]
-    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(SPECS / f"{spec}.ssd")] + record + [
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(specs / f"{spec}.ssd")] + record + [
                         "--stop-time", str(seconds), "--every", "4", "--out", str(out), "-q"],
                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -29,12 +28,12 @@ def _run(spec, out, env_extra, seconds=5.0):
 
 
 @pytest.mark.parametrize("spec", ["uniaxial_attc", pytest.param("sixdof_adc", marks=pytest.mark.slow)])
-def test_compiled_and_uncompiled_paths_give_the_same_earthquake_run(spec, tmp_path):
+def test_compiled_and_uncompiled_paths_give_the_same_earthquake_run(specs, spec, tmp_path):
     """5 s of El Centro 1940 through the built FMUs, with numba and with SHAKEFMU_JIT=0 (the
     source as it is): every recorded output agrees to 1e-12 of its own peak (they are bit-identical
     on this machine; the bound allows a libm that rounds a last bit differently)."""
-    cols, a = _run(spec, tmp_path / "jit.csv", {})
-    cols0, b = _run(spec, tmp_path / "nojit.csv", {"SHAKEFMU_JIT": "0"})
+    cols, a = _run(specs, spec, tmp_path / "jit.csv", {})
+    cols0, b = _run(specs, spec, tmp_path / "nojit.csv", {"SHAKEFMU_JIT": "0"})
     assert cols == cols0 and a.shape == b.shape and a.shape[0] > 1000
     scale = np.maximum(np.max(np.abs(a), axis=0), 1e-300)
     rel = np.max(np.abs(a - b), axis=0) / scale

@@ -6,23 +6,23 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import PKG_RECORDS, ROOT
+from helpers import cli_main
+from conftest import PKG_RECORDS
 from shakefmu.studies import uniaxial as compare
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.studies.identify import analytic_frfs, identify
 
-SPECS = ROOT / "system_specs"
 
 
 @pytest.fixture(scope="module")
-def identified():
-    return identify(SPECS / "uniaxial_identify.ssd", duration=60.0)
+def identified(specs):
+    return identify(specs / "uniaxial_identify.ssd", duration=60.0)
 
 
 @pytest.mark.slow
-def test_identification_recovers_nakata_eqs_12_13(identified):
+def test_identification_recovers_nakata_eqs_12_13(identified, specs):
     m = identified.model
-    hx, ha = analytic_frfs(read_ssd(SPECS / "uniaxial_identify.ssd"))
+    hx, ha = analytic_frfs(read_ssd(specs / "uniaxial_identify.ssd"))
     f = np.linspace(0.5, 25.0, 50)
     mx, ma = m.frf(f)
     hold = np.exp(-1j * np.pi * f * m.dt)     # the sampled loop sees the command hold: half a period
@@ -40,8 +40,8 @@ def test_identification_recovers_nakata_eqs_12_13(identified):
 
 
 @pytest.mark.slow
-def test_eq21_matches_the_co_simulated_closed_loop():
-    spec = SPECS / "uniaxial_attc.ssd"
+def test_eq21_matches_the_co_simulated_closed_loop(specs):
+    spec = specs / "uniaxial_attc.ssd"
     f, H, coh = compare.closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, segment=4.0)
     th = compare.theory_frf(read_ssd(spec), f)
     sel = (f >= 1.0) & (f <= 30.0)
@@ -54,11 +54,11 @@ def test_eq21_matches_the_co_simulated_closed_loop():
 
 
 @pytest.mark.slow
-def test_compare_cli_scores_both_controllers(tmp_path):
+def test_compare_cli_scores_both_controllers(tmp_path, specs):
     out = tmp_path / "cmp.json"
     rec = PKG_RECORDS / "lomaprieta_1989_RSN753_CLS000.AT2"
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "compare", "--records", str(rec), "--stop-time", "20",
-                        "--json", str(out), "--out", str(tmp_path / "cmp"), "--no-frf", "-q"],
+                        "--json", str(out), "--out", str(tmp_path / "cmp"), "--no-frf", "--specs", str(specs), "-q"],
                        capture_output=True, text=True)
     if r.returncode < 0 and out.is_file():
         pytest.xfail(f"known pythonfmu teardown crash at process exit (signal {-r.returncode})")
@@ -75,8 +75,7 @@ def test_compare_cli_scores_both_controllers(tmp_path):
     assert "ATTC better on 1/1" in r.stdout
 
 
-def test_identify_refuses_a_system_without_the_weak_loop(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "identify", str(SPECS / "uniaxial_attc.ssd"),
-                        "--duration", "5", "--out", str(tmp_path)], capture_output=True, text=True)
+def test_identify_refuses_a_system_without_the_weak_loop(tmp_path, specs):
+    r = cli_main(["identify", specs / "uniaxial_attc.ssd", "--duration", "5", "--out", tmp_path], tmp_path)
     assert r.returncode == 2
     assert "needs a DFCS component" in r.stderr and "Traceback" not in r.stderr

@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from conftest import ROOT
-
 pytestmark = pytest.mark.slow
 
 
@@ -24,12 +22,12 @@ def _rss_mb(pid):
     return None
 
 
-def test_ten_minute_run_streams_with_flat_memory(tmp_path):
+def test_ten_minute_run_streams_with_flat_memory(tmp_path, specs):
     out = tmp_path / "long.csv"
     length = 600.0
     stop = length + 3.0  # the reference adds 1 s of rest before and 2 s after
     cols = ["ground.a_ref", "platform.at_m", "platform.xa", "ctrl.u"]
-    p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_attc.ssd"),
+    p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(specs / "uniaxial_attc.ssd"),
                           "--stop-time", str(stop), "--param", "ground.signal=1", "--param", f"ground.length={length}",
                           "--param", "ground.amplitude=1.0", "--param", "ground.f0=0.5", "--param", "ground.f1=20",
                           "--columns", *cols, "--every", "4", "--out", str(out), "-q"],

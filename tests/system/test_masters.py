@@ -14,7 +14,7 @@ from helpers import spec_copy
 from shakefmu.cosim.fmu import FMUInstance
 from shakefmu.cosim.master import Master, feedthrough
 from shakefmu.cosim.observers import MemoryRecorder
-from shakefmu.cosim.ssp import NS, _schema, _to_jacobi, pack_ssp, read_ssd
+from shakefmu.cosim.ssp import NS, Parameter, _schema, _to_jacobi, pack_ssp, read_ssd, read_ssv, write_ssv
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]
 
@@ -131,22 +131,39 @@ def _plant_and_command(col):
 #: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.4 %. Against
 #: Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
 ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof_tvc": 0.04}
-#: how long each archive runs [s]: 5 s of the uniaxial systems' records; 10 s on the 6-DOF table,
-#: whose first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
-#: 0.0014 m/s2 the schemes differ by is 5 %; by 10 s it peaks at 0.9 m/s2)
-ARCHIVE_RUNS = {"sixdof_adc": 10.0, "sixdof_tvc": 10.0}
+#: how long each archive runs [s]: 5 s of the uniaxial systems' records; on the 6-DOF table 3 s of
+#: band-limited random motion in all six DOFs at once (ARCHIVE_SIGNAL), which moves it from the
+#: start: the first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
+#: 0.0014 m/s2 the schemes differ by is 5 %), and 10 s of it cost 11 FMUs 200 000 steps at the
+#: archive's 0.05 ms under each of four runs
+ARCHIVE_RUNS = {"sixdof_adc": 3.0, "sixdof_tvc": 3.0}
+#: the 6-DOF archives' input: SixDofMotion's random test signal, all DOFs, 1-30 Hz, 1 m/s2 and 1 rad/s2
+ARCHIVE_SIGNAL = [Parameter("ref", "signal", 1, "Integer"), Parameter("ref", "dof", 0, "Integer"),
+                  Parameter("ref", "f0", 1.0), Parameter("ref", "f1", 30.0), Parameter("ref", "length", 4.0)]
+
+
+def with_parameters(spec, extra):
+    """``spec``'s .ssv rewritten with ``extra`` parameters (replacing any of the same name)."""
+    ssv = spec.with_suffix(".ssv")
+    names = {(p.component, p.name) for p in extra}
+    kept = [p for p in read_ssv(ssv) if (p.component, p.name) not in names]
+    write_ssv(ssv, spec.stem, kept + list(extra))
+    return spec
 
 
 @pytest.mark.parametrize("name", [n for n, _ in SYSTEMS])
 def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_path, name):
-    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s (6-DOF: 10 s)
-    of the system's shipped input: every real finite; the same as shakefmu's master on that archive
-    (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system."""
+    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s of the
+    system's shipped input (6-DOF: 3 s of random motion in all six DOFs): every real finite; the same as shakefmu's master on that archive
+    (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system. shakefmu's
+    runs here are in-process, bit-identical to its FMI runs (test_in_process_run_is_the_fmi_run_bit_for_bit)."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     spec = spec_copy(tmp_path, fmu_dir, name)
+    if name.startswith("sixdof"):
+        with_parameters(spec, ARCHIVE_SIGNAL)
     stop = ARCHIVE_RUNS.get(name, 5.0)  # [s]
     zipfile.ZipFile(pack_ssp(spec, tmp_path)).extractall(tmp_path / "x")
     arch = read_ssd(tmp_path / "x" / "SystemStructure.ssd")
@@ -163,7 +180,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
                 obs.start_time_series(sl.index, v.reference, CosimVariableType.REAL)
     assert ex.simulate_until(int(round(stop * 1e9)))
     ours = MemoryRecorder()
-    assert Master(arch, observers=[ours], refresh_feedthrough=False).run(stop).complete
+    assert Master(arch, observers=[ours], refresh_feedthrough=False, in_process=True).run(stop).complete
     for col, (idx, vr) in refs.items():
         t_ns, _, vals = obs.time_series_real_samples(idx, vr, from_step=1, sample_count=n)
         vals = np.asarray(vals)
@@ -178,7 +195,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     fine.algorithm = "gauss-seidel"
     fine.parameters += [b for b in binds if b.name != "extrapolate_inputs"]
     gs_fine = MemoryRecorder()
-    assert Master(fine, observers=[gs_fine]).run(stop).complete
+    assert Master(fine, observers=[gs_fine], in_process=True).run(stop).complete
     cols = [c for c in gs_fine.columns if _plant_and_command(c)]
     assert len(cols) >= 3
     every = int(round(read_ssd(spec).step / h))  # compared at the system's communication points
@@ -186,7 +203,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     worst = max(err, key=err.get)
     assert err[worst] <= 0.02, (worst, err[worst])
     # and the shipped system at its own step
-    gs = run(spec, stop)
+    gs = run(spec, stop, in_process=True)
     assert "identify" in name or moved(gs), "the run is too short to matter"
     err = {c: np.max(np.abs(ours[c][::every] - gs[c])) / np.max(np.abs(gs[c])) for c in cols}
     worst = max(err, key=err.get)

@@ -1,17 +1,10 @@
 """A lab's own table: identify it with --param, design for it, and the written specs hold that plant."""
-import subprocess
-import sys
-
 import pytest
 
 from conftest import ROOT
+from helpers import cli_main as cli, spec_copy
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.design.fit import PlantModel
-
-
-def cli(args, cwd, timeout=900):
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args], capture_output=True,
-                          text=True, cwd=cwd, timeout=timeout)
 
 
 import math
@@ -28,12 +21,12 @@ _C = 2 * 0.03 * math.sqrt(_K * 400)
      {"actuator.beta": 5e8, "specimen.m[1]": 400.0, "specimen.k[1]": _K, "specimen.c[1]": _C}),
 ])
 @pytest.mark.slow
-def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, args, expected):
+def test_design_writes_the_identified_plant_into_every_spec(tmp_path, fmu_dir, spec, args, expected):
     """Identify a table unlike the shipped one (--param, and a specimen by mass, frequency and
     damping), design: every plant parameter of both written specs (actuator, platform, specimen)
     is the identified plant's, the overrides included, and design says which differ from the
     shipped table."""
-    r = cli(["identify", ROOT / "system_specs" / f"{spec}.ssd", "--duration", "30", "--out", tmp_path / "id", "-q"]
+    r = cli(["identify", spec_copy(tmp_path, fmu_dir, spec), "--duration", "30", "--out", tmp_path / "id", "-q"]
             + args, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     model_json = next((tmp_path / "id").glob("*.json"))
@@ -45,7 +38,7 @@ def test_design_writes_the_identified_plant_into_every_spec(tmp_path, spec, args
         ident[tuple(k.split(".", 1))] = v
     comp = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platform", "Specimen": "specimen"}
     assert {(comp[m], k): v for m, vals in plant.items() for k, v in vals.items()} == pytest.approx(ident)
-    r = cli(["design", model_json, "--out", tmp_path / "specs", "--fmu-dir", ROOT / "fmus"], tmp_path)
+    r = cli(["design", model_json, "--out", tmp_path / "specs", "--fmu-dir", fmu_dir], tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     for k, v in expected.items():
         assert f"{k}={v:g}" in r.stdout, r.stdout
@@ -69,12 +62,12 @@ def test_a_specimen_by_frequency_and_damping_is_checked():
 
 
 @pytest.mark.slow
-def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path):
+def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path, fmu_dir):
     """--plant SPEC puts that spec's plant in; a model that names no readable plant is refused."""
     import json
     model = sorted((ROOT / "src" / "shakefmu" / "data" / "identified").glob("uniaxial.json"))[0]
     other = tmp_path / "lab.ssd"
-    src = (ROOT / "system_specs" / "uniaxial_identify.ssd").read_text().replace("../fmus/", f"{ROOT}/fmus/")
+    src = (ROOT / "system_specs" / "uniaxial_identify.ssd").read_text().replace("../fmus/", f"{fmu_dir}/")
     other.write_text(src)
     ssv = (ROOT / "system_specs" / "uniaxial_identify.ssv").read_text()
     marker = 'name="actuator.beta">\n      <ssv:Real value="'
@@ -112,13 +105,13 @@ def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
 
 
 @pytest.mark.slow
-def test_identify_from_measured_data_recovers_the_plant(tmp_path):
+def test_identify_from_measured_data_recovers_the_plant(tmp_path, fmu_dir):
     """identify --data on a noisy co-simulated CSV (what a lab's controller would log: command,
     displacement, acceleration): the same model and fit quality as the co-simulated identification
     of those very samples, and the known plant (Nakata eqs. 12-13 of the bare table) in magnitude."""
     import numpy as np
     from shakefmu.studies.identify import analytic_frfs
-    spec = ROOT / "system_specs" / "uniaxial_identify.ssd"
+    spec = spec_copy(tmp_path, fmu_dir, "uniaxial_identify")
     r = cli(["identify", spec, "--duration", "60", "--out", tmp_path / "sim", "--save-data", tmp_path / "lab.csv",
              "-q"], tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -150,12 +143,12 @@ def test_identify_data_errors_name_the_problem(tmp_path):
 
 
 @pytest.mark.slow
-def test_run_and_compare_score_a_run_alike(tmp_path):
+def test_run_and_compare_score_a_run_alike(tmp_path, fmu_dir):
     """One scoring path: `run --json` (with or without a thinned CSV) and compare's run_metrics give
     the same Table-1 numbers for the same run, and say the rate and noise seed they used."""
     import json
     from shakefmu.studies.uniaxial import run_metrics
-    spec = ROOT / "system_specs" / "uniaxial_attc.ssd"
+    spec = spec_copy(tmp_path, fmu_dir, "uniaxial_attc")
     record = ROOT / "src" / "shakefmu" / "data" / "records" / "kobe_1995_RSN1106_KJM000.AT2"
     got = []
     for every in (1, 20):

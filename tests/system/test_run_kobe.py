@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
+from conftest import PKG_RECORDS, exited_by_signal_after_finishing
 from shakefmu.models.hydraulics import ActuatorParams
 from shakefmu.models.uniaxial import UniaxialParams
 from shakefmu.signals.reference import TableLimits
@@ -15,10 +15,10 @@ from shakefmu.signals.reference import TableLimits
 pytestmark = pytest.mark.slow
 
 
-def test_run_uniaxial_attc_on_kobe(tmp_path):
+def test_run_uniaxial_attc_on_kobe(tmp_path, specs):
     out = tmp_path / "kobe.csv"
     rec = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
-    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(ROOT / "system_specs" / "uniaxial_attc.ssd"),
+    r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(specs / "uniaxial_attc.ssd"),
                         "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q"],
                        capture_output=True, text=True, cwd=tmp_path)
     meta_file = out.with_suffix(".json")

@@ -9,24 +9,28 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
+from conftest import PKG_RECORDS, exited_by_signal_after_finishing
+from helpers import cli_main
 from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
 
-SPECS = ROOT / "system_specs"
-
-
 def cli(args, cwd, timeout=900):
+    """The CLI in this process (main(argv))."""
+    return cli_main(list(args) + ["-q"], cwd)
+
+
+def cli_process(args, cwd, timeout=900):
+    """The CLI in its own process: its --jobs workers fork from it, not from the test's host."""
     return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args] + ["-q"],
                           capture_output=True, text=True, cwd=cwd, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
-def frf_x(tmp_path_factory):
+def frf_x(tmp_path_factory, specs):
     """ADC and TVC, X excited for 8 s through the frf CLI (both systems in one call)."""
     d = tmp_path_factory.mktemp("frf")
     out = d / "frf.json"
-    r = cli(["frf", SPECS / "sixdof_adc.ssd", SPECS / "sixdof_tvc.ssd", "--dofs", "X", "--duration", "8",
+    r = cli_process(["frf", specs / "sixdof_adc.ssd", specs / "sixdof_tvc.ssd", "--dofs", "X", "--duration", "8",
              "--json", out, "--out", d, "--jobs", "2"], d)
     exited_by_signal_after_finishing(r, out.is_file())
     assert r.returncode == 0, r.stderr[-3000:]
@@ -63,13 +67,13 @@ def _measured(m):
 
 
 @pytest.mark.slow
-def test_co_simulated_tracking_matches_the_linear_model(frf_x):
+def test_co_simulated_tracking_matches_the_linear_model(frf_x, specs):
     """h11 of both controllers against closed_loop_frf of their own parameters, where coherent (TVC
     below its lightly damped 35 Hz peak, which the nonlinear valve raises by about 1 dB)."""
     doc, _, _ = frf_x
     for m, spec, f_hi in zip(doc["frf"], ("sixdof_adc", "sixdof_tvc"), (40.0, 25.0)):
         f, (h11, _), coh = _measured(m)
-        lin = frf.linear_frf(read_ssd(SPECS / f"{spec}.ssd"), f[1:])
+        lin = frf.linear_frf(read_ssd(specs / f"{spec}.ssd"), f[1:])
         sel = (f[1:] >= 2.0) & (f[1:] <= f_hi)
         assert np.min(coh[1:][sel]) > 0.98
         model = 20 * np.log10(np.abs(lin.H[sel, 0, 0]))
@@ -79,14 +83,14 @@ def test_co_simulated_tracking_matches_the_linear_model(frf_x):
 
 
 @pytest.mark.slow
-def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x):
+def test_tvc_coupling_is_the_linear_models_and_adc_removes_it(frf_x, specs):
     """TVC's Ry response to X (the load's offset centre of gravity) is what the linear model predicts;
     ADC's is far lower, and lower than TVC's on the X column as a whole."""
     doc, _, _ = frf_x
     adc, tvc = doc["frf"]
     f, (_, h51_tvc), _ = _measured(tvc)
     coh51 = np.array(tvc["coherence"][4][0])
-    lin = frf.linear_frf(read_ssd(SPECS / "sixdof_tvc.ssd"), f[1:])
+    lin = frf.linear_frf(read_ssd(specs / "sixdof_tvc.ssd"), f[1:])
     # where it stands well above the noise floor of an 8 s measurement
     sel = (f[1:] >= 10.0) & (f[1:] <= 40.0) & (coh51[1:] >= 0.9)
     assert np.count_nonzero(sel) > 0.6 * np.count_nonzero((f >= 10.0) & (f <= 40.0))
@@ -122,13 +126,13 @@ def test_earthquake_in_three_components_under_both_controllers(tmp_path):
 
 
 @pytest.mark.slow
-def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_path):
+def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_path, specs):
     """``run sixdof_adc --record R`` plays R in X and its station's other component in Y, and its
     per-DOF scores are compare-6dof's for that pair (through FMI there, in-process here)."""
     from shakefmu.studies.sixdof_earthquakes import pair_for, run_metrics
     x = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
     out, js, png = tmp_path / "r.csv", tmp_path / "r.json", tmp_path / "r.png"
-    r = cli(["run", "sixdof_adc", "--record", x.stem, "--stop-time", "2", "--out", out, "--json", js,
+    r = cli(["run", specs / "sixdof_adc.ssd", "--record", x.stem, "--stop-time", "2", "--out", out, "--json", js,
              "--plot", png, "-q"], tmp_path)
     exited_by_signal_after_finishing(r, js.is_file())
     assert r.returncode == 0, r.stderr[-3000:]
@@ -136,7 +140,7 @@ def test_run_plays_a_record_on_the_6dof_table_and_scores_it_as_compare_6dof(tmp_
     got = json.loads(js.read_text())
     _, y = pair_for(x)
     assert y.stem == "kobe_1995_RSN1106_KJM090"
-    ref = run_metrics(SPECS / "sixdof_adc.ssd", x, y, stop_time=2.0)
+    ref = run_metrics(specs / "sixdof_adc.ssd", x, y, stop_time=2.0)
     for d in frf.DOFS:
         assert got[f"rms_{d}"] == pytest.approx(ref[f"rms_{d}"], rel=1e-12, abs=0), d
         assert got[f"peak_ref_{d}"] == pytest.approx(ref[f"peak_ref_{d}"], rel=1e-12, abs=0), d
@@ -161,8 +165,8 @@ def test_reference_keeps_the_components_proportions(fmu_dir):
     assert big["d_ref_x"] <= 0.05 + 1e-9 and max(big["a_ref_x"], big["a_ref_y"]) <= 2 * 9.80665 + 1e-6
 
 
-def test_adc_kp_beyond_the_eq19_bound_is_refused_by_the_cli(tmp_path):
-    r = cli(["run", SPECS / "sixdof_adc.ssd", "--stop-time", "0.01", "--param", "ctrl.kp=2000",
+def test_adc_kp_beyond_the_eq19_bound_is_refused_by_the_cli(tmp_path, specs):
+    r = cli(["run", specs / "sixdof_adc.ssd", "--stop-time", "0.01", "--param", "ctrl.kp=2000",
              "--out", tmp_path / "x.csv"], tmp_path)
     exited_by_signal_after_finishing(r, "eq. 19" in r.stderr)
     assert r.returncode == 2, r.stderr

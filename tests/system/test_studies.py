@@ -14,7 +14,6 @@ from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.models.sixdof import Geometry
 
-SPECS = ROOT / "system_specs"
 RECORD = "kobe_1995_RSN1106_KJM000"
 HEAVY = ["platform.m_load=217.5"]  # the design's 145 kg + 50 %
 
@@ -37,11 +36,11 @@ def run_campaign(tmp_path, text, n_rows):
 
 
 @pytest.fixture(scope="module")
-def simultaneous():
+def simultaneous(specs):
     """ADC nominal, ADC and TVC with a 50 % heavier payload: 10 s of simultaneous excitation each."""
     out = {}
     for name, params in (("adc", []), ("adc_heavy", HEAVY), ("tvc_heavy", HEAVY)):
-        spec = SPECS / f"sixdof_{name.split('_')[0]}.ssd"
+        spec = specs / f"sixdof_{name.split('_')[0]}.ssd"
         system = read_ssd(spec)
         p = params + frf.static_preload(system, params)
         m = frf.measure(spec, duration=10.0, band=(1.0, 100.0), simultaneous=True, progress=False, params=p)
@@ -84,10 +83,10 @@ def test_a_payload_error_reaches_the_plant_and_not_the_design(simultaneous):
     assert max(lin0.coupling_max_db()[i][j] for i in (3, 4, 5) for j in (0, 1, 2)) < -100.0
 
 
-def test_static_preload_holds_the_perturbed_plant():
+def test_static_preload_holds_the_perturbed_plant(specs):
     """The preloads balance gravity on the plant as perturbed (independent statics: the composite
     mass and centre of gravity), and equal the shipped ones for the shipped plant."""
-    system = read_ssd(SPECS / "sixdof_adc.ssd")
+    system = read_ssd(specs / "sixdof_adc.ssd")
     shipped = {p.component: p.value for p in frf.static_preload(system)}
     for a, v in shipped.items():
         assert v == pytest.approx(system.parameter_values(a)["pL0"], rel=1e-12)
@@ -107,11 +106,11 @@ def test_static_preload_holds_the_perturbed_plant():
 
 
 @pytest.mark.campaign
-def test_robustness_campaign_end_to_end(tmp_path):
+def test_robustness_campaign_end_to_end(tmp_path, specs):
     """Two controllers x (nominal + one heavy-payload sample): rows with tracking and coupling
     metrics, the linear model's coupling of the perturbed plant, and the report."""
     res, out = run_campaign(
-        tmp_path, f"name: r\nsystems: [{SPECS / 'sixdof_adc.ssd'}, {SPECS / 'sixdof_tvc.ssd'}]\n"
+        tmp_path, f"name: r\nsystems: [{specs / 'sixdof_adc.ssd'}, {specs / 'sixdof_tvc.ssd'}]\n"
                   f"records: [{RECORD}]\nstop_time: 0.5\nfrf: {{duration: 4, segment: 1}}\nnominal: true\n"
                   "montecarlo:\n  samples: 1\n  seed: 3\n  uniform:\n    platform.m_load: [210.0, 217.5]\n"
                   "    act*.beta: [0.6e9, 0.61e9]\n", 4)
@@ -135,11 +134,12 @@ def test_robustness_campaign_end_to_end(tmp_path):
 
 
 @pytest.mark.campaign
-def test_specimen_study_end_to_end(tmp_path):
+def test_specimen_study_end_to_end(tmp_path, specs):
     """Bare table and a 250 kg / 3 Hz specimen, with the bare-table design and re-identified: the
-    re-identification runs, its model changes the design, and the report tabulates both."""
+    re-identification runs, the specimen costs the bare-table design tracking and the new design
+    wins it back, and the report tabulates both."""
     res, out = run_campaign(
-        tmp_path, f"name: s\nsystems: [{SPECS / 'uniaxial_attc.ssd'}]\nrecords: [{RECORD}]\nstop_time: 4\n"
+        tmp_path, f"name: s\nsystems: [{specs / 'uniaxial_attc.ssd'}]\nrecords: [elcentro_1940_RSN6_I-ELC180]\nstop_time: 4\n"
                   "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 40}\n", 4)
     by = {(float(x["specimen_mass_kg"]), x["reidentified"]): x for x in res}
     bare_nom, bare_re = by[(0.0, "False")], by[(0.0, "True")]
@@ -148,9 +148,13 @@ def test_specimen_study_end_to_end(tmp_path):
     for x in (bare_re, heavy_re):
         assert float(x["ident_xa_fit_db"]) < 1.0  # the fit of the new identification
     assert bare_nom["ident_xa_fit_db"] == ""
-    # the specimen reached the table, and the new design differs from the bare-table one
-    assert heavy_nom["rms_time_g"] != bare_nom["rms_time_g"]
-    assert heavy_re["rms_time_g"] != heavy_nom["rms_time_g"]
+    # 4 s of El Centro (strong from 1.5 s). The specimen degrades the bare-table design (measured:
+    # NRMS 1.00 % bare, 2.79 % with the specimen), and the design for the re-identified table
+    # recovers much of it (1.69 %)
+    nrms = {k: float(x["nrms_pct"]) for k, x in by.items()}
+    assert nrms[(0.0, "False")] < 2.0
+    assert nrms[(250.0, "False")] > 2.0 * nrms[(0.0, "False")]
+    assert nrms[(250.0, "True")] < 0.75 * nrms[(250.0, "False")]
     # re-identifying the bare table gives about the shipped design
     assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=0.25)
     assert (out / "report_specimen.png").is_file()
@@ -172,8 +176,8 @@ BAD = [
 
 
 @pytest.mark.parametrize("kind,extra,words", BAD, ids=[w for *_, w in BAD])
-def test_bad_study_keys_are_refused_by_name(tmp_path, kind, extra, words):
-    spec = SPECS / ("uniaxial_attc.ssd" if kind == "uniaxial" else "sixdof_adc.ssd")
+def test_bad_study_keys_are_refused_by_name(tmp_path, kind, extra, words, specs):
+    spec = specs / ("uniaxial_attc.ssd" if kind == "uniaxial" else "sixdof_adc.ssd")
     c = tmp_path / "c.yaml"
     c.write_text(f"systems: [{spec}]\nrecords: [{RECORD}]\n" + extra)
     r = sweep_cli([c, "--out", tmp_path / "o"], tmp_path)
@@ -192,8 +196,8 @@ def test_campaign_task_counts():
     assert load_campaign(ROOT / "campaigns" / "table1.yaml").kind == "uniaxial"
 
 
-def test_one_campaign_runs_one_table(tmp_path):
+def test_one_campaign_runs_one_table(tmp_path, specs):
     c = tmp_path / "c.yaml"
-    c.write_text(f"systems: [{SPECS / 'uniaxial_attc.ssd'}, {SPECS / 'sixdof_adc.ssd'}]\nrecords: [{RECORD}]\n")
+    c.write_text(f"systems: [{specs / 'uniaxial_attc.ssd'}, {specs / 'sixdof_adc.ssd'}]\nrecords: [{RECORD}]\n")
     r = sweep_cli([c, "--out", tmp_path / "o"], tmp_path)
     assert r.returncode == 2 and "mix the uniaxial and the 6-DOF" in r.stderr and "Traceback" not in r.stderr
