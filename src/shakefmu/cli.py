@@ -114,7 +114,7 @@ def _report_sixdof(res, score, seed, plot=None):
     """The 6-DOF run's tracking per DOF (translations in g, rotations in rad/s2: their reference is
     zero, so the error is the parasitic rotation), as compare-6dof scores it; the plot."""
     import numpy as np
-    from .cosim.execution import SIXDOF_DOFS
+    from .models.sixdof import DOFS
     from .metrics.tracking import tracking_metrics
     from .signals.at2 import G
     t, cols = score.time, score.columns
@@ -122,7 +122,7 @@ def _report_sixdof(res, score, seed, plot=None):
     m = {"noise_seed": seed}
     print(f"tracking (measured vs reference control-point acceleration, noise seed {seed}):")
     print(f"  {'DOF':<4} {'RMS error':>12} {'NRMS':>8}   (reference peak)")
-    for k, d in enumerate(SIXDOF_DOFS):
+    for k, d in enumerate(DOFS):
         u = 1.0 if k < 3 else G  # table1 reports in g; a rotation stays in rad/s2
         r = tracking_metrics(score[cols[2 * k]] * u, score[cols[2 * k + 1]] * u, fs)
         unit = "g" if k < 3 else "rad/s2"

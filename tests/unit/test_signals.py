@@ -94,3 +94,21 @@ def test_reference_starts_and_ends_at_rest_in_acceleration_too():
     for k in (0, -1):
         assert abs(ref.acc[k]) < 0.02 * peak
         assert abs(ref.vel[k]) < 1e-3 * np.max(np.abs(ref.vel))
+
+
+def test_the_shipped_records_pair_by_station():
+    """compare-6dof --all plays every shipped station: X the first component, Y its mate."""
+    from shakefmu.signals.at2 import shipped_records, station_key
+    from shakefmu.studies.sixdof_earthquakes import shipped_pairs
+    pairs = shipped_pairs()
+    files = {}
+    for p in shipped_records():
+        files.setdefault(station_key(p), []).append(p)
+    assert len(pairs) == len(files) >= 10
+    for x, y in pairs:
+        assert x == sorted(files[station_key(x)])[0]
+        if len(files[station_key(x)]) > 1:  # El Centro 1940 ships one component
+            assert y is not None and y != x and station_key(y) == station_key(x)
+        else:
+            assert y is None
+    assert sum(y is not None for _, y in pairs) >= 9

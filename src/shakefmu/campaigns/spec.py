@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import SpecError
+from ..models.sixdof import DOFS
 
 
 #: Table-1 metrics of a uniaxial run
@@ -21,11 +22,10 @@ UNIAXIAL = ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g", "nrms_raw_p
 SPECIMEN = ("specimen_mass_kg", "specimen_freq_hz", "reidentified", "ident_xa_fit_db", "ident_delay_ms")
 
 
-_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 
 
 #: per-DOF tracking of a 6-DOF run [g | rad/s2, %]
-SIXDOF = tuple(f"rms_{d}" for d in _DOFS) + tuple(f"nrms_{d}_pct" for d in _DOFS[:3]) + ("peak_xa_m",)
+SIXDOF = tuple(f"rms_{d}" for d in DOFS) + tuple(f"nrms_{d}_pct" for d in DOFS[:3]) + ("peak_xa_m",)
 
 
 #: coupling and bandwidth from the FRF matrix, measured and (lin_) of the linear model [dB, Hz]

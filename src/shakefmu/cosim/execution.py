@@ -6,6 +6,7 @@ from pathlib import Path
 
 from ..errors import RecordError, SpecError
 from ..fmi.build import ensure_system_built
+from ..models.sixdof import DOFS
 from ..signals.at2 import find_record, read_at2, station_mate
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
@@ -63,7 +64,6 @@ def single_storey_params(mass, freq, zeta, component="specimen"):
 
 
 #: the 6-DOF table's DOFs, in the order of the SixDofMotion and SixDofPlatform variable names
-SIXDOF_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 #: a 6-DOF run is scored on every second step (2 kHz for the shipped systems), as compare-6dof scores
 SIXDOF_SCORE_EVERY = 2
 
@@ -71,7 +71,7 @@ SIXDOF_SCORE_EVERY = 2
 def scoring(spec, params=(), spool=False):
     """What a run of the system ``spec`` is scored on: (a recorder of the reference and measured
     table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE` -- one pair, or for a 6-DOF
-    table one pair per DOF in :data:`SIXDOF_DOFS` order --, and the noise seed the platform runs
+    table one pair per DOF in :data:`shakefmu.models.sixdof.DOFS` order --, and the noise seed the platform runs
     with), or (None, None) for a system with no reference source and platform to compare.
     ``spool`` keeps the samples on disk until the run ends (long runs)."""
     from ..metrics.tracking import SCORE_RATE
@@ -82,7 +82,7 @@ def scoring(spec, params=(), spool=False):
         cols = [f"{ground}.a_ref", f"{plat}.at_m"]
     elif by_model.get("SixDofMotion") and by_model.get("SixDofPlatform"):  # per DOF: reference, measured
         ground, plat = by_model["SixDofMotion"], by_model["SixDofPlatform"]
-        cols = [c for d in SIXDOF_DOFS for c in (f"{ground}.a_ref_{d}", f"{plat}.a_{d}")]
+        cols = [c for d in DOFS for c in (f"{ground}.a_ref_{d}", f"{plat}.a_{d}")]
     else:
         return None, None
     every = 1.0 / (SCORE_RATE * system.step) if len(cols) == 2 else SIXDOF_SCORE_EVERY

@@ -34,7 +34,6 @@ from ..control.sixdof import TVCGains
 from ..models.checks import positive
 from .margins import fast_margins, frd_margins
 
-DOFS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
 
 
 def blend_crossover(noise_x, noise_a):
@@ -247,5 +246,5 @@ def closed_loop_frf(model, f, dt, adc=None, tvc=None, plant=None, acts=None):
     return out
 
 
-__all__ = ["DOFS", "blend_crossover", "ADCDesign", "TVCDesign", "design_adc", "design_tvc", "dof_model", "plant_frf",
+__all__ = ["blend_crossover", "ADCDesign", "TVCDesign", "design_adc", "design_tvc", "dof_model", "plant_frf",
            "closed_loop_frf"]

@@ -7,9 +7,8 @@ import numpy as np
 
 from ..fmi.runtime import Var, array
 from .common import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
-from ..models.sixdof import SixDofParams, actuator_params
+from ..models.sixdof import DOFS, SixDofParams, actuator_params  # noqa: F401 (DOFS: the adapters' import)
 
-DOFS = ("x", "y", "z", "rx", "ry", "rz")
 _P = SixDofParams()
 _A = actuator_params()
 

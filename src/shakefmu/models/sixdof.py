@@ -48,6 +48,9 @@ from ..errors import ConfigurationError
 
 N_ACT = 8
 G0 = 9.80665
+#: the six degrees of freedom: the keys of variable names (a_x, q_rz ...) and the labels people read
+DOFS = ("x", "y", "z", "rx", "ry", "rz")
+LABELS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
 
 
 def _default_geometry():

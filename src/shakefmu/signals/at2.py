@@ -144,12 +144,28 @@ def find_record(name):
     raise RecordError(not_found("record", os.fspath(name), list(shipped), "file"))
 
 
+def station_key(record):
+    """The ``event_year_RSN`` prefix of a record's file name (PEER's naming): the same for the
+    components recorded at one station in one event.
+
+    Parameters
+    ----------
+    record : str or Path
+        An AT2 file (only its name is read).
+
+    Returns
+    -------
+    str
+    """
+    return "_".join(Path(record).stem.split("_")[:3])
+
+
 def station_mate(record):
     """The other horizontal component of ``record``'s station: the AT2 file next to it with the same
-    ``event_year_RSN`` name prefix (PEER's naming), or None when it has none."""
+    :func:`station_key`, or None when it has none."""
     record = Path(record)
-    key = "_".join(record.stem.split("_")[:3])
+    key = station_key(record)
     mates = sorted(p for p in record.parent.glob("*.AT2")
-                   if "_".join(p.stem.split("_")[:3]) == key and p.resolve() != record.resolve())
+                   if station_key(p) == key and p.resolve() != record.resolve())
     return mates[0] if mates else None
 

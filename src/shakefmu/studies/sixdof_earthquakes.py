@@ -16,7 +16,7 @@ from ..errors import ConfigurationError, ShakefmuError
 from .sixdof_frf import DOFS, LABELS, static_preload
 from ..metrics.tracking import tracking_metrics
 from ..cosim.batch import map_jobs
-from ..signals.at2 import G, station_mate
+from ..signals.at2 import G, shipped_records, station_key, station_mate
 
 log = logging.getLogger(__name__)
 
@@ -26,16 +26,15 @@ CONTROLLERS = ("ADC", "TVC")
 def _groups(paths):
     groups = {}
     for p in sorted(paths):
-        groups.setdefault("_".join(Path(p).stem.split("_")[:3]), []).append(Path(p))
+        groups.setdefault(station_key(p), []).append(Path(p))
     return groups
 
 
 def shipped_pairs():
     """[(x, y or None)] of the shipped records, grouped by event and station (first sorted file -> X)."""
-    d = Path(__file__).parent / "data" / "records"
-    groups = _groups(d.glob("*.AT2"))
+    groups = _groups(shipped_records())
     if not groups:
-        raise ConfigurationError(f"no records shipped in {d}")
+        raise ConfigurationError("no records are shipped with this install")
     return [(g[0], g[1] if len(g) > 1 else None) for g in groups.values()]
 
 

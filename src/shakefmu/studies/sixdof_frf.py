@@ -18,12 +18,11 @@ from scipy import signal
 
 from ..errors import ConfigurationError
 from ..cosim.batch import map_jobs
+from ..models.sixdof import DOFS, LABELS  # noqa: F401 (LABELS: the studies' import)
 from ..signals.at2 import G
 
 log = logging.getLogger(__name__)
 
-DOFS = ("x", "y", "z", "rx", "ry", "rz")
-LABELS = ("X", "Y", "Z", "Rx", "Ry", "Rz")
 #: band of the coupling figure of merit [Hz] (the issue's and the paper's 1-50 Hz)
 COUPLING_BAND = (1.0, 50.0)
 #: coherence below which a coupling maximum is flagged as mostly not the input's doing [1]
