@@ -113,23 +113,19 @@ def _report(res, score=None, seed=None, plot=None):
 def _report_sixdof(res, score, seed, plot=None):
     """The 6-DOF run's tracking per DOF (translations in g, rotations in rad/s2: their reference is
     zero, so the error is the parasitic rotation), as compare-6dof scores it; the plot."""
-    import numpy as np
     from .models.sixdof import DOFS
-    from .metrics.tracking import tracking_metrics
-    from .signals.at2 import G
+    from .metrics.tracking import sixdof_tracking
     t, cols = score.time, score.columns
-    fs = 1.0 / float(np.median(np.diff(t)))
-    m = {"noise_seed": seed}
+    r = sixdof_tracking(t, [score[c] for c in cols[0::2]], [score[c] for c in cols[1::2]], DOFS)
+    m = {"noise_seed": seed, **r}
     print(f"tracking (measured vs reference control-point acceleration, noise seed {seed}):")
     print(f"  {'DOF':<4} {'RMS error':>12} {'NRMS':>8}   (reference peak)")
     for k, d in enumerate(DOFS):
-        u = 1.0 if k < 3 else G  # table1 reports in g; a rotation stays in rad/s2
-        r = tracking_metrics(score[cols[2 * k]] * u, score[cols[2 * k + 1]] * u, fs)
         unit = "g" if k < 3 else "rad/s2"
-        m[f"rms_{d}"], m[f"peak_ref_{d}"] = r["rms_time_g"], r["pga_ref_g"]
-        nrms = f"{r['nrms_pct']:7.2f} %" if k < 3 and r["pga_ref_g"] > 0 else f"{'-':>9}"
-        print(f"  {d.upper() if k < 3 else 'R' + d[1]:<4} {r['rms_time_g']:9.5f} {unit:<6}{nrms}   "
-              f"({r['pga_ref_g']:.4g} {unit})")
+        nrms = r[f"nrms_{d}_pct"]
+        nrms = f"{nrms:7.2f} %" if nrms is not None else f"{'-':>9}"
+        print(f"  {d.upper() if k < 3 else 'R' + d[1]:<4} {r[f'rms_{d}']:9.5f} {unit:<6}{nrms}   "
+              f"({r[f'peak_ref_{d}']:.4g} {unit})")
     if plot:
         from .plotting import plot_tracking_6dof
         ctrl = next((c.path.stem for c in res.system.components if c.name == "ctrl"), "")

@@ -94,3 +94,36 @@ def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
         "pga_ref_g": float(np.max(np.abs(r))),
         "nrms_raw_pct": float(100 * np.sqrt(np.mean(e_raw ** 2)) / rms_ref) if rms_ref > 0 else float("nan"),
     }
+
+
+def sixdof_tracking(time, references, measured, dofs=("x", "y", "z", "rx", "ry", "rz")):
+    """Tracking per DOF of a 6-DOF run, as compare-6dof scores it: :func:`tracking_metrics` of each
+    DOF's measured against reference control-point acceleration. Translations are scored in g,
+    rotations in rad/s2 (their reference is zero in an earthquake: the error is the parasitic
+    rotation, and it has no NRMS).
+
+    Parameters
+    ----------
+    time : array_like
+        Sample times [s], evenly spaced.
+    references, measured : sequence of six array_like
+        Per DOF, translations in m/s2 and rotations in rad/s2.
+    dofs : sequence of str
+        The DOFs' keys, in that order.
+
+    Returns
+    -------
+    dict
+        ``rms_<dof>`` [g | rad/s2], ``peak_ref_<dof>`` [g | rad/s2] and ``nrms_<dof>_pct`` [%; None
+        for a rotation or a DOF at rest].
+    """
+    t = np.asarray(time, float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    out = {}
+    for k, d in enumerate(dofs):
+        u = 1.0 if k < 3 else G  # tracking_metrics divides by g; a rotation stays in rad/s2
+        m = tracking_metrics(np.asarray(references[k]) * u, np.asarray(measured[k]) * u, fs)
+        out[f"rms_{d}"] = m["rms_time_g"]
+        out[f"peak_ref_{d}"] = m["pga_ref_g"]
+        out[f"nrms_{d}_pct"] = m["nrms_pct"] if k < 3 and m["pga_ref_g"] > 0 else None
+    return out

@@ -14,9 +14,9 @@ import numpy as np
 from ..cosim.execution import SIXDOF_SCORE_EVERY
 from ..errors import ConfigurationError, ShakefmuError
 from .sixdof_frf import DOFS, LABELS, static_preload
-from ..metrics.tracking import tracking_metrics
+from ..metrics.tracking import sixdof_tracking
 from ..cosim.batch import map_jobs
-from ..signals.at2 import G, shipped_records, station_key, station_mate
+from ..signals.at2 import shipped_records, station_key, station_mate
 
 log = logging.getLogger(__name__)
 
@@ -64,16 +64,8 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
     res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
                      record_every=SIXDOF_SCORE_EVERY, build=False, in_process=True)  # bit-identical to FMI
     r = res.recorder
-    fs = 1.0 / float(np.median(np.diff(r.time)))
     out = {"duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}
-    for k, d in enumerate(DOFS):
-        ref, meas = r[f"ref.a_ref_{d}"], r[f"platform.a_{d}"]
-        # tracking_metrics scores in g; a rotation is scored in rad/s2
-        u = 1.0 if k < 3 else G
-        m = tracking_metrics(ref * u, meas * u, fs)
-        out[f"rms_{d}"] = m["rms_time_g"]
-        out[f"peak_ref_{d}"] = m["pga_ref_g"]
-        out[f"nrms_{d}_pct"] = m["nrms_pct"] if k < 3 and m["pga_ref_g"] > 0 else None
+    out.update(sixdof_tracking(r.time, [r[f"ref.a_ref_{d}"] for d in DOFS], [r[f"platform.a_{d}"] for d in DOFS], DOFS))
     out["peak_xa_m"] = float(max(np.max(np.abs(r[f"platform.xa[{i + 1}]"])) for i in range(8)))
     return out
 
