@@ -6,7 +6,15 @@
 >>> float(r["time"][-1]), r.info.complete, r.dtype.names
 (10.0, True, ('time', 'ground.a_ref', 'platform.at_m'))
 """
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .cosim.master import Execution
 
 
 class SimulationResult(np.ndarray):
@@ -19,7 +27,17 @@ class SimulationResult(np.ndarray):
         self.spec = getattr(obj, "spec", None)
 
     def to_csv(self, path):
-        """Write the result as CSV (``fmpy.util.read_csv`` reads it back); returns the path."""
+        """Write the result as CSV, which ``fmpy.util.read_csv`` reads back.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Returns
+        -------
+        Path
+        """
         from pathlib import Path
         path = Path(path)
         names = self.dtype.names
@@ -56,7 +74,9 @@ class SimulationResult(np.ndarray):
         return ax.figure
 
 
-def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_process=False, progress=False):
+def simulate(system: str | os.PathLike, record: str | os.PathLike | None = None, stop_time: float | None = None,
+             params: dict | None = None, outputs: list[str] | None = None, in_process: bool = False,
+             progress: bool = False) -> SimulationResult:
     """Run a system and return its recorded outputs; nothing is written to the working directory.
 
     Parameters
@@ -97,7 +117,8 @@ def simulate(system, record=None, stop_time=None, params=None, outputs=None, in_
     return out
 
 
-def execution(system, record=None, params=None, outputs=None, in_process=False, record_every=1):
+def execution(system: str | os.PathLike, record: str | os.PathLike | None = None, params: dict | None = None,
+              outputs: list[str] | None = None, in_process: bool = False, record_every: int = 1) -> Execution:
     """A system ready to step, as libcosim's and fmpy's execution objects are: enter it to
     instantiate and initialize its FMUs, step it, read and save its state, leave it to free them.
 
@@ -147,13 +168,13 @@ def execution(system, record=None, params=None, outputs=None, in_process=False, 
     return ex
 
 
-def systems():
+def systems() -> list[str]:
     """The names of the shipped systems."""
     from .catalogue import SYSTEMS
     return list(SYSTEMS)
 
 
-def records():
+def records() -> list[str]:
     """The names of the shipped ground-motion records (real PEER NGA records)."""
     from .signals.at2 import shipped_records
     return [p.stem for p in shipped_records()]

@@ -7,11 +7,21 @@ def map_jobs(fn, jobs, workers=1, progress=True, unit="run", desc=None):
 
     Parameters
     ----------
-    fn : picklable callable of one job
-    jobs : list of picklable job descriptions
-    workers : processes (1: run here)
-    progress : show a bar (tqdm, if installed and the output is a terminal)
-    unit, desc : the bar's unit and label
+    fn : callable
+        Picklable, of one job.
+    jobs : list
+        Picklable job descriptions.
+    workers : int
+        Processes (1: run here, in order).
+    progress : bool
+        Show a bar (tqdm, if installed and the output is a terminal).
+    unit, desc : str
+        The bar's unit and label.
+
+    Yields
+    ------
+    object
+        ``fn(job)``, in the order of ``jobs``.
     """
     bar = None
     if progress:

@@ -16,7 +16,23 @@ log = logging.getLogger(__name__)
 
 
 def parse_param(text):
-    """``comp.name=value`` -> Parameter (value typed as bool, int, float or string)."""
+    """A ``--param`` override as a :class:`~shakefmu.cosim.ssp.Parameter`.
+
+    Parameters
+    ----------
+    text : str
+        ``component.name=value``; the value is read as a bool (``true``/``false``), an int, a
+        float or else a string.
+
+    Returns
+    -------
+    Parameter
+
+    Raises
+    ------
+    SpecError
+        If ``text`` is not of that form.
+    """
     if "=" not in text:
         raise SpecError(f"--param {text!r}: expected component.name=value")
     key, raw = text.split("=", 1)
@@ -41,9 +57,27 @@ def parse_param(text):
 
 
 def specimen_params(text, component="specimen"):
-    """``MASS,FREQ,ZETA`` (kg, Hz, 1) -> the one-storey Specimen parameters as ``comp.name=value``
-    strings: k = m (2 pi f)^2, c = 2 zeta sqrt(k m). A lab knows its specimen by mass, frequency and
-    damping; the FMU's parameters (m, k, c) stay the one source of truth."""
+    """A ``--specimen`` given by mass, frequency and damping as the one-storey Specimen's parameters:
+    k = m (2 pi f)^2, c = 2 zeta sqrt(k m). A lab knows its specimen that way; the FMU's
+    parameters (m, k, c) stay the one source of truth.
+
+    Parameters
+    ----------
+    text : str
+        ``MASS,FREQ,ZETA``: mass [kg], fixed-base frequency [Hz], damping ratio.
+    component : str
+        The Specimen component's name.
+
+    Returns
+    -------
+    list of str
+        ``component.name=value`` overrides.
+
+    Raises
+    ------
+    SpecError, ConfigurationError
+        For a malformed or non-physical specimen.
+    """
     from ..errors import ConfigurationError
     try:
         mass, freq, zeta = (float(x) for x in str(text).split(","))
@@ -55,8 +89,24 @@ def specimen_params(text, component="specimen"):
 
 
 def single_storey_params(mass, freq, zeta, component="specimen"):
-    """The one-storey Specimen of ``mass`` [kg], fixed-base ``freq`` [Hz] and damping ratio ``zeta``
-    as ``comp.name=value`` strings (:meth:`SpecimenParams.single`, validated)."""
+    """A one-storey Specimen as ``component.name=value`` overrides
+    (:meth:`~shakefmu.models.specimen.SpecimenParams.single`, validated).
+
+    Parameters
+    ----------
+    mass : float
+        Storey mass [kg].
+    freq : float
+        Fixed-base natural frequency [Hz].
+    zeta : float
+        Damping ratio.
+    component : str
+        The Specimen component's name.
+
+    Returns
+    -------
+    list of str
+    """
     from ..models.specimen import SpecimenParams
     sp = SpecimenParams.single(mass, freq, zeta).validate()
     return [f"{component}.n_storeys=1", f"{component}.m[1]={sp.m[0]!r}", f"{component}.k[1]={sp.k[0]!r}",
@@ -69,11 +119,27 @@ SIXDOF_SCORE_EVERY = 2
 
 
 def scoring(spec, params=(), spool=False):
-    """What a run of the system ``spec`` is scored on: (a recorder of the reference and measured
-    table acceleration at :data:`shakefmu.metrics.tracking.SCORE_RATE` -- one pair, or for a 6-DOF
-    table one pair per DOF in :data:`shakefmu.models.sixdof.DOFS` order --, and the noise seed the platform runs
-    with), or (None, None) for a system with no reference source and platform to compare.
-    ``spool`` keeps the samples on disk until the run ends (long runs)."""
+    """What a run of a system is scored on.
+
+    Parameters
+    ----------
+    spec : str or Path
+        The system's .ssd.
+    params : list of str or Parameter
+        The run's overrides (a changed noise seed is reported).
+    spool : bool
+        Keep the samples on disk until the run ends (long runs).
+
+    Returns
+    -------
+    recorder : MemoryRecorder or SpoolRecorder or None
+        The reference and measured table acceleration at
+        :data:`shakefmu.metrics.tracking.SCORE_RATE`: one pair, or for a 6-DOF table one pair per
+        DOF in :data:`shakefmu.models.sixdof.DOFS` order (every :data:`SIXDOF_SCORE_EVERY` steps).
+        None for a system with no reference source and platform to compare.
+    seed : int or None
+        The noise seed the platform runs with.
+    """
     from ..metrics.tracking import SCORE_RATE
     system = read_ssd(spec)
     by_model = {c.path.stem: c.name for c in system.components}
@@ -97,22 +163,61 @@ def scoring(spec, params=(), spool=False):
 
 
 def parse_params(params):
-    """Parameters from ``comp.name=value`` strings (see :func:`parse_param`); Parameter objects pass."""
+    """Overrides as Parameters.
+
+    Parameters
+    ----------
+    params : iterable of str or Parameter
+        ``component.name=value`` strings (:func:`parse_param`) or Parameters, which pass as they are.
+
+    Returns
+    -------
+    list of Parameter
+    """
     return [parse_param(p) if isinstance(p, str) else p for p in params]
 
 
 
 @dataclass
 class RunResult:
+    """What :func:`run_system` returns.
+
+    Attributes
+    ----------
+    info : RunInfo
+        How the run ended.
+    csv : Path or None
+        The complete CSV written (None when only kept in memory).
+    recorder : MemoryRecorder or None
+        The recorded columns, when kept in memory.
+    system : System
+        The system as run.
+    record : Path or None
+        The AT2 file the (first) GroundMotion played; None for a test signal.
+    """
+
     info: object
     csv: Path
     recorder: object
     system: object
-    record: Path = None  #: the AT2 file the (first) GroundMotion played, None for a test signal
+    record: Path = None
 
 
 def record_duration(path, pre=1.0, post=2.0):
-    """Length of the reference built from an AT2 record [s] (record + rest before and after)."""
+    """The length of the reference built from an AT2 record: the record and the rest before and after.
+
+    Parameters
+    ----------
+    path : str or Path
+        The AT2 file.
+    pre, post : float
+        Rest before and after [s] (GroundMotion's defaults).
+
+    Returns
+    -------
+    float
+        [s]
+    """
     return read_at2(path).duration + pre + post
 
 
@@ -214,25 +319,54 @@ def record_overrides(system, record, grounds=None, motions=None):
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
                build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False,
                allow_beyond_record=False):
-    """Run ``spec`` (.ssd) with optional record override and parameter overrides.
+    """Run a system, optionally on a record and with overrides, streaming or keeping its results.
 
     Parameters
     ----------
-    spec : path of the .ssd
-    record : AT2 path, or a shipped record's name, for every GroundMotion component (sets ``record`` and
-        ``signal=0``); a SixDofMotion plays it in X and its station's other horizontal component in Y
-    stop_time : [s]; default: the record's duration if a record is given, else the spec's
-    out : CSV path (default: ``results/<system>.csv``)
-    params : iterable of "comp.name=value" strings or Parameter objects
-    keep_in_memory : also keep the recorded columns in a MemoryRecorder (``RunResult.recorder``)
-    columns : recorded ``component.variable`` names (default: all)
-    record_every : record every n-th step
-    csv : stream the results to ``out`` (else memory only; ``keep_in_memory`` is implied)
-    observers : further observers of the run (e.g. a scoring recorder with its own ``every``)
-    in_process : run shakefmu's own FMUs' adapters directly, without the FMI calls (bit-identical to the
-        FMI run, ``tests/system/test_masters.py``); every component must be a shakefmu FMU
-    allow_beyond_record : run a stop time past the end of the record the GroundMotion plays (refused
-        otherwise, with the run's size: the table would sit at rest for the rest of it)
+    spec : str or Path
+        The system's .ssd.
+    record : str or Path, optional
+        An AT2 file or a shipped record's name, for every GroundMotion component (sets ``record``
+        and ``signal=0``); a SixDofMotion plays it in X and its station's other horizontal
+        component in Y.
+    stop_time : float, optional
+        [s]; default the record's length if a record is given, else the system's.
+    out : str or Path, optional
+        The CSV (default ``results/<system>.csv``).
+    params : iterable of str or Parameter
+        ``component.name=value`` overrides.
+    progress : bool
+        Show a progress bar (on a terminal).
+    keep_in_memory : bool
+        Also keep the recorded columns in a MemoryRecorder (``RunResult.recorder``).
+    build : bool
+        Build the system's missing or stale shakefmu FMUs first.
+    columns : list of str, optional
+        Recorded ``component.variable`` names (default all).
+    record_every : int
+        Record every n-th step.
+    csv : bool
+        Stream the results to ``out``; else keep them in memory only.
+    observers : list of Observer
+        Further observers of the run (e.g. a scoring recorder with its own ``every``).
+    in_process : bool
+        Run shakefmu's own FMUs' adapters directly, without the FMI calls (bit-identical to the FMI
+        run, ``tests/system/test_masters.py``); every component must be a shakefmu FMU.
+    allow_beyond_record : bool
+        Run a stop time past the end of the record the GroundMotion plays (refused otherwise, with
+        the run's size: the table would sit at rest for the rest of it).
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    SpecError, RecordError
+        For a bad system, record, override or stop time, before anything runs.
+    SimulationError
+        If a component fails or the run diverges or is interrupted (what ran is kept, marked
+        partial).
     """
     system = read_ssd(spec)
     rec = None

@@ -26,7 +26,17 @@ _EXTRACTED = {}
 
 
 def extracted(path):
-    """The folder ``path`` (an .fmu) is extracted to in this process (removed at exit)."""
+    """The folder an FMU is extracted to in this process, once (removed at exit).
+
+    Parameters
+    ----------
+    path : str or Path
+        The .fmu file.
+
+    Returns
+    -------
+    str
+    """
     p = Path(path).resolve()
     st = p.stat()
     key = (str(p), st.st_mtime_ns, st.st_size)
@@ -135,6 +145,24 @@ class FMUInstance:
 
     # -- variables ---------------------------------------------------------------------------------
     def variable(self, name, where=""):
+        """The modelDescription's variable ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The variable.
+        where : str
+            Prefix of the error message (the file and element that named it).
+
+        Returns
+        -------
+        fmpy.model_description.ScalarVariable
+
+        Raises
+        ------
+        SpecError
+            Naming the FMU, with the closest names it has.
+        """
         try:
             return self.vars[name]
         except KeyError:
@@ -145,6 +173,22 @@ class FMUInstance:
             raise SpecError(f"{where}component {self.name} ({self.md.modelName}) has no variable {name!r}{hint}") from None
 
     def set_value(self, name, value, where=""):
+        """Set one variable, of any type.
+
+        Parameters
+        ----------
+        name : str
+            The variable.
+        value : bool, int, float or str
+            Converted to the variable's type.
+        where : str
+            Prefix of error messages.
+
+        Raises
+        ------
+        SimulationError
+            If the FMU refuses it.
+        """
         v = self.variable(name, where)
         vr = [v.valueReference]
         try:
@@ -161,6 +205,17 @@ class FMUInstance:
                                   f"{self.last_error()}", self.name) from None
 
     def get_value(self, name):
+        """The current value of one variable, of any type.
+
+        Parameters
+        ----------
+        name : str
+            The variable.
+
+        Returns
+        -------
+        float, int, bool or str
+        """
         v = self.variable(name)
         vr = [v.valueReference]
         if v.type == "Real":
@@ -173,7 +228,22 @@ class FMUInstance:
         return value.decode() if isinstance(value, bytes) else value
 
     def initialize(self, start_time, parameters):
-        """setupExperiment, apply ``parameters`` [(name, value, where)], enter/exit initialization."""
+        """Set up the experiment, apply the parameters, enter and exit initialization mode.
+
+        Parameters
+        ----------
+        start_time : float
+            [s]
+        parameters : list of tuple
+            ``(name, value, where)``: ``where`` prefixes the message of a value refused.
+
+        Raises
+        ------
+        ConfigurationError
+            If the FMU refuses its parameters while initializing (a user's error).
+        SimulationError
+            If an initialization call fails otherwise.
+        """
         try:
             self.fmu.setupExperiment(startTime=start_time)
             for name, value, where in parameters:
@@ -205,7 +275,20 @@ class FMUInstance:
         return fns["fmi2SetReal"], fns["fmi2GetReal"], fns["fmi2DoStep"]
 
     def real_io(self, names):
-        """(value-reference array, value buffer) for repeated fmi2Get/SetReal on ``names``."""
+        """Buffers for repeated fmi2GetReal and fmi2SetReal of some variables.
+
+        Parameters
+        ----------
+        names : list of str
+            The Real variables.
+
+        Returns
+        -------
+        vrs : ctypes array of c_uint
+            Their value references.
+        buf : ctypes array of c_double
+            A value buffer of that length.
+        """
         n = len(names)
         vrs = (ctypes.c_uint * n)(*[self.vars[x].valueReference for x in names])
         return vrs, (ctypes.c_double * n)()

@@ -152,5 +152,17 @@ class InProcessInstance(FMUInstance):
         return set_real, get_real, do_step
 
     def real_io(self, names):
-        """(value references, value buffer) as plain lists: the slave takes them as they are."""
+        """Buffers for repeated get and set of some variables, as plain lists: the adapter takes
+        them as they are.
+
+        Parameters
+        ----------
+        names : list of str
+            The Real variables.
+
+        Returns
+        -------
+        vrs : list of int
+        buf : list of float
+        """
         return [self.vars[x].valueReference for x in names], [0.0] * len(names)

@@ -13,6 +13,8 @@ Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP
 * every FMU is freed on every exit path; a failure or Ctrl-C raises :class:`SimulationError`
   naming component, time and cause, after observers were told the run is partial.
 """
+from __future__ import annotations
+
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 import logging
@@ -94,7 +96,30 @@ class _CallFailed(Exception):
 
 @dataclass
 class RunInfo:
-    """Outcome of a run."""
+    """How a run ended.
+
+    Attributes
+    ----------
+    complete : bool
+        It reached its stop time (or, stepped, left its ``with`` block normally).
+    t_end : float
+        The time it reached [s].
+    steps : int
+        Base steps done.
+    wall_s : float
+        Wall time from entering to the end, loading included [s].
+    reason : str
+        Why it stopped early ("" if complete).
+    columns : list of str
+        ``component.variable`` of the recorded values.
+    load_s : float
+        Wall time to instantiate and initialize the FMUs [s].
+    compile_s : float
+        Of which compiling model kernels, once per build and machine [s].
+    calculated : dict
+        The components' Real calculated parameters after initialization, ``"comp.name"`` -> value
+        (e.g. the factor a GroundMotion scaled its record by to stay within the table's limits).
+    """
 
     complete: bool
     t_end: float
@@ -102,10 +127,8 @@ class RunInfo:
     wall_s: float
     reason: str = ""
     columns: list = field(default_factory=list)
-    load_s: float = 0.0  #: wall time to instantiate and initialize the FMUs [s]
-    compile_s: float = 0.0  #: of which compiling model kernels, once per build and machine [s]
-    #: the components' Real calculated parameters after initialization, "comp.name" -> value (e.g. the
-    #: factor a GroundMotion scaled its record by to stay within the table's limits)
+    load_s: float = 0.0
+    compile_s: float = 0.0
     calculated: dict = field(default_factory=dict)
 
 
@@ -124,8 +147,18 @@ def _dict_params(params):
 
 @dataclass(eq=False)
 class ExecutionState:
-    """A saved state of an :class:`Execution` (:meth:`Execution.save_state`): its tick, the value list
-    and every FMU's fmi2FMUstate, freed when the execution ends."""
+    """A saved state of an :class:`Execution` (:meth:`Execution.save_state`), freed when the
+    execution ends.
+
+    Attributes
+    ----------
+    n : int
+        The tick it was saved at.
+    values : list of float
+        The master's value list then.
+    fmu_states : dict
+        Component name -> its fmi2FMUstate (a copy of the adapter's state in-process).
+    """
 
     n: int
     values: list
@@ -159,7 +192,19 @@ def _check_connection(con, fa, fb, where):
 
 
 def feedthrough(fmu):
-    """{output name: set of input names it depends on directly}."""
+    """The inputs each output of an FMU depends on directly, from its declared dependencies (an
+    output that declares none depends on every input).
+
+    Parameters
+    ----------
+    fmu : FMUInstance
+        The FMU (its modelDescription is read).
+
+    Returns
+    -------
+    dict
+        Output name -> set of input names.
+    """
     out = {}
     for u in fmu.md.outputs:
         deps = u.dependencies
@@ -171,7 +216,21 @@ def feedthrough(fmu):
 
 
 def find_algebraic_loop(system, fmus):
-    """A list of 'comp.var' forming a direct-feedthrough cycle, or None."""
+    """A cycle of direct feedthrough through the system's connections, which no Gauss-Seidel order
+    resolves.
+
+    Parameters
+    ----------
+    system : System
+    fmus : dict
+        Component name -> :class:`FMUInstance` (their declared dependencies are read).
+
+    Returns
+    -------
+    list of str or None
+        The cycle as ``"component.variable"`` names, the first repeated at the end; None if there
+        is none.
+    """
     edges = {}
     for con in system.connections:
         edges.setdefault(con.start, set()).add(con.end)
@@ -228,8 +287,9 @@ class Execution:
         More of them as ``{"component.name": value}`` (a bool, int, float or str value).
     observers : list
         Objects with ``start(columns, t0)``, ``record(t, values)`` and ``finish(info)``.
-    manipulators : list of callables ``f(n, t, master)``
-        Called before each tick; may call :meth:`set_input` on unconnected inputs.
+    manipulators : list of callable
+        ``f(n, t, execution)``, called before each tick ``n`` at time ``t`` [s]; may call
+        :meth:`set_input` on unconnected inputs.
     record_every : int
         Observers see every ``record_every``-th tick [1].
     progress : bool
@@ -412,7 +472,15 @@ class Execution:
             self.values[s] = float(self.fmus[c].get_value(v))
 
     def set_input(self, component, name, value):
-        """Drive an unconnected Real input (from a manipulator)."""
+        """Drive an unconnected Real input (a manipulator does, before each tick).
+
+        Parameters
+        ----------
+        component, name : str
+            The input.
+        value : float
+            Its value from the next tick on.
+        """
         try:
             self.values[self.free_inputs[(component, name)]] = value
         except KeyError:
@@ -483,7 +551,7 @@ class Execution:
         """The current communication point [s] (``t0 + n h``)."""
         return self.system.start_time + self.n * self.system.step
 
-    def step(self, n=1):
+    def step(self, n: int = 1) -> None:
         """Advance ``n`` base steps (ticks) of the system.
 
         Parameters
@@ -502,9 +570,22 @@ class Execution:
             raise SpecError(f"step: n must be >= 0, got {n}")
         self._run_ticks(self.n + n, progress=False)
 
-    def simulate_until(self, t):
-        """Advance to time ``t`` [s], which must be a whole number of the system's steps ahead (and,
-        for every component, of its own steps)."""
+    def simulate_until(self, t: float) -> None:
+        """Advance to a time.
+
+        Parameters
+        ----------
+        t : float
+            The time to reach [s]: a whole number of the system's steps ahead, and of every
+            component's own steps (its decimation).
+
+        Raises
+        ------
+        SpecError
+            If ``t`` is not such a time, or is before the current time.
+        SimulationError
+            As :meth:`step`.
+        """
         self._run_ticks(self._tick_of(t, "simulate_until"), progress=self.progress)
 
     def _tick_of(self, t, what):
@@ -521,15 +602,25 @@ class Execution:
                                 f"{t} s")
         return k
 
-    def value(self, component, name):
-        """The current value of an output or unconnected input, as the last tick left it."""
+    def value(self, component: str, name: str) -> float:
+        """The current value of an output or unconnected input, as the last tick left it.
+
+        Parameters
+        ----------
+        component, name : str
+            The variable.
+
+        Returns
+        -------
+        float
+        """
         try:
             return self.values[self.slot[(component, name)]]
         except KeyError:
             raise SpecError(f"{component}.{name} is not a Real output or unconnected input of the system") from None
 
     # -- states ------------------------------------------------------------------------------------
-    def save_state(self):
+    def save_state(self) -> ExecutionState:
         """The state of the whole execution now: every FMU's (fmi2GetFMUstate) and the master's
         values and tick. Freed when the execution ends.
 
@@ -548,9 +639,15 @@ class Execution:
         self._states.append(st)
         return st
 
-    def restore_state(self, state):
-        """Go back (or forward) to a state :meth:`save_state` returned. Observers keep what they
-        recorded and go on recording from that state's time."""
+    def restore_state(self, state: ExecutionState) -> None:
+        """Go back (or forward) to a saved state. Observers keep what they recorded and go on
+        recording from that state's time.
+
+        Parameters
+        ----------
+        state : ExecutionState
+            One that :meth:`save_state` of this execution returned.
+        """
         if state not in self._states:
             raise SpecError("restore_state: that state is not one of this execution's")
         for name, f in self.fmus.items():
@@ -562,7 +659,7 @@ class Execution:
         self.values[:] = state.values
         self.n = state.n
 
-    def reset(self):
+    def reset(self) -> None:
         """Back to the state right after initialization (the first call saves it first if no tick ran
         yet; after ticks without a saved start, say so)."""
         if self._initial is None:
@@ -585,9 +682,13 @@ class Execution:
         self._states = []
 
     # -- run ---------------------------------------------------------------------------------------
-    def run(self, stop_time=None):
-        """Run from the system's start time to ``stop_time`` [s] (default: the system's): enter the
-        execution, simulate until then, free everything.
+    def run(self, stop_time: float | None = None) -> RunInfo:
+        """Run the whole system: enter the execution, simulate until the stop time, free everything.
+
+        Parameters
+        ----------
+        stop_time : float, optional
+            [s]; default the system's.
 
         Returns
         -------

@@ -26,11 +26,58 @@ def _indices(want, columns):
 
 
 def partial_path(path):
+    """Where a :class:`CSVRecorder` streams ``path`` until the run completes: ``<name>.partial.csv``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file.
+
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     return path.with_name(path.stem + ".partial" + path.suffix)
 
 
-class CSVRecorder:
+class Observer:
+    """What an execution tells its observers (:class:`~shakefmu.cosim.master.Execution`
+    ``observers=``); an observer may also have ``every``, the ticks between its records."""
+
+    def start(self, columns, t0):
+        """The run starts.
+
+        Parameters
+        ----------
+        columns : list of str
+            ``component.variable`` of every value the records carry, in their order.
+        t0 : float
+            The start time [s].
+        """
+
+    def record(self, t, values):
+        """One recorded tick.
+
+        Parameters
+        ----------
+        t : float
+            Its time [s].
+        values : list of float
+            In ``columns`` order; the list is reused: copy what is kept.
+        """
+
+    def finish(self, info):
+        """The run ended, complete or not.
+
+        Parameters
+        ----------
+        info : RunInfo
+            How it ended (``complete``, ``t_end``, ``reason``).
+        """
+
+
+class CSVRecorder(Observer):
     """Stream the chosen columns (default: all) to a CSV file.
 
     Parameters
@@ -98,7 +145,7 @@ class CSVRecorder:
         self.final = final
 
 
-class MemoryRecorder:
+class MemoryRecorder(Observer):
     """Keep the recorded ticks in memory (tests, short runs, the API).
 
     Parameters
@@ -133,7 +180,7 @@ class MemoryRecorder:
         return self.data[:, self.columns.index(name)]
 
 
-class SpoolRecorder:
+class SpoolRecorder(Observer):
     """Keep chosen columns of every ``every``-th tick on disk, not in memory (an anonymous temporary
     file, gone when the recorder is), and give them back as arrays when the run is over: what a long
     run is scored on while its memory stays flat.

@@ -11,6 +11,8 @@ order and per-component decimation, so a system says how it must be run::
       <sfm:Rate component="dfcs" decimation="1"/>
     </sfm:CoSimulation>
 """
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import math
 import os
@@ -38,6 +40,20 @@ def _schema(name):
 
 @dataclass
 class Connector:
+    """A component's connector as the SSD declares it.
+
+    Attributes
+    ----------
+    name : str
+        The FMU variable.
+    kind : str
+        ``"input"``, ``"output"`` or ``"parameter"``.
+    type : str
+        ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+    unit : str
+        Its unit ("" if the SSD declares none).
+    """
+
     name: str
     kind: str
     type: str = "Real"
@@ -46,16 +62,40 @@ class Connector:
 
 @dataclass
 class Component:
+    """One FMU instance of a system.
+
+    Attributes
+    ----------
+    name : str
+        The instance name (``ctrl``, ``platform`` ...).
+    source : str
+        The FMU as the SSD writes it (relative to the .ssd).
+    path : Path or None
+        The resolved FMU file.
+    connectors : list of Connector
+        What the SSD declares of it.
+    decimation : int
+        It steps every ``decimation`` base steps of the system, with that many times the step.
+    """
+
     name: str
-    source: str                      # as written in the SSD
-    path: Path = None                # resolved FMU path
+    source: str
+    path: Path = None
     connectors: list = field(default_factory=list)
     decimation: int = 1
 
 
 @dataclass
 class Connection:
-    start: tuple   # (component, variable)
+    """An output driving an input.
+
+    Attributes
+    ----------
+    start, end : tuple of str
+        ``(component, variable)`` of the output and of the input.
+    """
+
+    start: tuple
     end: tuple
 
     def __str__(self):
@@ -64,17 +104,54 @@ class Connection:
 
 @dataclass
 class Parameter:
+    """A parameter value bound to a component's variable.
+
+    Attributes
+    ----------
+    component, name : str
+        Where it goes.
+    value : bool, int, float or str
+        The value, of ``type``.
+    type : str
+        ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+    unit : str
+        The unit the value is given in ("" if none is said).
+    origin : str
+        The file (and binding) it came from, for messages.
+    """
+
     component: str
     name: str
     value: object
     type: str = "Real"
     unit: str = ""
-    origin: str = ""   # file (and binding) it came from, for messages
+    origin: str = ""
 
 
 @dataclass
 class System:
-    """A system of FMU components and how to co-simulate it."""
+    """A system of FMU components and how to co-simulate it.
+
+    Attributes
+    ----------
+    name : str
+        The system's name.
+    components : list of Component
+    connections : list of Connection
+    parameters : list of Parameter
+        The bindings, applied in order.
+    step : float
+        The base communication step [s].
+    algorithm : str
+        ``"gauss-seidel"`` (in ``order``) or ``"jacobi"``.
+    order : list of str
+        The Gauss-Seidel order of the components.
+    start_time, stop_time : float
+        The default experiment [s].
+    path : Path or None
+        The .ssd it was read from.
+    description : str
+    """
 
     name: str
     components: list = field(default_factory=list)
@@ -89,13 +166,39 @@ class System:
     description: str = ""
 
     def component(self, name):
+        """The :class:`Component` called ``name``.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        Component
+
+        Raises
+        ------
+        SpecError
+            If the system has none of that name.
+        """
         for c in self.components:
             if c.name == name:
                 return c
         raise SpecError(f"{self.path or self.name}: no component named {name!r}")
 
     def parameter_values(self, component):
-        """{name: value} of the parameter bindings of one component."""
+        """The parameter bindings of one component.
+
+        Parameters
+        ----------
+        component : str
+            The component's name.
+
+        Returns
+        -------
+        dict
+            ``{variable: value}``, the later of two bindings of a variable winning.
+        """
         return {p.name: p.value for p in self.parameters if p.component == component}
 
     def check(self):
@@ -180,9 +283,26 @@ def _value(typ, text, where):
 
 
 def read_ssv(path, component=None, prefix=""):
-    """Parameters of an ``.ssv`` file.
+    """Parameters of an ``.ssv`` file, validated against the SSP 1.0 schema.
 
-    Names are ``component.variable`` unless ``component`` is given (component-level binding).
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    component : str, optional
+        For a component-level binding: the component its bare variable names belong to (else the
+        names are ``component.variable``).
+    prefix : str
+        A binding's prefix, stripped from the names.
+
+    Returns
+    -------
+    list of Parameter
+
+    Raises
+    ------
+    SpecError
+        Naming the file and parameter for a schema violation or a value of the wrong type.
     """
     path = Path(path)
     root = _parse(path, "SystemStructureParameterValues.xsd")
@@ -207,12 +327,22 @@ def read_ssv(path, component=None, prefix=""):
     return out
 
 
-def read_ssd(path):
-    """Read and validate an ``.ssd`` file.
+def read_ssd(path: str | os.PathLike) -> System:
+    """Read and validate an ``.ssd`` file, with its parameter bindings and co-simulation annotation.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; FMU sources and bindings are resolved relative to it.
 
     Returns
     -------
     System
+
+    Raises
+    ------
+    SpecError
+        Naming the file for a schema violation, a missing binding or a bad annotation.
     """
     path = Path(path).resolve()
     root = _parse(path, "SystemStructureDescription.xsd")
@@ -303,8 +433,18 @@ def _units_el(parent_prefix, units):
 
 
 def write_ssv(path, name, parameters, component_level=False):
-    """Write ``parameters`` (list of Parameter) as an ``.ssv`` file, with system-level names
-    (``component.variable``) or, for a component's own binding, bare variable names."""
+    """Write parameters as an ``.ssv`` file (validated against the schema).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    name : str
+        The parameter set's name.
+    parameters : list of Parameter
+    component_level : bool
+        Bare variable names, for a component's own binding (else ``component.variable``).
+    """
     root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
                          version="1.0", name=name)
     ps = etree.SubElement(root, _q("ssv", "Parameters"))
@@ -322,7 +462,17 @@ def write_ssv(path, name, parameters, component_level=False):
 
 
 def write_ssd(path, system, ssv_name=None):
-    """Write ``system`` as an ``.ssd`` file (FMU sources as given in ``Component.source``)."""
+    """Write a system as an ``.ssd`` file (validated against the schema).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    system : System
+        Its FMU sources are written as ``Component.source`` gives them.
+    ssv_name : str, optional
+        A parameter file to bind at system level (relative to ``path``).
+    """
     root = etree.Element(_q("ssd", "SystemStructureDescription"),
                          nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv")}, version="1.0", name=system.name)
     se = etree.SubElement(root, _q("ssd", "System"), name=system.name)
@@ -389,10 +539,13 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
 
     Parameters
     ----------
-    ssd_path : path of the ``.ssd`` (its FMUs must be built)
-    dest_dir : folder the archive is written to, as ``<system>.ssp``
-    common_step : optional one step for every component [s]: the archive then declares Jacobi at
-        that step (what the benchmarks and the cross-master tests compare), not the system's rates
+    ssd_path : str or Path
+        The system's ``.ssd`` (its FMUs built).
+    dest_dir : str or Path
+        The folder the archive is written to, as ``<system>.ssp``.
+    common_step : float, optional
+        One step for every component [s]: the archive then declares Jacobi at that step (what the
+        benchmarks and the cross-master tests compare), not the system's rates.
 
     Notes
     -----
@@ -406,7 +559,8 @@ def pack_ssp(ssd_path, dest_dir, common_step=None):
 
     Returns
     -------
-    Path of the archive (validated against the SSP 1.0 XSDs before it is written).
+    Path
+        The archive (validated against the SSP 1.0 XSDs before it is written).
     """
     import tempfile
     import zipfile
@@ -552,6 +706,16 @@ def fmpy_parameter_set(ssp):
     ``fmpy.ssp.simulate_ssp`` applies (it reads no binding itself): names prefixed with the
     component, Booleans as 0/1 (fmpy compares them with 0.0), and String values, which fmpy cannot
     set, required to equal the FMU's own start value.
+
+    Parameters
+    ----------
+    ssp : str or Path
+        The archive.
+
+    Returns
+    -------
+    dict
+        ``{"component.variable": value}``.
 
     Raises
     ------
