@@ -2,6 +2,7 @@
 pyproject.toml holds, every module is in a layer, no module imports another in a cycle, and no
 package imports another's private names."""
 import ast
+import subprocess
 import sys
 
 import grimp
@@ -65,8 +66,13 @@ def cycles(edges):
 
 
 def test_the_layers_contract_holds():
-    from importlinter.cli import lint_imports
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml")) == 0, "run lint-imports for the broken import"
+    # in a process of its own: import-linter configures logging with dictConfig, which disables every
+    # logger that exists in the process it runs in (the other tests' CLI runs would lose their log)
+    code = ("import sys; from importlinter.cli import lint_imports; "
+            f"sys.exit(lint_imports(config_filename={str(ROOT / 'pyproject.toml')!r}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert "KEPT" in r.stdout and "0 broken" in r.stdout, r.stdout[-2000:]
 
 
 def test_every_module_is_in_a_layer():
