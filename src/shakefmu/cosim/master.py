@@ -322,6 +322,7 @@ class Execution:
         self.zero_start = bool(zero_start)
         self.refresh = bool(refresh_feedthrough)
         self.fmus = {}
+        self.n = 0  # the current tick
 
     # -- setup -------------------------------------------------------------------------------------
     def _load(self, stack):
@@ -521,7 +522,6 @@ class Execution:
             for ob_ in self.observers:
                 by_rate.setdefault(int(getattr(ob_, "every", None) or self.record_every), []).append(ob_)
             self._groups = tuple(by_rate.items())
-            self.n = 0
             self._interrupted = []
             self._initial = None
         except BaseException:
@@ -699,15 +699,9 @@ class Execution:
         t0 = s.start_time
         if not (math.isfinite(stop) and stop > t0):
             raise SpecError(f"stop time {stop} s must be after the start time {t0} s")
-        n_ticks = int(round((stop - t0) / s.step))
-        if abs(n_ticks * s.step - (stop - t0)) > 1e-9 * max(1.0, abs(stop)):
-            raise SpecError(f"stop time {stop} s is not a whole number of steps of {s.step} s after {t0} s")
-        for c in s.components:
-            if n_ticks % int(c.decimation):
-                raise SpecError(f"decimation {c.decimation} of {c.name} does not divide the {n_ticks} steps "
-                                f"of the run (stop time {stop} s)")
+        n_ticks = self._tick_of(stop, "stop time")  # refused before any FMU is loaded
         with self:
-            self.simulate_until(stop)
+            self._run_ticks(n_ticks, progress=self.progress)
         return self.info
 
     def _run_ticks(self, n_to, progress):
