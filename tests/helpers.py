@@ -56,10 +56,16 @@ def spec_copy(dest, fmu_dir, name):
     return dest / f"{name}.ssd"
 
 
+def cli_process(args, cwd, timeout, quiet=True):
+    """shakefmu's CLI in its own process (where the process is the point: signals, a foreign FMU's
+    crash, forked workers), ``-q`` added unless ``quiet`` is false."""
+    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args] + (["-q"] if quiet else []),
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
 def sweep_cli(args, cwd, timeout=1200):
     """``shakefmu sweep ARGS`` in its own process."""
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli", "sweep"] + [str(a) for a in args],
-                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
+    return cli_process(["sweep"] + list(args), cwd, timeout, quiet=False)
 
 
 def csv_rows(path):

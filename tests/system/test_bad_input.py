@@ -12,7 +12,7 @@ import pytest
 from fmpy.util import read_csv
 
 from conftest import PKG_RECORDS, ROOT, exited_by_signal_after_finishing
-from helpers import cli_main
+from helpers import cli_main, cli_process
 
 SPEC = "uniaxial_attc"
 KOBE = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
@@ -22,12 +22,6 @@ HEAD = "PEER NGA STRONG MOTION DATABASE RECORD\nEv, 1/1/2000, St, 0\nACCELERATIO
 def cli(args, cwd, timeout=600):
     """The CLI in this process (main(argv)): these tests are about its messages and exit codes."""
     return cli_main(list(args) + ["-q"], cwd)
-
-
-def cli_process(args, cwd, timeout=600):
-    """The CLI in its own process: a third-party FMU that raises must not take the test's host down."""
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args] + ["-q"],
-                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
 
 
 @pytest.fixture()
@@ -185,14 +179,15 @@ def with_probe(fmu, *connections):
 def test_a_cycle_the_declared_order_cannot_resolve_is_refused(spec, tmp_path, faulty_fmu):
     # probe declares no dependencies, so its y counts as fed through from u: at -> u -> y -> Fs -> at
     p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.at", "probe.u"), ("probe.y", "platform.Fs")))
-    r = cli_process(["run", p, "--stop-time", "0.01"], tmp_path)
+    # in its own process: a third-party FMU that raises must not take the test's host down
+    r = cli_process(["run", p, "--stop-time", "0.01"], tmp_path, 600)
     exited_by_signal_after_finishing(r, "algebraic loop" in r.stderr)
     assert r.returncode == 2, r.stderr
     assert "algebraic loop platform.at -> probe.u -> probe.y -> platform.Fs" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     # the same component outside any cycle runs (its missing units are said, not refused)
     p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.at", "probe.u")))
-    r = cli_process(["run", p, "--stop-time", "0.01"], tmp_path)
+    r = cli_process(["run", p, "--stop-time", "0.01"], tmp_path, 600)
     exited_by_signal_after_finishing(r, True)
     assert r.returncode == 0 and "unit not checked" in r.stderr, r.stderr
 

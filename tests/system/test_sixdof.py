@@ -2,15 +2,13 @@
 co-simulated FRF against the linear model of shakefmu.design.sixdof, the reference's common scale
 factor, and ADC's eq. 19 bound refused at initialization."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
 from conftest import PKG_RECORDS, exited_by_signal_after_finishing
-from helpers import cli_main
+from helpers import cli_main, cli_process
 from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
 
@@ -19,19 +17,14 @@ def cli(args, cwd, timeout=900):
     return cli_main(list(args) + ["-q"], cwd)
 
 
-def cli_process(args, cwd, timeout=900):
-    """The CLI in its own process: its --jobs workers fork from it, not from the test's host."""
-    return subprocess.run([sys.executable, "-m", "shakefmu.cli"] + [str(a) for a in args] + ["-q"],
-                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
-
-
 @pytest.fixture(scope="module")
 def frf_x(tmp_path_factory, specs):
     """ADC and TVC, X excited for 8 s through the frf CLI (both systems in one call)."""
     d = tmp_path_factory.mktemp("frf")
     out = d / "frf.json"
+    # in its own process: its --jobs workers fork from it, not from the test's host
     r = cli_process(["frf", specs / "sixdof_adc.ssd", specs / "sixdof_tvc.ssd", "--dofs", "X", "--duration", "8",
-             "--json", out, "--out", d, "--jobs", "2"], d)
+                     "--json", out, "--out", d, "--jobs", "2"], d, 900)
     exited_by_signal_after_finishing(r, out.is_file())
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(out.read_text()), r.stdout, d

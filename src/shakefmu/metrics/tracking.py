@@ -3,6 +3,7 @@ import numpy as np
 from scipy import signal
 
 from ..errors import ConfigurationError
+from ..models.sixdof import DOFS
 from ..signals.at2 import G
 
 
@@ -96,7 +97,7 @@ def tracking_metrics(reference, measured, fs, nperseg=None, f_band=50.0):
     }
 
 
-def sixdof_tracking(time, references, measured, dofs=("x", "y", "z", "rx", "ry", "rz")):
+def sixdof_tracking(time, references, measured, dofs=DOFS):
     """Tracking per DOF of a 6-DOF run, as compare-6dof scores it: :func:`tracking_metrics` of each
     DOF's measured against reference control-point acceleration. Translations are scored in g,
     rotations in rad/s2 (their reference is zero in an earthquake: the error is the parasitic
