@@ -172,6 +172,7 @@ class ShakeSlave(Fmi2Slave):
         by_name = {var.name: vr for vr, var in self.vars.items()}
         self._xvr = {by_name[n]: j for j, n in enumerate(self.EXTRAPOLATED)}
         self._lio = [self._accessors(rows[n]) for n in self.LATE]
+        self._extrapolates = bool(self._xio or self._lio)
         self._xprev = None  # (time, input values) at the previous communication point
         self._xend = None   # the inputs extrapolated to the end of the last step, until new ones are set
 
@@ -219,30 +220,46 @@ class ShakeSlave(Fmi2Slave):
             if not self._ready:
                 return [0.0 if vr in self._rgroup else float(self._rget[vr]()) for vr in vrs]
             key = tuple(vrs)
-            plan = self._plans.get(key)
-            if plan is None:
-                plan = self._plans[key] = self._read_plan(vrs)
-            srcs, items = plan
-            # each element group is evaluated once per call, however many of its elements are read
-            vals = [src(self) for src in srcs]
-            return [float(vals[g][k]) if g >= 0 else float(k()) for g, k in items]
+            read = self._plans.get(key)
+            if read is None:
+                read = self._plans[key] = self._read_plan(vrs)
+            return read(self)
         except KeyError:  # not a Real: pythonfmu's own message
             return super().get_real(vrs)
 
     def _read_plan(self, vrs):
-        """(element-group sources, per value reference (group index, element) or (-1, getter))."""
-        srcs, index, items = [], {}, []
+        """The function that reads ``vrs``: each element group's source is evaluated once, however
+        many of its elements are read, and a run of elements of one group is taken in one go."""
+        runs = []  # [source or getter, is_group, element indices]
         for vr in vrs:
             ge = self._rgroup.get(vr)
             if ge is None:
-                items.append((-1, self._rget[vr]))
-                continue
-            src, k = ge
-            if src not in index:
-                index[src] = len(srcs)
-                srcs.append(src)
-            items.append((index[src], k))
-        return srcs, items
+                runs.append([self._rget[vr], False, None])
+            elif runs and runs[-1][1] and runs[-1][0] is ge[0]:
+                runs[-1][2].append(ge[1])
+            else:
+                runs.append([ge[0], True, [ge[1]]])
+        if len(runs) == 1 and runs[0][1]:  # one group (the usual case): one call, one selection
+            src, _, ks = runs[0]
+            if len(ks) == 1:
+                k = ks[0]
+                return lambda self: [float(src(self)[k])]
+            take = operator.itemgetter(*ks)
+            return lambda self: list(map(float, take(src(self))))
+        srcs = list(dict.fromkeys(r[0] for r in runs if r[1]))
+        steps = [(srcs.index(f), operator.itemgetter(*ks, ks[0]), len(ks)) if grp else (-1, f, 1)
+                 for f, grp, ks in runs]
+
+        def read(self):
+            vals = [src(self) for src in srcs]
+            out = []
+            for g, take, n in steps:
+                if g < 0:
+                    out.append(float(take()))
+                else:
+                    out.extend(map(float, take(vals[g])[:n]))
+            return out
+        return read
 
     def set_real(self, vrs, values):
         self._xend = None
@@ -333,14 +350,13 @@ class ShakeSlave(Fmi2Slave):
             self.error(self._failed)
 
     def do_step(self, current_time, step_size):
-        if self._failed:
-            self.error(f"cannot step: {self._failed}")
-            return False
-        if not self._ready:
-            self.error("do_step called before initialization finished")
-            return False
-        if not (step_size > 0.0) or not math.isfinite(step_size):
-            self.error(f"communication step size must be > 0, got {step_size} at t={current_time}")
+        if self._failed or not self._ready or not 0.0 < step_size < math.inf:  # (one test on the way of a step)
+            if self._failed:
+                self.error(f"cannot step: {self._failed}")
+            elif not self._ready:
+                self.error("do_step called before initialization finished")
+            else:
+                self.error(f"communication step size must be > 0, got {step_size} at t={current_time}")
             return False
         # Time and step to the nearest nanosecond: masters count time differently (n h, integer
         # nanoseconds, a running sum), and the last-bit differences would otherwise reach the
@@ -348,7 +364,7 @@ class ShakeSlave(Fmi2Slave):
         current_time = round(current_time * 1e9) / 1e9
         step_size = round(step_size * 1e9) / 1e9 or step_size
         try:
-            if (self._xio or self._lio) and self.extrapolate_inputs:
+            if self._extrapolates and self.extrapolate_inputs:
                 self._extrapolated_step(current_time, step_size)
             else:
                 self.step(current_time, step_size)
@@ -431,6 +447,26 @@ class ShakeSlave(Fmi2Slave):
                 self.setup()
                 self._ready = True
             self.set_model_state(state["model"])
+
+
+def grouped_outputs(cls, source, attrs):
+    """Give ``cls`` the output properties ``attrs``, the k-th returning ``float(source(self)[k])``
+    (0 before setup), and enter them in ``cls.ELEMENTS``: one get_real call evaluates ``source``
+    once, however many of them it reads.
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`ShakeSlave` subclass.
+    source : callable
+        ``source(slave)`` returns a sequence of floats (or a float array).
+    attrs : list of str
+        The attribute names, as the variable rows' ``attr``.
+    """
+    cls.ELEMENTS = dict(cls.ELEMENTS)  # the class's own table, never its base's
+    for k, attr in enumerate(attrs):
+        setattr(cls, attr, property(lambda self, k=k: float(source(self)[k]) if self._ready else 0.0))
+        cls.ELEMENTS[attr] = (source, k)
 
 
 def noise_period_row():

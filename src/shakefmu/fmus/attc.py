@@ -68,12 +68,6 @@ class ATTC(SampledControllerSlave):
         self.coef = {n: list(getattr(self, n)[:k]) for n, k in counts.items()}
         super().setup()
 
-    o_u = property(lambda self: self._out("u"))
-    o_uff = property(lambda self: self._out("u_ff"))
-    o_ufb = property(lambda self: self._out("u_fb"))
-    o_xr = property(lambda self: self._out("x_ref"))
-    o_xe = property(lambda self: self._out("x_est"))
-
     def make_controller(self, h):
         c = self.coef
         return Controller(h, c["at_num"], c["at_den"], c["xa_num"], c["xa_den"], self.lf_order, self.f_lf,
@@ -81,3 +75,6 @@ class ATTC(SampledControllerSlave):
 
     def sample(self):
         self.ctrl.step(self.v_ref, self.d_ref, self.xa_m, self.pL)
+
+
+ATTC.controller_outputs([("o_u", "u"), ("o_uff", "u_ff"), ("o_ufb", "u_fb"), ("o_xr", "x_ref"), ("o_xe", "x_est")])

@@ -2,11 +2,12 @@
 sources' (:class:`ReferenceSlave`) and the sampled controllers' (:class:`SampledControllerSlave`,
 with the sample-period and load-pressure compensation rows they carry)."""
 import math
+import operator
 import os
 
 from ..errors import ConfigurationError
 from ..control.valve import DeltaPCompensation
-from ..fmi.runtime import ShakeSlave, Var
+from ..fmi.runtime import ShakeSlave, Var, grouped_outputs
 
 
 #: the sample-period row every controller adapter carries (SampledControllerSlave)
@@ -109,8 +110,23 @@ class SampledControllerSlave(ShakeSlave):
             raise ConfigurationError(f"{self.NAME} runs at a fixed rate: step changed from {self.dt} s to {h} s")
         self.sample()
 
-    def _out(self, name):
-        return getattr(self.ctrl, name) if self._ready and self.ctrl else 0.0
+    @classmethod
+    def controller_outputs(cls, pairs):
+        """Output properties read from the controller's attributes in one get_real call.
+
+        Parameters
+        ----------
+        pairs : list of (str, str)
+            (the variable row's ``attr``, the controller attribute), in any order.
+        """
+        names = [c for _, c in pairs]
+        zeros = (0.0,) * len(names)
+        get = operator.attrgetter(*names, names[0])  # (a tuple even for one name)
+
+        def source(self):
+            c = self.ctrl
+            return zeros if c is None else get(c)
+        grouped_outputs(cls, source, [a for a, _ in pairs])
 
     def get_model_state(self):
         return {"dt": self.dt, "ctrl": self.ctrl.get_state() if self.ctrl else None}

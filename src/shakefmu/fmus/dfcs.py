@@ -43,9 +43,6 @@ class DFCS(SampledControllerSlave):
             raise ConfigurationError(f"DFCS: n_num and n_den must be 1..{N_COEF}, got {nn}, {nd}")
         super().setup()
 
-    o_u = property(lambda self: self._out("u"))
-    o_xc = property(lambda self: self._out("x_cmd"))
-
     def make_controller(self, h):
         nn, nd = int(self.n_num), int(self.n_den)
         return Controller(h, self.kp, self.ki, self.kd, self.fd, self.num[:nn], self.den[:nd], self.u_max,
@@ -53,3 +50,6 @@ class DFCS(SampledControllerSlave):
 
     def sample(self):
         self.ctrl.step(self.x_ref, self.xa_m, self.u_ext, self.pL)
+
+
+DFCS.controller_outputs([("o_u", "u"), ("o_xc", "x_cmd")])

@@ -8,7 +8,7 @@ import math
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError
-from shakefmu.fmi.runtime import Var, reference_rows
+from shakefmu.fmi.runtime import Var, grouped_outputs, reference_rows
 from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
@@ -78,12 +78,10 @@ class GroundMotion(ReferenceSlave):
         self._now = self.ref.at(t)
         self._ahead = self.ref.at(t + self.preview)
 
-    _ZERO = (0.0, 0.0, 0.0)
-    o_a = property(lambda self: (self._now if self._ready else self._ZERO)[0])
-    o_v = property(lambda self: (self._now if self._ready else self._ZERO)[1])
-    o_d = property(lambda self: (self._now if self._ready else self._ZERO)[2])
-    o_ap = property(lambda self: (self._ahead if self._ready else self._ZERO)[0])
-    o_vp = property(lambda self: (self._ahead if self._ready else self._ZERO)[1])
-    o_dp = property(lambda self: (self._ahead if self._ready else self._ZERO)[2])
+    def _outputs(self):
+        return self._now + self._ahead
     o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
+
+
+grouped_outputs(GroundMotion, GroundMotion._outputs, ["o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp"])

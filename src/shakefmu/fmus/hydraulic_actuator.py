@@ -3,7 +3,7 @@ from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
 
-from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row
+from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, grouped_outputs
 from shakefmu.models.hydraulics import ActuatorParams, HydraulicActuator as Model
 
 _D = ActuatorParams()
@@ -58,25 +58,9 @@ class HydraulicActuator(ShakeSlave):
         self.model = Model(ActuatorParams(**vals))
 
     # outputs read the model state, so they are valid right after initialization
-    @property
-    def Fa_out(self):
-        return self.model.force if self._ready else 0.0
-
-    @property
-    def pL_out(self):
-        return self.model.load_pressure if self._ready else 0.0
-
-    @property
-    def p1_out(self):
-        return self.model.p1 if self._ready else 0.0
-
-    @property
-    def p2_out(self):
-        return self.model.p2 if self._ready else 0.0
-
-    @property
-    def xv_out(self):
-        return self.model.xv if self._ready else 0.0
+    def _outputs(self):
+        m = self.model
+        return m.force, m.load_pressure, m.p1, m.p2, m.xv
 
     @property
     def kv_out(self):
@@ -91,3 +75,6 @@ class HydraulicActuator(ShakeSlave):
         if m.cavitation:
             self.warn_once("cavitation", f"t={t:.4f} s: chamber pressure reached zero (cavitation); "
                                          "pressure clamped")
+
+
+grouped_outputs(HydraulicActuator, HydraulicActuator._outputs, ["Fa_out", "pL_out", "p1_out", "p2_out", "xv_out"])

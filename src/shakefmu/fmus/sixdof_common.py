@@ -5,7 +5,7 @@ signal arrays with per-DOF units.
 Bundled into the 6-DOF FMUs, so it imports relatively (the bundle is not named shakefmu)."""
 import numpy as np
 
-from ..fmi.runtime import Var, array
+from ..fmi.runtime import Var, array, grouped_outputs
 from .common import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
 from ..models.sixdof import DOFS, SixDofParams, actuator_params  # noqa: F401 (DOFS: the adapters' import)
 
@@ -84,10 +84,7 @@ def output_rows(name, n, unit, description, attr, depends=()):
 
 def element_properties(cls, attr, n, source):
     """Give ``cls`` the properties ``<attr>0..n-1`` returning ``source(self)[k]`` (0 before setup)."""
-    cls.ELEMENTS = dict(cls.ELEMENTS)  # the class's own table, never its base's
-    for k in range(n):
-        setattr(cls, f"{attr}{k}", property(lambda self, k=k: float(source(self)[k]) if self._ready else 0.0))
-        cls.ELEMENTS[f"{attr}{k}"] = (source, k)
+    grouped_outputs(cls, source, [f"{attr}{k}" for k in range(n)])
 
 
 class SixDofControllerSlave(SampledControllerSlave):

@@ -3,8 +3,8 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, noise_period_row
-from shakefmu.fmus.sixdof_common import element_properties, output_rows, platform_params, platform_rows, task_rows
+from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, grouped_outputs, noise_period_row
+from shakefmu.fmus.sixdof_common import output_rows, platform_params, platform_rows, task_rows
 from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
 from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model, static_forces
 
@@ -62,11 +62,11 @@ class SixDofPlatform(ShakeSlave):
     def _o(self):
         return self.model.outputs(self.F)
 
-    def _xam(self):
-        return self.s_xa.read(self._o()["xa"])
-
-    def _aam(self):
-        return self.s_aa.read(self._o()["aa"])
+    def _signals(self):
+        # every signal output as one list of floats: one get_real evaluates it once
+        o = self._o()
+        return np.concatenate((self.model.x[:12], o["qdd"], o["xa"], o["va"], o["aa"], self.s_xa.read(o["xa"]),
+                               self.s_aa.read(o["aa"]))).tolist()
 
     o_fstop = property(lambda self: float(np.max(np.abs(self._o()["F_stop"]))) if self._ready else 0.0)
     o_fstatic = property(lambda self: float(np.max(np.abs(self.model.static_forces()))) if self._ready else 0.0)
@@ -98,12 +98,7 @@ class SixDofPlatform(ShakeSlave):
         self.noise_index = int(s["noise_index"])
 
 
-element_properties(SixDofPlatform, "o_q", 6, lambda s: s.model.x[:6])
-element_properties(SixDofPlatform, "o_v", 6, lambda s: s.model.x[6:12])
-element_properties(SixDofPlatform, "o_a", 6, lambda s: s._o()["qdd"])
-element_properties(SixDofPlatform, "o_xa", 8, lambda s: s._o()["xa"])
-element_properties(SixDofPlatform, "o_va", 8, lambda s: s._o()["va"])
-element_properties(SixDofPlatform, "o_aa", 8, lambda s: s._o()["aa"])
-element_properties(SixDofPlatform, "o_xam", 8, lambda s: s._xam())
-element_properties(SixDofPlatform, "o_aam", 8, lambda s: s._aam())
+#: the signal outputs, in the order of :meth:`SixDofPlatform._signals`
+_SIGNALS = [("o_q", 6), ("o_v", 6), ("o_a", 6), ("o_xa", 8), ("o_va", 8), ("o_aa", 8), ("o_xam", 8), ("o_aam", 8)]
+grouped_outputs(SixDofPlatform, SixDofPlatform._signals, [f"{a}{k}" for a, n in _SIGNALS for k in range(n)])
 

@@ -4,7 +4,7 @@ from dataclasses import fields
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
-from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, noise_period_row
+from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, grouped_outputs, noise_period_row
 from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
 
@@ -67,28 +67,16 @@ class UniaxialPlatform(ShakeSlave):
         self.s_at.sample()
         self.noise_index = 0
 
-    def _m(self, name):
-        return getattr(self.model, name) if self._ready else 0.0
+    # Outputs in two groups, each evaluated once per get_real however many of its values are read:
+    # the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)
+    def _state_outputs(self):
+        m = self.model
+        xa, va = m.xt - m.xb, m.vt - m.vb
+        return m.xt, m.vt, m.xb, m.vb, xa, va, self.s_xa.read(xa), m.stop.force(xa, va)
 
-    o_xt = property(lambda self: self._m("xt"))
-    o_vt = property(lambda self: self._m("vt"))
-    o_xb = property(lambda self: self._m("xb"))
-    o_vb = property(lambda self: self._m("vb"))
-    o_xa = property(lambda self: self._m("xa"))
-    o_va = property(lambda self: self._m("va"))
-    o_fstop = property(lambda self: self._m("stop_force"))
-
-    @property
-    def o_at(self):
-        return self.model.accelerations(self.Fa, self.Fs)[0] if self._ready else 0.0
-
-    @property
-    def o_xa_m(self):
-        return self.s_xa.read(self.model.xa) if self._ready else 0.0
-
-    @property
-    def o_at_m(self):
-        return self.s_at.read(self.o_at) if self._ready else 0.0
+    def _acc_outputs(self):
+        at = self.model.accelerations(self.Fa, self.Fs)[0]
+        return at, self.s_at.read(at)
 
     def step(self, t, h):
         m = self.model
@@ -119,3 +107,8 @@ class UniaxialPlatform(ShakeSlave):
 
     def is_finite(self):
         return self.model.is_finite()
+
+
+grouped_outputs(UniaxialPlatform, UniaxialPlatform._state_outputs,
+                ["o_xt", "o_vt", "o_xb", "o_vb", "o_xa", "o_va", "o_xa_m", "o_fstop"])
+grouped_outputs(UniaxialPlatform, UniaxialPlatform._acc_outputs, ["o_at", "o_at_m"])

@@ -6,6 +6,49 @@ from .checks import nonnegative
 #: sensor noise of the shipped tables (RMS, white at the plant rate): displacement [m], acceleration [m/s2]
 NOISE_X, NOISE_A = 2.0e-6, 0.01
 
+#: noise samples drawn at a time: one draw of n normals gives the same sequence as n draws of one
+#: (numpy's Generator), at a fraction of the cost per sample
+BLOCK = 1024
+
+
+class _Noise:
+    """Seeded white noise drawn :data:`BLOCK` samples at a time; the state is the generator's at the
+    start of the current block and the number of samples taken from it."""
+
+    def __init__(self, rms, seed, shape=()):
+        self.rms = rms
+        self.shape = shape
+        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
+        self._start = None  # the generator's state when the current block was drawn
+        self._block = ()
+        self._k = 0
+
+    def _draw(self):
+        self._start = self.rng.bit_generator.state
+        b = self.rms * self.rng.standard_normal((BLOCK,) + self.shape)
+        self._block = b.tolist() if not self.shape else b
+        self._k = 0
+
+    def next(self):
+        if self._k >= len(self._block):
+            self._draw()
+        x = self._block[self._k]
+        self._k += 1
+        return x
+
+    def get_state(self):
+        if self._start is None:
+            return {"rng": self.rng.bit_generator.state, "used": 0}
+        return {"rng": self._start, "used": self._k}
+
+    def set_state(self, s):
+        self.rng.bit_generator.state = s["rng"]
+        self._start, self._block, self._k = None, (), 0
+        used = int(s.get("used", 0))
+        if used:
+            self._draw()
+            self._k = used
+
 
 class Sensor:
     """A transducer that adds zero-mean Gaussian noise and rounds to a resolution.
@@ -25,13 +68,13 @@ class Sensor:
     def __init__(self, noise_rms=0.0, resolution=0.0, seed=0, name="sensor"):
         self.noise_rms = nonnegative(name, "noise_rms", noise_rms)
         self.resolution = nonnegative(name, "resolution", resolution)
-        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
+        self._noise = _Noise(self.noise_rms, seed)
         self.noise = 0.0
 
     def sample(self):
         """Draw the noise of the next sample (call once per sampling instant)."""
         if self.noise_rms > 0.0:
-            self.noise = self.noise_rms * float(self.rng.standard_normal())
+            self.noise = self._noise.next()
         return self.noise
 
     def read(self, value):
@@ -43,11 +86,11 @@ class Sensor:
         return y
 
     def get_state(self):
-        return {"noise": self.noise, "rng": self.rng.bit_generator.state}
+        return {"noise": self.noise, **self._noise.get_state()}
 
     def set_state(self, s):
         self.noise = float(s["noise"])
-        self.rng.bit_generator.state = s["rng"]
+        self._noise.set_state(s)
 
 
 class SensorBank:
@@ -63,13 +106,13 @@ class SensorBank:
         self.n = int(n)
         self.noise_rms = nonnegative(name, "noise_rms", noise_rms)
         self.resolution = nonnegative(name, "resolution", resolution)
-        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
+        self._noise = _Noise(self.noise_rms, seed, (self.n,))
         self.noise = np.zeros(self.n)
 
     def sample(self):
         """Draw the noise of the next sampling instant for every channel."""
         if self.noise_rms > 0.0:
-            self.noise = self.noise_rms * self.rng.standard_normal(self.n)
+            self.noise = self._noise.next()
         return self.noise
 
     def read(self, values):
@@ -79,8 +122,8 @@ class SensorBank:
         return r * np.round(y / r) if r > 0.0 else y
 
     def get_state(self):
-        return {"noise": self.noise.tolist(), "rng": self.rng.bit_generator.state}
+        return {"noise": self.noise.tolist(), **self._noise.get_state()}
 
     def set_state(self, s):
         self.noise = np.array(s["noise"], float)
-        self.rng.bit_generator.state = s["rng"]
+        self._noise.set_state(s)

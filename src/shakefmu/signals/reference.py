@@ -75,19 +75,41 @@ class Reference:
     def duration(self):
         return self.acc.size / self.fs
 
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name in ("acc", "vel", "disp"):  # (also after an in-place ``ref.acc *= k``)
+            object.__setattr__(self, "_views", None)
+
+    def __getstate__(self):
+        s = dict(self.__dict__)
+        s.pop("_views", None)  # a memoryview neither pickles nor copies
+        return s
+
+    def __setstate__(self, s):
+        self.__dict__.update(s)
+        self.__dict__["_views"] = None
+
+    def _lookup(self):
+        # memoryviews of the three arrays: indexing one gives a Python float, whose arithmetic is
+        # several times faster than numpy scalars' and rounds the same (IEEE double either way)
+        v = self.__dict__.get("_views")
+        if v is None:
+            v = tuple(memoryview(np.ascontiguousarray(x, dtype=np.float64)) for x in (self.acc, self.vel, self.disp))
+            object.__setattr__(self, "_views", v)
+        return v
+
     def at(self, t):
         """(acc, vel, disp) at time ``t`` [s] (linear interpolation, zero outside)."""
         x = t * self.fs
         i = int(math.floor(x + 1e-9))
-        n = self.acc.size
+        a, v, d = self.__dict__.get("_views") or self._lookup()
+        n = len(a)
         if i < 0 or i >= n:
             return 0.0, 0.0, 0.0
         f = x - i
         if f < 1e-9 or i + 1 >= n:
-            return float(self.acc[i]), float(self.vel[i]), float(self.disp[i])
-        a, v, d = self.acc, self.vel, self.disp
-        return (float(a[i] + f * (a[i + 1] - a[i])), float(v[i] + f * (v[i + 1] - v[i])),
-                float(d[i] + f * (d[i + 1] - d[i])))
+            return a[i], v[i], d[i]
+        return (a[i] + f * (a[i + 1] - a[i]), v[i] + f * (v[i + 1] - v[i]), d[i] + f * (d[i + 1] - d[i]))
 
 
 def _butter_mag(f, fc, order, kind):
