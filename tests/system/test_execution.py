@@ -84,3 +84,22 @@ def test_bad_calls_are_refused_by_name(spec):
         with pytest.raises(SpecError, match="not one of this execution's"):
             ex.restore_state(object())
         assert ex.n == 10
+
+
+@pytest.mark.parametrize("system", ["uniaxial_attc", "sixdof_adc"])
+def test_outputs_read_together_are_the_outputs_read_one_by_one(tmp_path, fmu_dir, system):
+    """Each adapter evaluates an output group once per get_real call: a call asking for every output,
+    in any order, must give what asking for each alone gives."""
+    spec = spec_copy(tmp_path, fmu_dir, system)
+    rng = np.random.default_rng(1)
+    with Execution(read_ssd(spec), in_process=True) as ex:
+        ex.step(41)  # mid-way through a controller period, the table moving
+        for name, inst in ex.fmus.items():
+            slave = inst.fmu.slave
+            vrs = [v.valueReference for v in inst.md.modelVariables
+                   if v.type == "Real" and v.causality == "output"]
+            alone = {vr: slave.get_real([vr])[0] for vr in vrs}
+            for order in (vrs, vrs[::-1], list(rng.permutation(vrs))):
+                together = slave.get_real([int(v) for v in order])
+                assert together == [alone[vr] for vr in order], name
+            assert any(v != 0.0 for v in alone.values()) or name == "ctrl", name

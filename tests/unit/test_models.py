@@ -136,3 +136,50 @@ def test_a_preloaded_actuator_rests_with_the_spool_open_that_holds_its_load(line
         closed.step(2.5e-4, 0.0, 0.0, 0.0)
     assert abs(closed.load_pressure - pL0) > 0.05 * abs(pL0)
     assert HydraulicActuator(ActuatorParams(linear=linear)).rest_opening == 0.0  # no preload: closed
+
+
+# -- sensor noise: drawn in blocks, the sequence and state of one draw per sample ---------------------
+def _one_by_one(seed, n, rms, shape=()):
+    g = np.random.Generator(np.random.PCG64(seed))
+    return [rms * (float(g.standard_normal()) if not shape else g.standard_normal(shape)) for _ in range(n)]
+
+
+def test_sensor_noise_is_the_sequence_of_one_draw_per_sample():
+    from shakefmu.models.sensors import BLOCK, Sensor, SensorBank
+    n = 2 * BLOCK + 37  # across block ends
+    s = Sensor(0.01, 0.0, 3)
+    assert [s.sample() for _ in range(n)] == _one_by_one(3, n, 0.01)
+    b = SensorBank(8, 0.02, 0.0, 4)
+    got = np.array([b.sample().copy() for _ in range(n)])
+    assert np.array_equal(got, np.array(_one_by_one(4, n, 0.02, (8,))))
+
+
+@pytest.mark.parametrize("taken", [0, 1, 700, 1024, 1500])
+def test_sensor_state_restores_mid_block(taken):
+    import copy
+    from shakefmu.models.sensors import Sensor, SensorBank
+    for make in (lambda: Sensor(0.01, 0.0, 5), lambda: SensorBank(8, 0.01, 0.0, 5)):
+        s = make()
+        for _ in range(taken):
+            s.sample()
+        st = copy.deepcopy(s.get_state())
+        ahead = [np.copy(s.sample()) for _ in range(900)]
+        other = make()
+        other.set_state(st)
+        assert all(np.array_equal(x, np.copy(other.sample())) for x in ahead)
+
+
+def test_reference_lookup_follows_in_place_scaling_and_copies():
+    import copy
+    import pickle
+    from shakefmu.signals.reference import Reference
+    rng = np.random.default_rng(0)
+    r = Reference(2000.0, rng.standard_normal(100), rng.standard_normal(100), rng.standard_normal(100))
+    t = 0.01234
+    i, f = int(t * 2000.0), t * 2000.0 - int(t * 2000.0)
+    want = lambda x: float(x[i] + f * (x[i + 1] - x[i]))  # noqa: E731
+    assert r.at(t) == (want(r.acc), want(r.vel), want(r.disp))
+    r.acc *= 2.0  # after a first lookup
+    assert r.at(t)[0] == want(r.acc)
+    assert copy.deepcopy(r).at(t) == pickle.loads(pickle.dumps(r)).at(t) == r.at(t)
+    assert r.at(-1.0) == r.at(1.0) == (0.0, 0.0, 0.0)
