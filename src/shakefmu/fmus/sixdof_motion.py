@@ -11,9 +11,9 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import ConfigurationError, LimitError
-from shakefmu.fmi.runtime import Var, reference_rows
+from shakefmu.fmi.runtime import Var, grouped_outputs, reference_rows
 from shakefmu.fmus.common import ReferenceSlave
-from shakefmu.fmus.sixdof_common import DOFS, element_properties, task_rows
+from shakefmu.fmus.sixdof_common import DOFS, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2
 from shakefmu.signals.reference import make_reference
@@ -126,12 +126,10 @@ class SixDofMotion(ReferenceSlave):
     def _seek(self, t):
         self.t = t
         trip = [r.at(t) if r is not None else (0.0, 0.0, 0.0) for r in self.refs]
-        self._now = [[x[i] for x in trip] for i in range(3)]
+        self._now = [x[i] for i in range(3) for x in trip]  # a (6), v (6), d (6)
 
     o_factor = property(lambda self: self.factor_applied if self._ready else 1.0)
     o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
 
 
-element_properties(SixDofMotion, "o_a", 6, lambda s: s._now[0])
-element_properties(SixDofMotion, "o_v", 6, lambda s: s._now[1])
-element_properties(SixDofMotion, "o_d", 6, lambda s: s._now[2])
+grouped_outputs(SixDofMotion, lambda s: s._now, [f"{a}{k}" for a in ("o_a", "o_v", "o_d") for k in range(6)])

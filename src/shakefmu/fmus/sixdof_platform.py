@@ -59,16 +59,13 @@ class SixDofPlatform(ShakeSlave):
         self.s_aa.sample()
         self.noise_index = 0
 
-    def _o(self):
-        return self.model.outputs(self.F)
-
     def _signals(self):
-        # every signal output as one list of floats: one get_real evaluates it once
-        o = self._o()
-        return np.concatenate((self.model.x[:12], o["qdd"], o["xa"], o["va"], o["aa"], self.s_xa.read(o["xa"]),
-                               self.s_aa.read(o["aa"]))).tolist()
+        # every output as one list of floats: one get_real evaluates it once
+        m = self.model
+        o = m.output_array(self.F)
+        return (m.x[:12].tolist() + o[:30].tolist() + self.s_xa.read(o[6:14]).tolist()
+                + self.s_aa.read(o[22:30]).tolist() + [m.stop_force])
 
-    o_fstop = property(lambda self: float(np.max(np.abs(self._o()["F_stop"]))) if self._ready else 0.0)
     o_fstatic = property(lambda self: float(np.max(np.abs(self.model.static_forces()))) if self._ready else 0.0)
 
     def step(self, t, h):
@@ -98,7 +95,8 @@ class SixDofPlatform(ShakeSlave):
         self.noise_index = int(s["noise_index"])
 
 
-#: the signal outputs, in the order of :meth:`SixDofPlatform._signals`
+#: the signal outputs, in the order of :meth:`SixDofPlatform._signals` (F_stop last)
 _SIGNALS = [("o_q", 6), ("o_v", 6), ("o_a", 6), ("o_xa", 8), ("o_va", 8), ("o_aa", 8), ("o_xam", 8), ("o_aam", 8)]
-grouped_outputs(SixDofPlatform, SixDofPlatform._signals, [f"{a}{k}" for a, n in _SIGNALS for k in range(n)])
+grouped_outputs(SixDofPlatform, SixDofPlatform._signals,
+                [f"{a}{k}" for a, n in _SIGNALS for k in range(n)] + ["o_fstop"])
 

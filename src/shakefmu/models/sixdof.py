@@ -589,7 +589,7 @@ class SixDofPlatform:
         self.stop_hits = 0
         self._in_contact = False
         self.stop_force = 0.0
-        self._cache_key = None
+        self._cache_key = self._raw_key = None
 
     def get_state(self):
         return {"x": self.x.tolist(), "hits": self.stop_hits, "contact": self._in_contact}
@@ -598,7 +598,7 @@ class SixDofPlatform:
         self.x = np.array(s["x"], float)
         self.stop_hits = int(s["hits"])
         self._in_contact = bool(s["contact"])
-        self._cache_key = None
+        self._cache_key = self._raw_key = None
 
     def is_finite(self):
         return bool(np.all(np.isfinite(self.x)))
@@ -611,7 +611,7 @@ class SixDofPlatform:
         if nc and not self._in_contact:
             self.stop_hits += 1
         self._in_contact = bool(nc)
-        self._cache_key = None
+        self._cache_key = self._raw_key = None
 
     def derivative(self, x, F):
         """State derivative (12) at the state ``x`` for actuator forces ``F`` [N], and the actuator
@@ -642,14 +642,23 @@ class SixDofPlatform:
         key = tuple(F)
         if self._cache_key == key:
             return self._cache
-        o = self._out
-        self._outputs(self.x, np.ascontiguousarray(F, float), self._k, self._w, o)
-        o = o.copy()
+        o = self.output_array(F).copy()
         self._cache = {"q": self.x[:6].copy(), "qd": self.x[6:12].copy(), "qdd": o[0:6], "xa": o[6:14],
                        "va": o[14:22], "aa": o[22:30], "F_stop": o[30:38]}
         self._cache_key = key
-        self.stop_force = float(np.max(np.abs(o[30:38])))
         return self._cache
+
+    def output_array(self, F):
+        """:meth:`outputs` as the one array :func:`sixdof_outputs` fills: qdd (6), xa, va, aa, F_stop
+        (8 each) at 0, 6, 14, 22, 30 (cached per state and F; the model overwrites it: copy to keep).
+        Also sets ``stop_force``, the largest end-stop force [N]."""
+        key = tuple(F)
+        if self._raw_key != key:
+            o = self._out
+            self._outputs(self.x, np.array(key, float), self._k, self._w, o)
+            self._raw_key = key
+            self.stop_force = float(np.max(np.abs(o[30:38])))
+        return self._out
 
     def static_forces(self):
         """Actuator forces [N] that hold the platform at rest in the work-ready pose (least-norm)."""
