@@ -79,3 +79,13 @@ def test_identify_refuses_a_system_without_the_weak_loop(tmp_path, specs):
     r = cli_main(["identify", specs / "uniaxial_attc.ssd", "--duration", "5", "--out", tmp_path], tmp_path)
     assert r.returncode == 2
     assert "needs a DFCS component" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_identification_in_process_is_the_fmi_run(specs):
+    """The identification runs shakefmu's FMUs in-process: bit for bit what the FMI run records."""
+    spec = specs / "uniaxial_identify_payload.ssd"
+    fmi, here = (identify(spec, duration=4.0, in_process=p) for p in (False, True))
+    for k in ("u", "xa_m", "at_m"):
+        assert np.array_equal(fmi.data[k], here.data[k]), k
+    assert np.max(np.abs(here.data["xa_m"])) > 1e-4  # the table moved
+    assert np.array_equal(fmi.H_xa, here.H_xa) and fmi.model.td == here.model.td

@@ -27,7 +27,7 @@ from ..cosim.observers import MemoryRecorder
 from ..cosim.execution import parse_params
 from ..cosim.ssp import Parameter, read_ssd
 from ..errors import SpecError
-from ..fmi.build import ensure_built
+from ..fmi.build import ADAPTERS, ensure_built
 from ..signals.test_signals import band_limited_random
 from ..design.fit import fit_plant
 
@@ -69,7 +69,7 @@ def find_components(system):
 
 
 def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
-             segment=16.384, coh_min=0.8, progress=False, params=()):
+             segment=16.384, coh_min=0.8, progress=False, params=(), in_process=None):
     """Identify the table of ``spec`` (.ssd with a DFCS controller).
 
     Parameters
@@ -84,6 +84,9 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     segment : Welch segment length [s]
     coh_min : coherence below which bins are not fitted [1]
     params : further "comp.name=value" overrides (e.g. another specimen)
+    in_process : bool or None
+        Run the FMUs in this process (bit-identical to FMI, about twice as fast); None: when every
+        component is an FMU shakefmu builds.
 
     Returns
     -------
@@ -120,8 +123,12 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
             master.set_input(ctrl, "u_ext", float(exc[k]) if k < n_ctrl else 0.0)
 
     rec = MemoryRecorder([f"{ctrl}.u", f"{plat}.xa_m", f"{plat}.at_m"])
+    if in_process is None:
+        in_process = all(_model_name(c.path) in ADAPTERS for c in system.components)
+    log.info("%s: the identification run %s", system.name,
+             "in-process (shakefmu's FMUs called directly, bit-identical to FMI)" if in_process else "through FMI")
     Master(system, overrides=overrides, observers=[rec], manipulators=[drive], record_every=dec,
-           progress=progress).run(system.start_time + n_ctrl * dt)
+           progress=progress, in_process=in_process).run(system.start_time + n_ctrl * dt)
     u_rows, x_rows, a_rows = rec[f"{ctrl}.u"], rec[f"{plat}.xa_m"], rec[f"{plat}.at_m"]
     # row k+1 holds the command computed at t_k from the measurement of row k
     u, xa, at = u_rows[1:], x_rows[:-1], a_rows[:-1]
