@@ -59,9 +59,10 @@ def cmd_validate(args):
     return min(problems, 125)
 
 
-def _report(res, score=None, seed=None, plot=None):
+def _report(res, score=None, seed=None, plot=None, in_process=None):
     """Print metrics for a run whose system has a GroundMotion and a platform (scored on ``score``,
-    the recorder :func:`shakefmu.cosim.execution.scoring` gave); write the plot."""
+    the recorder :func:`shakefmu.cosim.execution.scoring` gave); write the plot. ``in_process``: say
+    which path the run took (None: say nothing)."""
     import numpy as np
     from fmpy.util import read_csv
     from .metrics.tracking import table1
@@ -70,9 +71,10 @@ def _report(res, score=None, seed=None, plot=None):
     # a first run's one-off kernel compile is said apart, not passed off as the model's speed
     comp = res.info.compile_s
     wall = res.info.wall_s - comp
+    path = "" if in_process is None else (", in-process" if in_process else ", through FMI")
     print(f"results: {res.csv} ({data.size} rows, {wall:.1f} s wall, real-time factor "
-          f"{res.info.t_end / max(wall, 1e-9):.2f}" + (f"; and {comp:.1f} s compiling the kernels, once" if comp else "")
-          + ")")
+          f"{res.info.t_end / max(wall, 1e-9):.2f}{path}"
+          + (f"; and {comp:.1f} s compiling the kernels, once" if comp else "") + ")")
     for k, v in res.info.calculated.items():
         if k.endswith(".factor") and abs(v - 1.0) > 1e-12:
             print(f"reference: {k.split('.')[0]} scaled the record by {v:.3g} to stay within the table's limits")
@@ -188,8 +190,8 @@ def cmd_run(args):
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
                      record_every=args.every, observers=[score] if score else [],
-                     allow_beyond_record=args.allow_beyond_record)
-    m = _report(res, score, seed, plot=args.plot)
+                     allow_beyond_record=args.allow_beyond_record, in_process=args.in_process)
+    m = _report(res, score, seed, plot=args.plot, in_process=args.in_process)
     if args.json and m is not None:
         Path(args.json).write_text(json.dumps(m, indent=2) + "\n")
     return 0
@@ -536,6 +538,9 @@ def make_parser():
     r.add_argument("--every", type=int, default=1, help="record every n-th step [1]")
     r.add_argument("--plot", help="write a PNG of reference vs measured acceleration")
     r.add_argument("--json", help="write the metrics as JSON")
+    r.add_argument("--in-process", action="store_true",
+                   help="call shakefmu's own FMUs in this process, without FMI: the same results bit for bit, "
+                        "about twice as fast (a third-party FMU in the system is refused by name)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
     d = sub.add_parser("demo", help="build, run Kobe 1995 on the uniaxial table under ATTC and DFCS, score, plot")

@@ -192,6 +192,21 @@ def test_a_cycle_the_declared_order_cannot_resolve_is_refused(spec, tmp_path, fa
     assert r.returncode == 0 and "unit not checked" in r.stderr, r.stderr
 
 
+def test_run_in_process_writes_the_fmi_runs_bytes_and_refuses_a_third_party_fmu(spec, tmp_path, faulty_fmu):
+    outs = []
+    for flags in ([], ["--in-process"]):
+        out = tmp_path / f"ip{len(flags)}.csv"
+        r = cli(["run", spec(), "--record", KOBE, "--stop-time", "2", "--out", out, *flags], tmp_path)
+        assert r.returncode == 0, r.stderr
+        outs.append(out.read_bytes())
+    assert "real-time factor" in r.stdout and ", in-process)" in r.stdout, r.stdout
+    assert outs[0] == outs[1] and len(outs[0]) > 50_000
+    p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.xa", "probe.u")))
+    r = cli(["run", p, "--stop-time", "0.01", "--in-process"], tmp_path)
+    assert r.returncode == 2 and "probe" in r.stderr and "cannot run in-process" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
 def test_a_third_party_fmu_raising_in_do_step_stops_the_run_cleanly(spec, tmp_path, faulty_fmu):
     out = tmp_path / "raise.csv"
     p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.xa", "probe.u")))

@@ -1,4 +1,4 @@
-"""The shipped ATTC system on the full Kobe 1995 record, through the CLI: limits kept, no drift."""
+"""The shipped ATTC system on the full Kobe 1995 record, through the CLI (in-process): limits kept, no drift."""
 import json
 import subprocess
 import sys
@@ -19,7 +19,8 @@ def test_run_uniaxial_attc_on_kobe(tmp_path, specs):
     out = tmp_path / "kobe.csv"
     rec = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(specs / "uniaxial_attc.ssd"),
-                        "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q"],
+                        "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q",
+                        "--in-process"],  # bit-identical to FMI (test_bad_input), twice as fast
                        capture_output=True, text=True, cwd=tmp_path)
     meta_file = out.with_suffix(".json")
     finished = meta_file.is_file() and json.loads(meta_file.read_text())["complete"] and (tmp_path / "m.json").is_file()
