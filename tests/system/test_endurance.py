@@ -1,4 +1,8 @@
-"""A 10-minute run at the 2 kHz control rate: it completes, memory stays flat, nothing is cut."""
+"""A long run through FMI at the 2 kHz control rate: it completes, memory stays flat, nothing is cut.
+
+150 s of record are 612,000 plant steps and 306,000 controller samples, each a round of fmi2 calls
+into four FMUs: a leak of 5 bytes a plant step (less than one Python float) would add 3 MB over the
+last 80 % of the run. The resident size stays within 0.1 MB there (measured); the test allows 2.5 MB."""
 import json
 import subprocess
 import sys
@@ -22,9 +26,9 @@ def _rss_mb(pid):
     return None
 
 
-def test_ten_minute_run_streams_with_flat_memory(tmp_path, specs):
+def test_a_long_run_streams_with_flat_memory(tmp_path, specs):
     out = tmp_path / "long.csv"
-    length = 600.0
+    length = 150.0
     stop = length + 3.0  # the reference adds 1 s of rest before and 2 s after
     cols = ["ground.a_ref", "platform.at_m", "platform.xa", "ctrl.u"]
     p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(specs / "uniaxial_attc.ssd"),
@@ -39,7 +43,7 @@ def test_ten_minute_run_streams_with_flat_memory(tmp_path, specs):
             rss = _rss_mb(p.pid)
             if rss is not None:
                 samples.append((part.stat().st_size, rss))
-        time.sleep(1.0)
+        time.sleep(0.25)
     _, err = p.communicate()
     assert p.returncode == 0, err[-2000:]
     meta = json.loads(out.with_suffix(".json").read_text())
@@ -54,4 +58,4 @@ def test_ten_minute_run_streams_with_flat_memory(tmp_path, specs):
     sizes = np.array([s for s, _ in samples], float)
     rss = np.array([r for _, r in samples])
     early = rss[sizes >= 0.2 * sizes[-1]][0]
-    assert rss.max() - early < 15.0, (early, rss.max())
+    assert rss.max() - early < 2.5, (early, rss.max())
