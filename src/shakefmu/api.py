@@ -102,9 +102,10 @@ def simulate(system: str | os.PathLike, record: str | os.PathLike | None = None,
     SimulationResult
     """
     from .cosim.execution import run_system
+    from .cosim.ssp import as_parameters
     from .catalogue import system_spec
     spec = system_spec(system)
-    overrides = [f"{k}={v}" for k, v in (params or {}).items()]
+    overrides = as_parameters(params or {})
     res = run_system(spec, record=record, stop_time=stop_time, params=overrides, progress=progress, csv=False,
                      columns=list(outputs) if outputs else None, in_process=in_process)
     rec = res.recorder
@@ -152,14 +153,14 @@ def execution(system: str | os.PathLike, record: str | os.PathLike | None = None
         Not yet entered.
     """
     from .catalogue import system_spec
-    from .cosim.execution import parse_params, record_overrides
+    from .cosim.execution import record_overrides
     from .cosim.master import Execution
     from .cosim.observers import MemoryRecorder
-    from .cosim.ssp import read_ssd
+    from .cosim.ssp import as_parameters, read_ssd
     from .fmi.build import ensure_system_built
     s = read_ssd(system_spec(system))
     ensure_system_built(s)
-    overrides = parse_params([f"{k}={v}" for k, v in (params or {}).items()])
+    overrides = as_parameters(params or {})
     if record is not None:
         overrides += record_overrides(s, record)[0]
     rec = MemoryRecorder(list(outputs) if outputs else None)

@@ -1,11 +1,11 @@
 """Fuzzing the readers and the CLI's parameter parsing: only shakefmu's own exceptions may escape."""
 import math
 
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from conftest import ROOT
-from shakefmu.cosim.execution import parse_param
-from shakefmu.cosim.ssp import read_ssd, read_ssv
+from shakefmu.cosim.ssp import parameter_from_text as parse_param, read_ssd, read_ssv
 from shakefmu.errors import ShakefmuError
 from shakefmu.signals.at2 import parse_at2, read_at2
 
@@ -85,3 +85,22 @@ def test_param_parser_raises_only_spec_errors(text):
     assert p.component and p.name
     if p.type == "Real":
         assert math.isfinite(p.value)
+
+
+def test_overrides_in_every_form_become_the_same_parameters():
+    import numpy as np
+    from shakefmu.cosim.ssp import as_parameters
+    from shakefmu.errors import SpecError
+    text = as_parameters(["platform.mt=300", "platform.ct=12.5", "ctrl.dp_comp=true", "ground.record=kobe"])
+    typed = as_parameters({"platform.mt": 300, "platform.ct": np.float64(12.5), "ctrl.dp_comp": True,
+                           "ground.record": "kobe"})
+    assert [(p.component, p.name, p.value, p.type) for p in text] == \
+           [(p.component, p.name, p.value, p.type) for p in typed] == \
+           [("platform", "mt", 300, "Integer"), ("platform", "ct", 12.5, "Real"), ("ctrl", "dp_comp", True, "Boolean"),
+            ("ground", "record", "kobe", "String")]
+    assert type(typed[1].value) is float and text[0].origin == "--param" and typed[0].origin == "params"
+    for bad, words in (({"mt": 1.0}, "params: 'mt'"), ({"platform.mt": [1.0]}, "a bool, int, float or str"),
+                       ({"platform.mt": float("nan")}, "finite"), (["platform.mt"], "expected component.name=value"),
+                       (["platform.mt=inf"], "finite")):
+        with pytest.raises(SpecError, match=words):
+            as_parameters(bad)

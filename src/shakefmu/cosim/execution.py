@@ -10,50 +10,9 @@ from ..models.sixdof import DOFS
 from ..signals.at2 import find_record, read_at2, station_mate
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
-from .ssp import Parameter, read_ssd
+from .ssp import Parameter, as_parameters, read_ssd
 
 log = logging.getLogger(__name__)
-
-
-def parse_param(text):
-    """A ``--param`` override as a :class:`~shakefmu.cosim.ssp.Parameter`.
-
-    Parameters
-    ----------
-    text : str
-        ``component.name=value``; the value is read as a bool (``true``/``false``), an int, a
-        float or else a string.
-
-    Returns
-    -------
-    Parameter
-
-    Raises
-    ------
-    SpecError
-        If ``text`` is not of that form.
-    """
-    if "=" not in text:
-        raise SpecError(f"--param {text!r}: expected component.name=value")
-    key, raw = text.split("=", 1)
-    key, raw = key.strip(), raw.strip()
-    if "." not in key or not key.split(".", 1)[0] or not key.split(".", 1)[1]:
-        raise SpecError(f"--param {text!r}: expected component.name=value")
-    comp, name = key.split(".", 1)
-    if raw.lower() in ("true", "false"):
-        return Parameter(comp, name, raw.lower() == "true", "Boolean", "", "--param")
-    try:
-        v = int(raw)
-        return Parameter(comp, name, v, "Integer", "", "--param")
-    except ValueError:
-        pass
-    try:
-        v = float(raw)
-    except ValueError:
-        return Parameter(comp, name, raw, "String", "", "--param")
-    if not math.isfinite(v):
-        raise SpecError(f"--param {text!r}: value must be finite")
-    return Parameter(comp, name, v, "Real", "", "--param")
 
 
 def specimen_params(text, component="specimen"):
@@ -155,27 +114,11 @@ def scoring(spec, params=(), spool=False):
     if abs(every - round(every)) > 1e-9 or round(every) < 1:
         raise SpecError(f"{system.path}: step {system.step:g} s does not divide the {SCORE_RATE:g} Hz scoring rate")
     seed = system.parameter_values(plat).get("seed", 1)
-    for p in parse_params(params):
+    for p in as_parameters(params):
         if p.component == plat and p.name == "seed":
             seed = p.value
     cls = SpoolRecorder if spool else MemoryRecorder
     return cls(cols, every=int(round(every))), int(seed)
-
-
-def parse_params(params):
-    """Overrides as Parameters.
-
-    Parameters
-    ----------
-    params : iterable of str or Parameter
-        ``component.name=value`` strings (:func:`parse_param`) or Parameters, which pass as they are.
-
-    Returns
-    -------
-    list of Parameter
-    """
-    return [parse_param(p) if isinstance(p, str) else p for p in params]
-
 
 
 @dataclass
@@ -375,7 +318,7 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         read_at2(rec)  # refuse a corrupt record before any FMU starts
     if build:
         ensure_system_built(system)
-    overrides = parse_params(params)
+    overrides = as_parameters(params)
     grounds, motions, n_outputs = _sources(system)
     user_stop = stop_time is not None
     mate = None

@@ -27,7 +27,7 @@ import time as _time
 
 from ..errors import ConnectionCheckError, SimulationError, SpecError
 from .fmu import FMUInstance
-from .ssp import Parameter
+from .ssp import Parameter, as_parameters
 
 log = logging.getLogger(__name__)
 
@@ -130,19 +130,6 @@ class RunInfo:
     load_s: float = 0.0
     compile_s: float = 0.0
     calculated: dict = field(default_factory=dict)
-
-
-_TYPE_OF = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
-
-
-def _dict_params(params):
-    out = []
-    for key, value in params.items():
-        comp, _, name = str(key).partition(".")
-        if not (comp and name) or type(value) not in _TYPE_OF:
-            raise SpecError(f"params: {key!r}: {value!r} must be 'component.name': a bool, int, float or str")
-        out.append(Parameter(comp, name, value, _TYPE_OF[type(value)], "", "params"))
-    return out
 
 
 @dataclass(eq=False)
@@ -311,7 +298,7 @@ class Execution:
     def __init__(self, system, overrides=(), observers=(), manipulators=(), record_every=1, progress=False,
                  in_process=False, zero_start=False, refresh_feedthrough=True, params=None):
         self.system = system.check()
-        self.overrides = list(overrides) + _dict_params(params or {})
+        self.overrides = list(overrides) + as_parameters(params or {})
         self.observers = list(observers)
         self.manipulators = list(manipulators)
         self.record_every = int(record_every)

@@ -128,6 +128,102 @@ class Parameter:
     origin: str = ""
 
 
+
+#: the FMI type of each Python type a parameter value may have
+_TYPE_OF = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+
+
+def parameter_from_text(text, origin="--param"):
+    """An override written ``component.name=value`` (a ``--param``) as a :class:`Parameter`.
+
+    Parameters
+    ----------
+    text : str
+        ``component.name=value``; the value is read as a bool (``true``/``false``), an int, a
+        float or else a string.
+    origin : str
+        Where it came from, for messages.
+
+    Returns
+    -------
+    Parameter
+
+    Raises
+    ------
+    SpecError
+        If ``text`` is not of that form, or its number is not finite.
+    """
+    key, eq, raw = text.partition("=")
+    comp, _, name = key.strip().partition(".")
+    if not (eq and comp and name):
+        raise SpecError(f"{origin} {text!r}: expected component.name=value")
+    raw = raw.strip()
+    if raw.lower() in ("true", "false"):
+        return Parameter(comp, name, raw.lower() == "true", "Boolean", "", origin)
+    try:
+        return Parameter(comp, name, int(raw), "Integer", "", origin)
+    except ValueError:
+        pass
+    try:
+        v = float(raw)
+    except ValueError:
+        return Parameter(comp, name, raw, "String", "", origin)
+    if not math.isfinite(v):
+        raise SpecError(f"{origin} {text!r}: value must be finite")
+    return Parameter(comp, name, v, "Real", "", origin)
+
+
+def parameter_from_value(key, value, origin="params"):
+    """An override given as ``{"component.name": value}`` as a :class:`Parameter`, typed by the
+    value (a numpy scalar counts as the Python number it holds).
+
+    Parameters
+    ----------
+    key : str
+        ``component.name``.
+    value : bool, int, float or str
+    origin : str
+        Where it came from, for messages.
+
+    Returns
+    -------
+    Parameter
+
+    Raises
+    ------
+    SpecError
+        If the key is not ``component.name`` or the value none of those types.
+    """
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    comp, _, name = str(key).partition(".")
+    if not (comp and name) or type(value) not in _TYPE_OF:
+        raise SpecError(f"{origin}: {key!r}: {value!r} must be 'component.name': a bool, int, float or str")
+    if type(value) is float and not math.isfinite(value):
+        raise SpecError(f"{origin}: {key!r}: value must be finite, got {value!r}")
+    return Parameter(comp, name, value, _TYPE_OF[type(value)], "", origin)
+
+
+def as_parameters(params, origin=None):
+    """Overrides as Parameters, from any of the forms shakefmu takes them in.
+
+    Parameters
+    ----------
+    params : dict or iterable
+        ``{"component.name": value}`` (:func:`parameter_from_value`), or ``component.name=value``
+        strings (:func:`parameter_from_text`) and Parameters, which pass as they are.
+    origin : str, optional
+        Where they came from, for messages (default ``params`` for a dict, ``--param`` for text).
+
+    Returns
+    -------
+    list of Parameter
+    """
+    if isinstance(params, dict):
+        return [parameter_from_value(k, v, origin or "params") for k, v in params.items()]
+    return [parameter_from_text(p, origin or "--param") if isinstance(p, str) else p for p in params]
+
+
 @dataclass
 class System:
     """A system of FMU components and how to co-simulate it.

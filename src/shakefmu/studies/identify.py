@@ -24,7 +24,7 @@ from scipy import signal
 
 from ..cosim.master import Master
 from ..cosim.observers import MemoryRecorder
-from ..cosim.execution import parse_params
+from ..cosim.ssp import as_parameters
 from ..cosim.ssp import Parameter, read_ssd
 from ..errors import SpecError
 from ..fmi.build import ADAPTERS, ensure_built
@@ -114,7 +114,7 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     for c in system.components:
         if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
             overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
-    params = parse_params(params)
+    params = as_parameters(params)
     overrides += params
 
     def drive(n, t, master):

@@ -323,10 +323,10 @@ def plant_of(system, params=()):
     """The plant a 6-DOF system runs, with ``params`` ("comp.name=value") applied: (SixDofModel of the
     platform and act1, the eight actuators' ActuatorParams)."""
     from ..control.sixdof import SixDofModel
-    from ..cosim.execution import parse_params
+    from ..cosim.ssp import as_parameters
     from ..models.hydraulics import ActuatorParams
     from ..models.sixdof import SixDofParams
-    ov = parse_params(params)
+    ov = as_parameters(params)
     plat = _fill(SixDofParams, _component_values(system, "platform", ov))
     acts = [_fill(ActuatorParams, _component_values(system, a, ov)) for a in actuator_names(system)]
     for a in acts:
@@ -337,10 +337,10 @@ def plant_of(system, params=()):
 def static_preload(system, params=()):
     """``act<i>.pL0`` overrides that hold the platform of ``system`` (with ``params``) at rest: a plant
     with another payload starts from its own equilibrium. Actuators whose pL0 is given keep it."""
-    from ..cosim.execution import parse_params
+    from ..cosim.ssp import as_parameters
     from ..cosim.ssp import Parameter
     from ..models.sixdof import SixDofPlatform
-    ov = parse_params(params)
+    ov = as_parameters(params)
     model, acts = plant_of(system, ov)
     forces = SixDofPlatform(model.plat).static_forces()
     given = {p.component for p in ov if p.name == "pL0"}
