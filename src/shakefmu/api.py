@@ -13,14 +13,41 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .plotting import Result
+
 if TYPE_CHECKING:
     from .cosim.master import Execution
 
 
-class SimulationResult(np.ndarray):
+class SimulationResult(np.ndarray, Result):
     """The recorded outputs as a numpy structured array, ``time`` first (as ``fmpy.simulate_fmu``
     returns them), with the run's :class:`~shakefmu.cosim.master.RunInfo` as ``.info`` and the .ssd
     it ran as ``.spec``."""
+
+    def to_json(self):
+        """How the run ended (``info``), the spec it ran, and every recorded column as a list."""
+        from dataclasses import asdict
+        return {"info": asdict(self.info) if self.info is not None else None,
+                "spec": str(self.spec) if self.spec is not None else None,
+                "columns": {n: self[n].tolist() for n in self.dtype.names}}
+
+    def savefig(self, path, dpi=110):
+        """:meth:`plot` of every output on a new figure (not pyplot's), written to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+        dpi : int
+
+        Returns
+        -------
+        Path
+        """
+        from pathlib import Path
+        from .plotting import subplots
+        _, ax = subplots(figsize=(9, 4))
+        self.plot(ax=ax).savefig(path, dpi=dpi)
+        return Path(path)
 
     def __array_finalize__(self, obj):
         self.info = getattr(obj, "info", None)

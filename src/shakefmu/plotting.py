@@ -4,10 +4,97 @@ Figures are :class:`matplotlib.figure.Figure` objects made without pyplot: writi
 backend, so nothing here switches the caller's (an interactive session, a notebook) and no figure
 is left open in pyplot's registry."""
 import numpy as np
-from matplotlib.figure import Figure
-from scipy import signal
 
 from .signals.at2 import G
+
+
+class Result:
+    """What every shakefmu result offers: its numbers as JSON and a plot, drawn on the caller's axes
+    or a new figure, that is returned (nothing is shown or switched globally).
+
+    Subclasses define :meth:`to_json` and :meth:`plot`."""
+
+    def to_json(self):
+        """The result as a JSON-serializable dict (numbers in SI or the units the keys say)."""
+        raise NotImplementedError
+
+    def save_json(self, path):
+        """Write :meth:`to_json` to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        import json
+        from pathlib import Path
+        path = Path(path)
+        path.write_text(json.dumps(self.to_json(), indent=1) + "\n")
+        return path
+
+    def plot(self, ax=None):
+        """Draw the result.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or array of them, optional
+            Where to draw (the result's own layout says how many); default: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        raise NotImplementedError
+
+    def savefig(self, path, dpi=110):
+        """:meth:`plot` on a new figure, written to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+        dpi : int
+
+        Returns
+        -------
+        Path
+        """
+        from pathlib import Path
+        self.plot().savefig(path, dpi=dpi)
+        return Path(path)
+
+
+def axes(ax, nrows=1, ncols=1, figsize=None, **kw):
+    """``ax`` as given, or new axes of that grid on a new figure.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes, array of them, or None
+    nrows, ncols, figsize, **kw
+        As :func:`subplots`, for a new figure.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : matplotlib.axes.Axes or numpy.ndarray of them
+
+    Raises
+    ------
+    ValueError
+        If ``ax`` does not hold ``nrows`` x ``ncols`` axes.
+    """
+    if ax is None:
+        return subplots(nrows, ncols, figsize=figsize, **kw)
+    arr = np.asarray(ax, dtype=object)
+    if arr.size != nrows * ncols:
+        raise ValueError(f"this plot draws on {nrows} x {ncols} axes, got {arr.size}")
+    first = arr.flat[0]
+    if arr.size == 1:
+        return first.figure, first
+    # shaped as subplots squeezes them: one row or column 1-D, a grid 2-D
+    return first.figure, arr.reshape(nrows, ncols) if nrows > 1 and ncols > 1 else arr.ravel()
 
 
 def subplots(nrows=1, ncols=1, figsize=None, **kw):
@@ -27,6 +114,7 @@ def subplots(nrows=1, ncols=1, figsize=None, **kw):
     fig : matplotlib.figure.Figure
     ax : matplotlib.axes.Axes or numpy.ndarray of them
     """
+    from matplotlib.figure import Figure  # here: importing this module (the Result base) stays cheap
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(nrows, ncols, **kw)
 
@@ -73,6 +161,7 @@ def plot_tracking(path, t, reference, measured, title="", zoom=None):
     ax[1].set_ylabel("[g] (zoom)")
     ax[1].set_xlabel("time [s]")
     nper = min(r.size, int(4 * fs))
+    from scipy import signal
     f, pr = signal.welch(r, fs=fs, nperseg=nper)
     _, pm = signal.welch(m, fs=fs, nperseg=nper)
     ax[2].semilogy(f, pm, "r", lw=1.4, alpha=0.6, label="measured")

@@ -89,3 +89,10 @@ def test_identification_in_process_is_the_fmi_run(specs):
         assert np.array_equal(fmi.data[k], here.data[k]), k
     assert np.max(np.abs(here.data["xa_m"])) > 1e-4  # the table moved
     assert np.array_equal(fmi.H_xa, here.H_xa) and fmi.model.td == here.model.td
+    # a member of the result family: strict JSON, and Fig. 4 on the axes given
+    from matplotlib.figure import Figure
+    doc = json.loads(json.dumps(here.to_json(), allow_nan=False))
+    assert doc["model"]["xa_num"] == list(here.model.xa_num) and doc["fs_hz"] == here.data["fs"]
+    assert len(doc["xa_db"]) == len(doc["freq_hz"]) == here.f.size
+    grid = Figure().subplots(3, 2)
+    assert here.plot(ax=grid) is grid[0, 0].figure and grid[0, 0].get_lines()

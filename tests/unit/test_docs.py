@@ -91,3 +91,48 @@ def test_a_result_plots_on_the_axes_given_and_returns_its_figure():
     fig = r.plot(["a.x"], ax=ax)
     assert fig is ax.figure and [ln.get_label() for ln in ax.get_lines()] == ["a.x"]
     assert list(ax.get_lines()[0].get_ydata()) == [2.0] * 5
+
+
+def test_every_result_kind_is_json_and_a_figure(tmp_path):
+    """The result family: to_json() is strict JSON, plot() returns its figure, savefig() writes a PNG
+    without leaving a figure in pyplot's registry, and plot() on the wrong number of axes says so."""
+    import json
+    import numpy as np
+    from matplotlib.figure import Figure
+    from shakefmu.api import SimulationResult
+    from shakefmu.cosim.master import RunInfo
+    from shakefmu.plotting import Result
+    r = np.zeros(4, dtype=[("time", float), ("a.x", float)]).view(SimulationResult)
+    r["time"], r["a.x"] = np.arange(4.0), [0.0, 1.0, 4.0, 9.0]
+    r.info = RunInfo(True, 3.0, 3, 0.1, columns=["a.x"])
+    assert isinstance(r, Result)
+    doc = json.loads(json.dumps(r.to_json(), allow_nan=False))
+    assert doc["columns"]["a.x"] == [0.0, 1.0, 4.0, 9.0] and doc["info"]["t_end"] == 3.0
+    png = r.savefig(tmp_path / "r.png")
+    assert png.stat().st_size > 5_000
+    assert json.loads(r.save_json(tmp_path / "r.json").read_text()) == doc
+    import matplotlib.pyplot as plt
+    assert plt.get_fignums() == []
+    assert isinstance(r.plot(ax=Figure().subplots()), Figure)
+
+
+def test_the_frf_matrix_result_draws_on_the_axes_given():
+    import json
+    import numpy as np
+    import pytest
+    from matplotlib.figure import Figure
+    from shakefmu.studies.sixdof_frf import FrfMatrix
+    f = np.linspace(0.0, 150.0, 301)
+    H = np.full((f.size, 6, 6), 1e-4, complex)
+    for j in range(6):
+        H[:, j, j] = 1.0 / (1.0 + 1j * f / 80.0)
+    H[:, 4, 0] = 0.01
+    m = FrfMatrix("X-only", f, H, np.ones_like(H.real), [0], (1.0, 120.0))
+    doc = m.to_json()
+    assert doc["coupling_max_db"][4][0] == pytest.approx(-40.0) and doc["bandwidth_hz"][0] == pytest.approx(80.0, abs=1)
+    json.dumps(doc)
+    grid = Figure().subplots(4, 4)
+    fig = m.plot(ax=grid)
+    assert fig is grid[0, 0].figure and [ln.get_label() for ln in grid[0, 0].get_lines()][0] == "X-only"
+    with pytest.raises(ValueError, match="4 x 4 axes"):
+        m.plot(ax=Figure().subplots(2, 2))

@@ -30,13 +30,33 @@ from ..errors import SpecError
 from ..fmi.build import ADAPTERS, ensure_built
 from ..signals.test_signals import band_limited_random
 from ..design.fit import fit_plant
+from ..plotting import Result, axes
 
 log = logging.getLogger(__name__)
 
 
+def _finite_list(x):
+    """``x`` as a list of floats, None where not finite (JSON has no NaN)."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(x, float).ravel()]
+
+
 @dataclass
-class Identification:
-    """Measured responses and the fitted model."""
+class Identification(Result):
+    """Measured responses and the fitted model (Nakata Fig. 4).
+
+    Attributes
+    ----------
+    f : numpy.ndarray
+        Frequencies [Hz].
+    H_xa, H_at : numpy.ndarray
+        H1 estimates of u -> xa [m/V] and u -> at [m/s2/V].
+    coh_xa, coh_at : numpy.ndarray
+        Their coherences [1].
+    model : PlantModel
+        The rational model fitted to them.
+    data : dict
+        The series identified from: ``u``, ``xa_m``, ``at_m`` and the rate ``fs`` [Hz].
+    """
 
     f: np.ndarray
     H_xa: np.ndarray
@@ -45,6 +65,61 @@ class Identification:
     coh_at: np.ndarray
     model: object
     data: dict
+
+    def to_json(self):
+        """The fitted model, its quality, and the measured responses in dB and degrees."""
+        from dataclasses import asdict
+        out = {"model": asdict(self.model), "freq_hz": _finite_list(self.f), "fs_hz": float(self.data["fs"])}
+        for name, H, coh in (("xa", self.H_xa, self.coh_xa), ("at", self.H_at, self.coh_at)):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[f"{name}_db"] = _finite_list(20 * np.log10(np.abs(H)))
+                out[f"{name}_deg"] = _finite_list(np.degrees(np.angle(H)))
+            out[f"coh_{name}"] = _finite_list(coh)
+        return out
+
+    def plot(self, ax=None, analytic=None):
+        """Fig. 4: magnitude, phase and coherence of u -> xa and u -> at, measured against fitted
+        (and ``analytic``, a pair of callables of f [Hz], dashed).
+
+        Parameters
+        ----------
+        ax : 3 x 2 array of matplotlib.axes.Axes, optional
+            Default: a new figure.
+        analytic : tuple of callable, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        f = self.f
+        band = self.model.meta.get("band_hz", [0.1, 30.0])
+        sel = (f >= band[0] * 0.8) & (f <= min(f[-1], 60.0))
+        ff = f[sel]
+        mx, ma = self.model.frf(ff)
+        fig, ax = axes(ax, 3, 2, figsize=(11, 8), sharex=True)
+        for j, (H, M, coh, lab) in enumerate(((self.H_xa, mx, self.coh_xa, "u -> xa [m/V]"),
+                                              (self.H_at, ma, self.coh_at, "u -> at [m/s2/V]"))):
+            ax[0, j].loglog(ff, np.abs(H[sel]), ".", ms=2, label="measured (H1)")
+            ax[0, j].loglog(ff, np.abs(M), "-", label="fitted")
+            ax[1, j].semilogx(ff, np.degrees(np.angle(H[sel])), ".", ms=2)
+            ax[1, j].semilogx(ff, np.degrees(np.angle(M)), "-")
+            if analytic is not None:
+                A = analytic[j](ff)
+                ax[0, j].loglog(ff, np.abs(A), "--", label="analytic (eqs. 12-13)")
+                ax[1, j].semilogx(ff, np.degrees(np.angle(A)), "--")
+            ax[2, j].semilogx(ff, coh[sel])
+            ax[0, j].set_title(lab)
+            ax[0, j].legend(fontsize=8)
+            ax[1, j].set_ylabel("phase [deg]")
+            ax[2, j].set_ylabel("coherence")
+            ax[2, j].set_ylim(0, 1.05)
+            ax[2, j].set_xlabel("frequency [Hz]")
+            for a in ax[:, j]:
+                a.axvspan(band[1], ff[-1], color="0.9")
+                a.grid(True, which="both", alpha=0.3)
+        fig.suptitle(f"Identification of {self.model.meta.get('system', '')} (shaded: outside the excitation band)")
+        fig.tight_layout()
+        return fig
 
 
 def _model_name(path):
@@ -236,37 +311,8 @@ def write_data(path, ident):
 
 
 def plot_identification(path, ident, analytic=None):
-    """Fig. 4: magnitude, phase and coherence of u -> xa and u -> at, measured vs fitted (and analytic)."""
-    from ..plotting import subplots
-    f = ident.f
-    band = ident.model.meta.get("band_hz", [0.1, 30.0])
-    sel = (f >= band[0] * 0.8) & (f <= min(f[-1], 60.0))
-    ff = f[sel]
-    mx, ma = ident.model.frf(ff)
-    fig, ax = subplots(3, 2, figsize=(11, 8), sharex=True)
-    for j, (H, M, coh, lab) in enumerate(((ident.H_xa, mx, ident.coh_xa, "u -> xa [m/V]"),
-                                          (ident.H_at, ma, ident.coh_at, "u -> at [m/s2/V]"))):
-        ax[0, j].loglog(ff, np.abs(H[sel]), ".", ms=2, label="measured (H1)")
-        ax[0, j].loglog(ff, np.abs(M), "-", label="fitted")
-        ax[1, j].semilogx(ff, np.degrees(np.angle(H[sel])), ".", ms=2)
-        ax[1, j].semilogx(ff, np.degrees(np.angle(M)), "-")
-        if analytic is not None:
-            A = analytic[j](ff)
-            ax[0, j].loglog(ff, np.abs(A), "--", label="analytic (eqs. 12-13)")
-            ax[1, j].semilogx(ff, np.degrees(np.angle(A)), "--")
-        ax[2, j].semilogx(ff, coh[sel])
-        ax[0, j].set_title(lab)
-        ax[0, j].legend(fontsize=8)
-        ax[1, j].set_ylabel("phase [deg]")
-        ax[2, j].set_ylabel("coherence")
-        ax[2, j].set_ylim(0, 1.05)
-        ax[2, j].set_xlabel("frequency [Hz]")
-        for a in ax[:, j]:
-            a.axvspan(band[1], ff[-1], color="0.9")
-            a.grid(True, which="both", alpha=0.3)
-    fig.suptitle(f"Identification of {ident.model.meta.get('system', '')} (shaded: outside the excitation band)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    """:meth:`Identification.plot` written to ``path`` (PNG); returns the path."""
+    ident.plot(analytic=analytic).savefig(path, dpi=110)
     return path
 
 

@@ -18,6 +18,7 @@ from scipy import signal
 
 from ..errors import ConfigurationError
 from ..cosim.batch import map_jobs
+from ..plotting import Result, axes
 from ..models.sixdof import DOFS, LABELS  # noqa: F401 (LABELS: the studies' import)
 from ..signals.at2 import G
 
@@ -35,7 +36,7 @@ def _unit_scale(k):
 
 
 @dataclass
-class FrfMatrix:
+class FrfMatrix(Result):
     """A measured (or modelled) 6x6 acceleration FRF matrix.
 
     Attributes
@@ -109,7 +110,24 @@ class FrfMatrix:
         return [float(np.max(np.abs(20 * np.log10(np.abs(self.H[sel, j, j]))))) if j in self.excited else None
                 for j in range(6)]
 
+    def plot(self, ax=None, linear=None):
+        """Figs. 8-9 of this matrix (:func:`draw`), with ``linear`` (a modelled FrfMatrix) dashed.
+
+        Parameters
+        ----------
+        ax : 4 x 4 array of matplotlib.axes.Axes, optional
+            Default: a new figure.
+        linear : FrfMatrix, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        return draw([self], ax=ax, linear=[linear] if linear is not None else None)
+
     def to_json(self):
+        """The figures of merit (bandwidths, coupling maxima and their coherence, flatness) and the
+        whole matrix in dB with its coherence."""
         coh_band = (self.f >= COUPLING_BAND[0]) & (self.f <= COUPLING_BAND[1])
         return {"controller": self.controller,
                 "units": "translations in g, rotations in rad/s2 (ADC paper eq. 20)",
@@ -443,12 +461,34 @@ def report_summary(s):
 
 
 def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
-    """Figs. 8-9: the diagonal terms (left block) and the Ry-related off-diagonal terms (right block) of
-    each FrfMatrix; ``linear`` optional modelled matrices drawn dashed."""
-    from ..plotting import subplots
+    """:func:`draw` written to ``path`` (PNG); returns the path."""
+    draw(frfs, f_max=f_max, pairs=pairs, linear=linear).savefig(path, dpi=100)
+    return path
+
+
+def draw(frfs, ax=None, f_max=150.0, pairs=None, linear=None):
+    """Figs. 8-9: the diagonal terms and the Ry-related off-diagonal terms of each FrfMatrix.
+
+    Parameters
+    ----------
+    frfs : list of FrfMatrix
+        Drawn over one another, one colour each.
+    ax : 4 x 4 array of matplotlib.axes.Axes, optional
+        Default: a new figure.
+    f_max : float
+        Highest frequency drawn [Hz].
+    pairs : list of (int, int), optional
+        Off-diagonal (output, input) DOFs (default: those of Ry).
+    linear : list of FrfMatrix, optional
+        Modelled matrices, drawn dashed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     ry = 4
     pairs = pairs or [(i, ry) for i in range(6) if i != ry] + [(ry, j) for j in range(6) if j != ry]
-    fig, ax = subplots(4, 4, figsize=(16, 12), sharex=True)
+    fig, ax = axes(ax, 4, 4, figsize=(16, 12), sharex=True)
     cells = [(j, j) for j in range(6)] + list(pairs)
     colors = ("tab:blue", "tab:red", "tab:green", "tab:purple")
     for k, (i, j) in enumerate(cells[:16]):
@@ -487,8 +527,7 @@ def plot(path, frfs, f_max=150.0, pairs=None, linear=None):
     fig.suptitle("6-DOF closed-loop acceleration FRF: diagonal (Fig. 8) and Ry-related terms (Fig. 9); "
                  "translations in g, rotations in rad/s2; shaded: 1-50 Hz", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    return path
+    return fig
 
 
 def plot_matrix(path, frfs):
