@@ -27,6 +27,17 @@ STEP = 2.5e-4
 CONTROL_DECIMATION = 2
 DEFAULT_RECORD = "kobe_1995_RSN1106_KJM000.AT2"
 
+#: the components of the shipped systems (their SSDs' element names): the uniaxial table's ...
+GROUND, CTRL, PLATFORM, ACTUATOR, SPECIMEN = "ground", "ctrl", "platform", "actuator", "specimen"
+#: ... and the 6-DOF table's reference source and eight actuators (CTRL and PLATFORM as above)
+MOTION = "ref"
+ACTUATORS = tuple(f"act{i + 1}" for i in range(8))
+
+
+def spec_name(kind, payload=False):
+    """A shipped system's name: ``spec_name("uniaxial_attc", payload=True)`` is ``uniaxial_attc_payload``."""
+    return f"{kind}{_suffix(payload)}"
+
 
 def _component(name, model, fmu_dir):
     cls = adapter_class(model)
@@ -48,6 +59,46 @@ def _dataclass_values(obj, skip=()):
     return {f.name: getattr(obj, f.name) for f in fields(obj) if f.name not in skip}
 
 
+def params_of(system, component, cls, overrides=(), names=None):
+    """A model's parameter set read back from a system: the inverse of how the catalogue writes it.
+
+    Parameters
+    ----------
+    system : shakefmu.cosim.ssp.System
+    component : str
+        The component whose bindings are read.
+    cls : type
+        The parameter dataclass (``ActuatorParams``, ``UniaxialParams``, ``SixDofParams`` ...).
+    overrides : iterable of Parameter
+        Applied over the system's bindings (those of other components are ignored).
+    names : set of str, optional
+        Read only these fields.
+
+    Returns
+    -------
+    object
+        ``cls`` with each bound field as its default's type (bool, int, float; a list from the
+        elements ``name[1]..name[n]``); fields not bound keep their defaults.
+    """
+    vals = dict(system.parameter_values(component))
+    vals.update({p.name: p.value for p in overrides if p.component == component})
+    defaults = cls()
+    kw = {}
+    for fld in fields(cls):
+        n = fld.name
+        if names is not None and n not in names:
+            continue
+        kind = type(getattr(defaults, n))
+        if n in vals:
+            kw[n] = kind(vals[n]) if kind in (bool, int, float) else vals[n]
+        elif f"{n}[1]" in vals:
+            k = 1
+            while f"{n}[{k}]" in vals:
+                k += 1
+            kw[n] = [float(vals[f"{n}[{i}]"]) for i in range(1, k)]
+    return cls(**kw)
+
+
 IDENTIFIED_DIR = Path(__file__).parent / "data" / "identified"
 #: the checkout's system_specs/ as an installed wheel carries them (setup.py); absent in a checkout
 PACKAGED_SPECS = Path(__file__).parent / "data" / "system_specs"
@@ -66,7 +117,7 @@ def identified_model(name):
 
 
 #: the component each plant FMU is in the uniaxial systems
-PLANT_COMPONENTS = {"HydraulicActuator": "actuator", "UniaxialPlatform": "platform", "Specimen": "specimen"}
+PLANT_COMPONENTS = {"HydraulicActuator": ACTUATOR, "UniaxialPlatform": PLATFORM, "Specimen": SPECIMEN}
 
 
 def _set_plant(s, plant):
@@ -91,31 +142,31 @@ def _uniaxial(name, controller, fmu_dir, payload, description, plant=None):
     act, plat = ActuatorParams(), UniaxialParams()
     s = System(name=name, step=STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=40.0,
                description=description)
-    s.components = [_component("ground", "GroundMotion", fmu_dir), _component("ctrl", controller, fmu_dir),
-                    _component("platform", "UniaxialPlatform", fmu_dir),
-                    _component("actuator", "HydraulicActuator", fmu_dir)]
-    s.connections = [Connection(("platform", "xa_m"), ("ctrl", "xa_m")),
-                     Connection(("ctrl", "u"), ("actuator", "u")),
-                     Connection(("platform", "xa"), ("actuator", "xa")),
-                     Connection(("platform", "va"), ("actuator", "va")),
-                     Connection(("actuator", "Fa"), ("platform", "Fa"))]
+    s.components = [_component(GROUND, "GroundMotion", fmu_dir), _component(CTRL, controller, fmu_dir),
+                    _component(PLATFORM, "UniaxialPlatform", fmu_dir),
+                    _component(ACTUATOR, "HydraulicActuator", fmu_dir)]
+    s.connections = [Connection((PLATFORM, "xa_m"), (CTRL, "xa_m")),
+                     Connection((CTRL, "u"), (ACTUATOR, "u")),
+                     Connection((PLATFORM, "xa"), (ACTUATOR, "xa")),
+                     Connection((PLATFORM, "va"), (ACTUATOR, "va")),
+                     Connection((ACTUATOR, "Fa"), (PLATFORM, "Fa"))]
     # the controller samples first (zero computational delay), then the plant joint platform-first
-    s.order = ["ctrl", "platform", "actuator", "ground"]
+    s.order = [CTRL, PLATFORM, ACTUATOR, GROUND]
     for c in s.components:
-        if c.name in ("ctrl", "ground"):
+        if c.name in (CTRL, GROUND):
             c.decimation = CONTROL_DECIMATION
-    s.parameters = (_params("actuator", "HydraulicActuator", _dataclass_values(act))
-                    + _params("platform", "UniaxialPlatform", _dataclass_values(plat)))
+    s.parameters = (_params(ACTUATOR, "HydraulicActuator", _dataclass_values(act))
+                    + _params(PLATFORM, "UniaxialPlatform", _dataclass_values(plat)))
     if payload:
         sp = SpecimenParams()
-        s.components.append(_component("specimen", "Specimen", fmu_dir))
-        s.connections += [Connection(("platform", "at"), ("specimen", "at")),
-                          Connection(("specimen", "Fs"), ("platform", "Fs"))]
-        s.order.insert(3, "specimen")
+        s.components.append(_component(SPECIMEN, "Specimen", fmu_dir))
+        s.connections += [Connection((PLATFORM, "at"), (SPECIMEN, "at")),
+                          Connection((SPECIMEN, "Fs"), (PLATFORM, "Fs"))]
+        s.order.insert(3, SPECIMEN)
         vals = {"n_storeys": len(sp.m)}
         for i in range(len(sp.m)):
             vals.update({f"m[{i + 1}]": sp.m[i], f"k[{i + 1}]": sp.k[i], f"c[{i + 1}]": sp.c[i]})
-        s.parameters += _params("specimen", "Specimen", vals)
+        s.parameters += _params(SPECIMEN, "Specimen", vals)
     _set_plant(s, plant)
     return s
 
@@ -127,18 +178,18 @@ def _suffix(payload):
 def _delta_p(s, controller):
     """Load-pressure compensation of the valve command, with the actuator's pressures as the system
     sets them (both controllers alike; shakefmu.control.valve)."""
-    act = s.parameter_values("actuator")
-    s.connections.append(Connection(("actuator", "pL"), ("ctrl", "pL")))
-    s.parameters += _params("ctrl", controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"]})
+    act = s.parameter_values(ACTUATOR)
+    s.connections.append(Connection((ACTUATOR, "pL"), (CTRL, "pL")))
+    s.parameters += _params(CTRL, controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"]})
 
 
 def uniaxial_identify(fmu_dir="../fmus", payload=False):
     """The table under a weak displacement loop, no reference: the plant ``shakefmu identify`` excites."""
     s = _uniaxial("uniaxial_identify" + _suffix(payload), "DFCS", fmu_dir, payload,
                   "Uniaxial shake table under a weak displacement loop, for identification")
-    s.connections.append(Connection(("ground", "d_pre"), ("ctrl", "x_ref")))
-    s.parameters += (_params("ctrl", "DFCS", {"kp": IDENT_KP, "ki": 0.0, "kd": 0.0})
-                     + _params("ground", "GroundMotion", {"signal": 2, "amplitude": 0.0}))
+    s.connections.append(Connection((GROUND, "d_pre"), (CTRL, "x_ref")))
+    s.parameters += (_params(CTRL, "DFCS", {"kp": IDENT_KP, "ki": 0.0, "kd": 0.0})
+                     + _params(GROUND, "GroundMotion", {"signal": 2, "amplitude": 0.0}))
     return s
 
 
@@ -155,11 +206,11 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None, plant=None):
     model = model or identified_model("uniaxial" + _suffix(payload))
     s = _uniaxial("uniaxial_dfcs" + _suffix(payload), "DFCS", fmu_dir, payload,
                   "Uniaxial shake table (JHU-like) under displacement feedback with command shaping", plant)
-    s.connections.append(Connection(("ground", "d_pre"), ("ctrl", "x_ref")))
+    s.connections.append(Connection((GROUND, "d_pre"), (CTRL, "x_ref")))
     design = design_dfcs(model.tfs()[0], td=model.td)
     _delta_p(s, "DFCS")
-    s.parameters += (_params("ctrl", "DFCS", design.parameters())
-                     + _params("ground", "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
+    s.parameters += (_params(CTRL, "DFCS", design.parameters())
+                     + _params(GROUND, "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
     return s
 
 
@@ -170,12 +221,12 @@ def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None, plant=None):
     model = model or identified_model("uniaxial" + _suffix(payload))
     s = _uniaxial("uniaxial_attc" + _suffix(payload), "ATTC", fmu_dir, payload,
                   "Uniaxial shake table (JHU-like) under acceleration trajectory tracking control", plant)
-    s.connections += [Connection(("ground", "v_pre"), ("ctrl", "v_ref")),
-                      Connection(("ground", "d_pre"), ("ctrl", "d_ref"))]
+    s.connections += [Connection((GROUND, "v_pre"), (CTRL, "v_ref")),
+                      Connection((GROUND, "d_pre"), (CTRL, "d_ref"))]
     design = design_attc(model, dt=STEP * CONTROL_DECIMATION)
     _delta_p(s, "ATTC")
-    s.parameters += (_params("ctrl", "ATTC", design.parameters())
-                     + _params("ground", "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
+    s.parameters += (_params(CTRL, "ATTC", design.parameters())
+                     + _params(GROUND, "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
     return s
 
 
@@ -215,36 +266,36 @@ def _sixdof(name, controller, fmu_dir, description):
     plat, act = sixdof_plant()
     s = System(name=name, step=SIXDOF_STEP, algorithm="gauss-seidel", start_time=0.0, stop_time=20.0,
                description=description)
-    acts = [f"act{i + 1}" for i in range(8)]
-    s.components = ([_component("ref", "SixDofMotion", fmu_dir), _component("ctrl", controller, fmu_dir),
-                     _component("platform", "SixDofPlatform", fmu_dir)]
+    acts = list(ACTUATORS)
+    s.components = ([_component(MOTION, "SixDofMotion", fmu_dir), _component(CTRL, controller, fmu_dir),
+                     _component(PLATFORM, "SixDofPlatform", fmu_dir)]
                     + [_component(a, "HydraulicActuator", fmu_dir) for a in acts])
     for sig in ("a_ref", "v_ref", "d_ref"):
-        s.connections += [Connection(("ref", f"{sig}_{d}"), ("ctrl", f"{sig}_{d}")) for d in DOFS]
+        s.connections += [Connection((MOTION, f"{sig}_{d}"), (CTRL, f"{sig}_{d}")) for d in DOFS]
     for i, a in enumerate(acts):
         k = f"[{i + 1}]"
-        s.connections += [Connection(("platform", "xa_m" + k), ("ctrl", "xa_m" + k)),
-                          Connection(("platform", "aa_m" + k), ("ctrl", "aa_m" + k)),
-                          Connection((a, "pL"), ("ctrl", "pL" + k)),
-                          Connection(("ctrl", "u" + k), (a, "u")),
-                          Connection(("platform", "xa" + k), (a, "xa")),
-                          Connection(("platform", "va" + k), (a, "va")),
-                          Connection((a, "Fa"), ("platform", "F" + k))]
+        s.connections += [Connection((PLATFORM, "xa_m" + k), (CTRL, "xa_m" + k)),
+                          Connection((PLATFORM, "aa_m" + k), (CTRL, "aa_m" + k)),
+                          Connection((a, "pL"), (CTRL, "pL" + k)),
+                          Connection((CTRL, "u" + k), (a, "u")),
+                          Connection((PLATFORM, "xa" + k), (a, "xa")),
+                          Connection((PLATFORM, "va" + k), (a, "va")),
+                          Connection((a, "Fa"), (PLATFORM, "F" + k))]
     # the controller samples first, then the plant joints platform-first (docs/design.md section 4)
-    s.order = ["ctrl", "platform"] + acts + ["ref"]
+    s.order = [CTRL, PLATFORM] + acts + [MOTION]
     for c in s.components:
-        if c.name in ("ctrl", "ref"):
+        if c.name in (CTRL, MOTION):
             c.decimation = CONTROL_DECIMATION
     plat_vals = _flat(plat, [n for n, *_ in PLATFORM_SCALARS] + [n for n, *_ in PLATFORM_ARRAYS])
-    s.parameters = _params("platform", "SixDofPlatform", plat_vals)
+    s.parameters = _params(PLATFORM, "SixDofPlatform", plat_vals)
     # the actuators start preloaded with the forces that hold the table at rest
     for a, f in zip(acts, SixDofPlatform(plat).static_forces()):
         s.parameters += _params(a, "HydraulicActuator", _dataclass_values(replace(act, pL0=float(f / act.A))))
-    s.parameters += _params("ctrl", controller, {**plat_vals, **{n: getattr(act, n) for n, *_ in ACTUATOR_MODEL}})
+    s.parameters += _params(CTRL, controller, {**plat_vals, **{n: getattr(act, n) for n, *_ in ACTUATOR_MODEL}})
     # both controllers feed back the same displacement estimate, crossing over where the platform's
     # two sensors are equally noisy
-    s.parameters += _params("ctrl", controller, {"f_blend": blend_crossover(NOISE_X, NOISE_A)})
-    s.parameters += _params("ref", "SixDofMotion", {"record_x": SIXDOF_X, "record_y": SIXDOF_Y,
+    s.parameters += _params(CTRL, controller, {"f_blend": blend_crossover(NOISE_X, NOISE_A)})
+    s.parameters += _params(MOTION, "SixDofMotion", {"record_x": SIXDOF_X, "record_y": SIXDOF_Y,
                                                     "vertical_ratio": SIXDOF_VERTICAL_RATIO})
     return s
 
@@ -255,7 +306,7 @@ def sixdof_adc(fmu_dir="../fmus"):
     from .design.sixdof import design_adc
     s = _sixdof("sixdof_adc", "ADC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under acceleration decoupling control")
     d = design_adc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
-    s.parameters += _params("ctrl", "ADC", d.parameters())
+    s.parameters += _params(CTRL, "ADC", d.parameters())
     return s
 
 
@@ -265,7 +316,7 @@ def sixdof_tvc(fmu_dir="../fmus"):
     from .design.sixdof import design_tvc
     s = _sixdof("sixdof_tvc", "TVC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under three-variable control")
     d = design_tvc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
-    s.parameters += _params("ctrl", "TVC", d.parameters())
+    s.parameters += _params(CTRL, "TVC", d.parameters())
     return s
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .version import __version__
-from .catalogue import repo_dir
+from .catalogue import CTRL, repo_dir
 from .errors import ConfigurationError, ShakefmuError, SimulationError
 
 log = logging.getLogger("shakefmu")
@@ -104,7 +104,7 @@ def _report(res, score=None, seed=None, plot=None, in_process=None):
         print(f"  {k:<23} {v:.4g}")
     if plot:
         from .plotting import plot_tracking
-        ctrl = next((c.path.stem for c in res.system.components if c.name == "ctrl"), "")
+        ctrl = next((c.path.stem for c in res.system.components if c.name == CTRL), "")
         on = f" on {Path(res.record).stem}" if res.record else ""
         plot_tracking(plot, t, score[ref], score[meas],
                       title=f"{res.system.name} ({ctrl}){on}: reference vs measured table acceleration")
@@ -130,7 +130,7 @@ def _report_sixdof(res, score, seed, plot=None):
               f"({r[f'peak_ref_{d}']:.4g} {unit})")
     if plot:
         from .plotting import plot_tracking_6dof
-        ctrl = next((c.path.stem for c in res.system.components if c.name == "ctrl"), "")
+        ctrl = next((c.path.stem for c in res.system.components if c.name == CTRL), "")
         on = f" on {Path(res.record).stem}" if res.record else ""
         plot_tracking_6dof(plot, t, [score[c] for c in cols[0::2]], [score[c] for c in cols[1::2]],
                            title=f"{res.system.name} ({ctrl}){on}: reference vs measured, per DOF")
@@ -333,9 +333,9 @@ def cmd_design(args):
           f"{d.f_c:.2f} Hz; preview {1e3 * d.preview:.3f} ms")
     root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
-    table = {f"uniaxial_attc{'_payload' if payload else ''}":
+    table = {systems.spec_name("uniaxial_attc", payload):
              lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m, plant=plant),
-             f"uniaxial_dfcs{'_payload' if payload else ''}":
+             systems.spec_name("uniaxial_dfcs", payload):
              lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m, plant=plant)}
     for p in systems.write_specs(out, fmu_dir=args.fmu_dir, systems=table):
         print(p)
@@ -350,9 +350,9 @@ def cmd_compare(args):
     out = Path(args.out)
     if specs is None:
         from .fmi.build import build_all
-        from .catalogue import write_specs
+        from .catalogue import spec_name, write_specs
         build_all(out / "fmus")
-        names = [f"uniaxial_{c}{'_payload' if args.payload else ''}" for c in ("attc", "dfcs")]
+        names = [spec_name(f"uniaxial_{c}", args.payload) for c in ("attc", "dfcs")]
         specs = write_specs(out / "system_specs", fmu_dir="../fmus", names=names)[0].parent
     records = [Path(r) for r in args.records] if args.records else cmp_.default_records()
     for r in records:

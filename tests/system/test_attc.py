@@ -81,6 +81,7 @@ def test_identify_refuses_a_system_without_the_weak_loop(tmp_path, specs):
     assert "needs a DFCS component" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_identification_in_process_is_the_fmi_run(specs):
     """The identification runs shakefmu's FMUs in-process: bit for bit what the FMI run records."""
     spec = specs / "uniaxial_identify_payload.ssd"

@@ -114,3 +114,34 @@ def test_fmu_readmes_are_current():
     for name in ADAPTERS:
         assert (ROOT / "fmus" / name / "README.md").read_text() == fmu_readme(name), \
             "run 'shakefmu specs' to regenerate fmus/*/README.md"
+
+
+@pytest.mark.parametrize("name", ["uniaxial_attc_payload", "sixdof_adc"])
+def test_parameter_sets_read_back_are_the_ones_written(name, specs):
+    """catalogue.params_of is the inverse of how the catalogue writes a model's parameters: the
+    plant read from a shipped spec is the model default it was written from, an override wins."""
+    from dataclasses import asdict
+    from shakefmu import catalogue
+    from shakefmu.cosim.ssp import as_parameters, read_ssd
+    from shakefmu.models.hydraulics import ActuatorParams
+    from shakefmu.models.sixdof import SixDofParams, actuator_params
+    from shakefmu.models.uniaxial import UniaxialParams
+    system = read_ssd(specs / f"{name}.ssd")
+    if name.startswith("uniaxial"):
+        pairs = [(catalogue.ACTUATOR, ActuatorParams, ActuatorParams()), (catalogue.PLATFORM, UniaxialParams, UniaxialParams())]
+    else:
+        pairs = [(catalogue.PLATFORM, SixDofParams, SixDofParams())]
+        pairs += [(a, ActuatorParams, None) for a in catalogue.ACTUATORS]
+    for comp, cls, want in pairs:
+        got = catalogue.params_of(system, comp, cls)
+        if want is not None:
+            assert asdict(got) == asdict(want), comp
+        assert type(got.valve_order if cls is ActuatorParams else got.stroke) in (int, float)
+    if name.startswith("sixdof"):
+        base = actuator_params()
+        a1 = catalogue.params_of(system, "act1", ActuatorParams)
+        assert (a1.A, a1.valve_order, a1.linear) == (base.A, base.valve_order, base.linear)
+        assert catalogue.params_of(system, catalogue.PLATFORM, SixDofParams).ux == list(SixDofParams().ux)
+    ov = as_parameters({f"{catalogue.PLATFORM}.stroke": 0.5, f"{catalogue.CTRL}.stroke": 9.0})
+    assert catalogue.params_of(system, catalogue.PLATFORM, cls if name.startswith("uniaxial") else SixDofParams,
+                               ov).stroke == 0.5

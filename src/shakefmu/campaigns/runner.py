@@ -6,6 +6,7 @@ import logging
 import time
 from pathlib import Path
 
+from ..catalogue import CTRL
 from ..errors import ConfigurationError
 from .report import report
 from .spec import read_results
@@ -52,7 +53,7 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
         if any("specimen" in t.options for t in pending if t.system == spec):
             # the specimen study builds its systems from the listed one: its specimen, and the
             # identification's weak loop, come from the same FMU folder
-            fmu_dir = system.component("ctrl").path.parent
+            fmu_dir = system.component(CTRL).path.parent
             for name in ("Specimen", "DFCS"):
                 ensure_built(fmu_dir / f"{name}.fmu")
     # rows of this campaign that are still valid: the successful ones (failed ones run again)

@@ -9,6 +9,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..catalogue import CTRL
+from ..cosim.ssp import parameter_from_text, parameter_from_value
 from ..errors import SpecError
 from ..models.sixdof import DOFS
 
@@ -111,12 +113,14 @@ def _system_kind(system):
 
 
 def expand(params, components):
-    """``{"comp.var": v}`` with patterns in the component part -> ["comp.var=v", ...] over ``components``."""
+    """``{"comp.var": v}`` with patterns in the component part -> Parameters over ``components``. A
+    number YAML left as text (``1e-3``) is read as ``--param`` text is."""
     out = []
     for k, v in params.items():
         comp, var = k.split(".", 1)
-        hits = [c for c in components if fnmatch.fnmatchcase(c, comp)]
-        out += [f"{c}.{var}={v}" for c in hits]
+        for c in (c for c in components if fnmatch.fnmatchcase(c, comp)):
+            out.append(parameter_from_text(f"{c}.{var}={v}", "campaign params") if isinstance(v, str)
+                       else parameter_from_value(f"{c}.{var}", v, "campaign params"))
     return out
 
 
@@ -297,9 +301,9 @@ def load_campaign(path, specs_dir=None):
         if kind != "uniaxial":
             raise SpecError(f"{path}: 'specimen' puts a specimen on the uniaxial table; the systems are 6-DOF")
         for sp, s in read.items():
-            ctrl = {c.name: Path(c.source).stem for c in s.components}.get("ctrl")
+            ctrl = {c.name: Path(c.source).stem for c in s.components}.get(CTRL)
             if ctrl not in ("ATTC", "DFCS"):
-                raise SpecError(f"{path}: specimen: {Path(sp).name} needs an ATTC or DFCS component named ctrl")
+                raise SpecError(f"{path}: specimen: {Path(sp).name} needs an ATTC or DFCS component named {CTRL}")
             if "specimen" in {c.name for c in s.components}:
                 raise SpecError(f"{path}: specimen: list the bare-table system ({Path(sp).name} carries a specimen "
                                 "already); the study adds its own")

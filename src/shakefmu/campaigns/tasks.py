@@ -53,7 +53,7 @@ def _run_specimen(task, system, params):
     from ..studies.uniaxial import run_metrics
     from ..studies.identify import identify
     from ..cosim.execution import single_storey_params
-    ctrl = system.component("ctrl")
+    ctrl = system.component(shipped.CTRL)
     fmu_dir = str(ctrl.path.parent.resolve())
     mass, freq, reid = (task.study[k] for k in ("specimen_mass_kg", "specimen_freq_hz", "reidentify"))
     opts = task.options["specimen"]
@@ -65,7 +65,7 @@ def _run_specimen(task, system, params):
         if reid:
             [ident] = shipped.write_specs(tmp, fmu_dir=fmu_dir, systems={
                 "identify": lambda fd: shipped.uniaxial_identify(fd, payload=payload)})
-            plant = [p for p in params if not p.startswith("ctrl.")]
+            plant = [p for p in params if p.component != shipped.CTRL]
             res = identify(ident, duration=opts["identify_duration"], params=sp_params + plant)
             model = res.model
             extra.update(ident_xa_fit_db=model.quality["xa"]["mag_rms_db"], ident_delay_ms=1e3 * model.td)

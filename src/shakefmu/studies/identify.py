@@ -342,21 +342,15 @@ def plant_parameters(system, overrides=()):
 def plant_polynomials(system):
     """Nakata eqs. 12-13 ((num, den) of u -> xa and u -> at) for the plant parameters of a bare-table
     ``system``; None when it carries a specimen."""
-    from dataclasses import fields
+    from ..catalogue import params_of
     from ..models.hydraulics import ActuatorParams
     from ..models.uniaxial import UniaxialParams, nakata_polynomials
-    if "Specimen" in _component_models(system).values():
+    comps = {model: name for name, model in _component_models(system).items()}
+    if "Specimen" in comps:
         return None
-    plant = plant_parameters(system)
-    act_f = {f.name for f in fields(ActuatorParams)}
-    plat_f = {f.name for f in fields(UniaxialParams)}
-    a = {k: v for k, v in plant.get("HydraulicActuator", {}).items() if k in act_f}
-    p_ = {k: v for k, v in plant.get("UniaxialPlatform", {}).items() if k in plat_f}
-    if "valve_order" in a:
-        a["valve_order"] = int(a["valve_order"])
-    if "linear" in a:
-        a["linear"] = bool(a["linear"])
-    c = nakata_polynomials(ActuatorParams(**a), UniaxialParams(**p_))
+    act, plat = ((params_of(system, comps[m], cls) if m in comps else cls())
+                 for m, cls in (("HydraulicActuator", ActuatorParams), ("UniaxialPlatform", UniaxialParams)))
+    c = nakata_polynomials(act, plat)
     return c["xa_u"], c["at_u"]
 
 

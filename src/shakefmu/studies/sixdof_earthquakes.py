@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..catalogue import MOTION, PLATFORM
 from ..cosim.execution import SIXDOF_SCORE_EVERY
 from ..errors import ConfigurationError, ShakefmuError
 from .sixdof_frf import DOFS, LABELS, static_preload
@@ -58,15 +59,15 @@ def run_metrics(spec, x, y=None, params=(), stop_time=None):
     from ..cosim.ssp import read_ssd
     if params:
         params = list(params) + static_preload(read_ssd(spec), params)
-    cols = [f"ref.a_ref_{d}" for d in DOFS] + [f"platform.a_{d}" for d in DOFS] + [f"platform.xa[{i + 1}]"
+    cols = [f"{MOTION}.a_ref_{d}" for d in DOFS] + [f"{PLATFORM}.a_{d}" for d in DOFS] + [f"{PLATFORM}.xa[{i + 1}]"
                                                                                    for i in range(8)]
     params = [f"ref.record_x={x}", f"ref.record_y={y or ''}", "ref.signal=0", *params]
     res = run_system(spec, stop_time=stop_time, params=params, progress=False, csv=False, columns=cols,
                      record_every=SIXDOF_SCORE_EVERY, build=False, in_process=True)  # bit-identical to FMI
     r = res.recorder
     out = {"duration_s": float(r.time[-1]), "wall_s": res.info.wall_s}
-    out.update(sixdof_tracking(r.time, [r[f"ref.a_ref_{d}"] for d in DOFS], [r[f"platform.a_{d}"] for d in DOFS], DOFS))
-    out["peak_xa_m"] = float(max(np.max(np.abs(r[f"platform.xa[{i + 1}]"])) for i in range(8)))
+    out.update(sixdof_tracking(r.time, [r[f"{MOTION}.a_ref_{d}"] for d in DOFS], [r[f"{PLATFORM}.a_{d}"] for d in DOFS], DOFS))
+    out["peak_xa_m"] = float(max(np.max(np.abs(r[f"{PLATFORM}.xa[{i + 1}]"])) for i in range(8)))
     return out
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from scipy import signal
 
 from ..errors import ConfigurationError
+from ..catalogue import ACTUATORS, CTRL, MOTION, PLATFORM, params_of
 from ..cosim.batch import map_jobs
 from ..plotting import Result, axes
 from ..models.sixdof import DOFS, LABELS  # noqa: F401 (LABELS: the studies' import)
@@ -185,22 +186,22 @@ def _excite(job):
     excited DOFs' reference accelerations to the six control-point accelerations [paper units]."""
     from ..cosim.execution import run_system
     spec, inputs, params, stop, segment, trim = job
-    cols = [f"ref.a_ref_{DOFS[j]}" for j in inputs] + [f"platform.a_{d}" for d in DOFS]
+    cols = [f"{MOTION}.a_ref_{DOFS[j]}" for j in inputs] + [f"{PLATFORM}.a_{d}" for d in DOFS]
     res = run_system(spec, stop_time=stop, params=params, progress=False, csv=False, columns=cols,
                      record_every=2, build=False, in_process=True)
     r = res.recorder
     t = r.time
     keep = (t >= trim[0]) & (t <= trim[1])
     fs = round(1.0 / float(np.median(np.diff(t))), 6)  # exact bins: the time grid carries rounding
-    x = np.array([r[f"ref.a_ref_{DOFS[j]}"][keep] * _unit_scale(j) for j in inputs])
-    y = np.array([r[f"platform.a_{d}"][keep] * _unit_scale(i) for i, d in enumerate(DOFS)])
+    x = np.array([r[f"{MOTION}.a_ref_{DOFS[j]}"][keep] * _unit_scale(j) for j in inputs])
+    y = np.array([r[f"{PLATFORM}.a_{d}"][keep] * _unit_scale(i) for i, d in enumerate(DOFS)])
     nper = int(round(segment * fs))
     f, H, coh = mimo_h1(x, y, fs=fs, nperseg=nper, noverlap=nper // 2, window="hann", detrend="constant")
     return inputs, f, H, coh, float(res.info.wall_s), float(t[-1])
 
 
 def controller_name(system):
-    return Path(system.component("ctrl").source).stem
+    return Path(system.component(CTRL).source).stem
 
 
 def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude=1.0, dofs=range(6), seed=11,
@@ -233,7 +234,7 @@ def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     from ..fmi.build import ensure_system_built
     system = read_ssd(spec)
     names = {c.name for c in system.components}
-    if not {"ref", "ctrl", "platform"} <= names:
+    if not {MOTION, CTRL, PLATFORM} <= names:
         raise ConfigurationError(f"{system.path}: a 6-DOF system needs the components ref, ctrl and platform, "
                                  f"has {sorted(names)}")
     dofs = sorted({int(j) for j in dofs})
@@ -290,47 +291,25 @@ def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     return FrfMatrix(controller_name(system), f, H, coh, dofs, tuple(band), meta)
 
 
-def _fill(cls, vals, names=None):
-    """A parameter dataclass from ``{name: value}`` with arrays as ``name[1..n]``; fields not given keep
-    their defaults (``names`` limits the fields taken)."""
-    from dataclasses import fields
-    kw = {}
-    for fld in fields(cls):
-        n = fld.name
-        if names is not None and n not in names:
-            continue
-        if n in vals:
-            kw[n] = vals[n]
-        elif f"{n}[1]" in vals:
-            kw[n] = [float(vals[f"{n}[{i}]"]) for i in range(1, 1 + sum(1 for k in vals if k.startswith(n + "[")))]
-    return cls(**kw)
-
-
 def model_of(system):
     """(SixDofModel, controller parameters): the model a 6-DOF system's controller was designed on,
     rebuilt from its ``ctrl`` parameters."""
     from ..control.sixdof import SixDofModel
     from ..fmus.sixdof_common import ACTUATOR_MODEL, PLATFORM_ARRAYS, PLATFORM_SCALARS
     from ..models.sixdof import SixDofParams, actuator_params
-    par = system.parameter_values("ctrl")
+    par = system.parameter_values(CTRL)
     missing = [n for n, *_ in PLATFORM_SCALARS + ACTUATOR_MODEL if n not in par]
     missing += [f"{n}[1]" for n, *_ in PLATFORM_ARRAYS if f"{n}[1]" not in par]
     if missing:
-        raise ConfigurationError(f"{system.path}: the ctrl component lacks the model parameter(s) {missing}")
-    plat = _fill(SixDofParams, par, {n for n, *_ in PLATFORM_SCALARS + PLATFORM_ARRAYS})
+        raise ConfigurationError(f"{system.path}: the {CTRL} component lacks the model parameter(s) {missing}")
+    plat = params_of(system, CTRL, SixDofParams, names={n for n, *_ in PLATFORM_SCALARS + PLATFORM_ARRAYS})
     act = {n: float(par[n]) for n, *_ in ACTUATOR_MODEL}
     return SixDofModel(plat, actuator_params(**act, stroke=plat.stroke)), par
 
 
-def _component_values(system, comp, overrides):
-    vals = dict(system.parameter_values(comp))
-    vals.update({p.name: p.value for p in overrides if p.component == comp})
-    return vals
-
-
 def actuator_names(system):
     """The eight actuator components (``act1..act8``) of a 6-DOF system."""
-    names = [f"act{i + 1}" for i in range(8)]
+    names = list(ACTUATORS)
     have = {c.name for c in system.components}
     if not set(names) <= have:
         raise ConfigurationError(f"{system.path}: a 6-DOF system needs the actuator components act1..act8")
@@ -345,10 +324,8 @@ def plant_of(system, params=()):
     from ..models.hydraulics import ActuatorParams
     from ..models.sixdof import SixDofParams
     ov = as_parameters(params)
-    plat = _fill(SixDofParams, _component_values(system, "platform", ov))
-    acts = [_fill(ActuatorParams, _component_values(system, a, ov)) for a in actuator_names(system)]
-    for a in acts:
-        a.valve_order, a.linear = int(a.valve_order), bool(a.linear)
+    plat = params_of(system, PLATFORM, SixDofParams, ov)
+    acts = [params_of(system, a, ActuatorParams, ov) for a in actuator_names(system)]
     return SixDofModel(plat, acts[0]), acts
 
 
@@ -375,7 +352,7 @@ def linear_frf(system, f, params=()):
     kind = controller_name(system)
     model, par = model_of(system)
     plant, acts = plant_of(system, params)
-    dt = system.step * system.component("ctrl").decimation
+    dt = system.step * system.component(CTRL).decimation
     nan = float("nan")
     if kind == "ADC":
         d = ADCDesign(kp=float(par["kp"]), kfa=float(par["kfa"]), kfv=float(par["kfv"]), kfd=float(par["kfd"]),

@@ -14,14 +14,16 @@ from scipy import signal
 
 from ..errors import ConfigurationError, ShakefmuError
 from ..metrics.tracking import band_limit, table1
+from ..catalogue import CTRL, GROUND, PLATFORM, spec_name
 from ..cosim.batch import map_jobs
+from ..cosim.ssp import as_parameters
 from ..signals.at2 import G
 
 log = logging.getLogger(__name__)
 
 CONTROLLERS = ("ATTC", "DFCS")
 #: recorded per run: the reference, the measured table acceleration, the command and the stroke
-COLUMNS = ("ground.a_ref", "platform.at_m", "ctrl.u", "platform.xa")
+COLUMNS = (f"{GROUND}.a_ref", f"{PLATFORM}.at_m", f"{CTRL}.u", f"{PLATFORM}.xa")
 
 
 def spec_for(specs_dir, controller, payload=False):
@@ -29,7 +31,7 @@ def spec_for(specs_dir, controller, payload=False):
     the folder holds one ``uniaxial_<controller>*.ssd`` only (a design's output), that one."""
     d = Path(specs_dir)
     base = f"uniaxial_{controller.lower()}"
-    p = d / f"{base}{'_payload' if payload else ''}.ssd"
+    p = d / f"{spec_name(base, payload)}.ssd"
     if p.is_file():
         return p
     found = sorted(d.glob(f"{base}*.ssd"))
@@ -61,13 +63,13 @@ def run_metrics(spec, record, params=(), stop_time=None):
                      columns=list(COLUMNS), record_every=score.every, build=False, in_process=True)
     rec = res.recorder
     t = rec.time
-    m = table1(t, rec["ground.a_ref"], rec["platform.at_m"])
+    m = table1(t, rec[f"{GROUND}.a_ref"], rec[f"{PLATFORM}.at_m"])
     out = {**{k: m[k] for k in ("rms_time_g", "rms_freq_g2hz", "nrms_pct", "peak_err_g")},
            "nrms_raw_pct": m["nrms_raw_pct"], "pga_ref_g": m["pga_ref_g"],
-           "peak_xa_m": float(np.max(np.abs(rec["platform.xa"]))), "peak_u_V": float(np.max(np.abs(rec["ctrl.u"]))),
+           "peak_xa_m": float(np.max(np.abs(rec[f"{PLATFORM}.xa"]))), "peak_u_V": float(np.max(np.abs(rec[f"{CTRL}.u"]))),
            "duration_s": float(t[-1] - t[0]), "wall_s": float(res.info.wall_s),
            "score_rate_hz": m["score_rate_hz"], "noise_seed": seed, "path": "in-process",
-           "record_factor": res.info.calculated.get("ground.factor", 1.0)}
+           "record_factor": res.info.calculated.get(f"{GROUND}.factor", 1.0)}
     return out, rec
 
 
@@ -76,12 +78,12 @@ def _run_one(job):
     spec, record, controller, seed, stop_time, series_path = job
     head = {"record": Path(record).stem, "controller": controller, "seed": seed}
     try:
-        m, rec = run_metrics(spec, record, [f"platform.seed={int(seed)}"], stop_time)
+        m, rec = run_metrics(spec, record, as_parameters({f"{PLATFORM}.seed": int(seed)}), stop_time)
     except ShakefmuError as e:
         return {**head, "error": str(e)}
     out = {**head, **m}
     if series_path:
-        np.savez_compressed(series_path, t=rec.time, a_ref=rec["ground.a_ref"], at_m=rec["platform.at_m"])
+        np.savez_compressed(series_path, t=rec.time, a_ref=rec[f"{GROUND}.a_ref"], at_m=rec[f"{PLATFORM}.at_m"])
         out["series"] = str(series_path)
     return out
 
@@ -262,13 +264,13 @@ def closed_loop_frf(spec, duration=60.0, band=(0.5, 50.0), rms=0.5, seed=3, segm
     system's controller; returns (f [Hz], H [1], coherence [1]).
     """
     from ..cosim.execution import run_system
-    params = ["ground.signal=1", f"ground.f0={band[0]}", f"ground.f1={band[1]}", f"ground.amplitude={rms}",
-              f"ground.length={duration}", f"ground.seed={seed}"]
+    params = as_parameters({f"{GROUND}.{k}": v for k, v in (("signal", 1), ("f0", band[0]), ("f1", band[1]),
+                                                            ("amplitude", rms), ("length", duration), ("seed", seed))})
     res = run_system(spec, stop_time=duration + 3.0, params=params, progress=False, csv=False,
-                     columns=["ground.a_ref", "platform.at_m"], record_every=2, in_process=True)
+                     columns=[f"{GROUND}.a_ref", f"{PLATFORM}.at_m"], record_every=2, in_process=True)
     r = res.recorder
     fs = 1.0 / float(np.median(np.diff(r.time)))
-    a, m = r["ground.a_ref"], r["platform.at_m"]
+    a, m = r[f"{GROUND}.a_ref"], r[f"{PLATFORM}.at_m"]
     nper = int(round(segment * fs))
     kw = dict(fs=fs, nperseg=nper, noverlap=nper // 2)
     f, Paa = signal.welch(a, **kw)
@@ -321,10 +323,10 @@ def controller_of(system):
     from ..control.attc import ATTC
     from ..control.dfcs import DFCS
     from ..control.valve import DeltaPCompensation
-    c = system.component("ctrl")
+    c = system.component(CTRL)
     dt = system.step * c.decimation
-    par = system.parameter_values("ctrl")
-    pre = float(system.parameter_values("ground").get("preview", 0.0))
+    par = system.parameter_values(CTRL)
+    pre = float(system.parameter_values(GROUND).get("preview", 0.0))
     kind = Path(c.source).stem
     dp = DeltaPCompensation(par["Ps"], par["Pr"]) if par.get("dp_comp") else None
     if kind == "ATTC":
