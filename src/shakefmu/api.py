@@ -32,16 +32,20 @@ class SimulationResult(np.ndarray, Result):
                 "columns": {n: self[n].tolist() for n in self.dtype.names}}
 
     def savefig(self, path, dpi=110):
-        """:meth:`plot` of every output on a new figure (not pyplot's), written to ``path``.
+        """As :meth:`shakefmu.plotting.Result.savefig`: every output, on a figure that is not
+        pyplot's (``plot()`` without axes makes a pyplot figure, to show).
 
         Parameters
         ----------
         path : str or Path
+            The PNG to write.
         dpi : int
+            Its resolution [dots per inch].
 
         Returns
         -------
         Path
+            ``path``.
         """
         from pathlib import Path
         from .plotting import subplots

@@ -182,17 +182,19 @@ def parameter_from_value(key, value, origin="params"):
     key : str
         ``component.name``.
     value : bool, int, float or str
+        Its type is the parameter's.
     origin : str
-        Where it came from, for messages.
+        For messages (default ``params``, the API's keyword).
 
     Returns
     -------
     Parameter
+        Typed ``Boolean``, ``Integer``, ``Real`` or ``String`` after the value.
 
     Raises
     ------
     SpecError
-        If the key is not ``component.name`` or the value none of those types.
+        If the key is not ``component.name``, or the value is none of those types or not finite.
     """
     if hasattr(value, "item") and not isinstance(value, (str, bytes)):
         value = value.item()
