@@ -270,8 +270,9 @@ def _sixdof(name, controller, fmu_dir, description):
     s.components = ([_component(MOTION, "SixDofMotion", fmu_dir), _component(CTRL, controller, fmu_dir),
                      _component(PLATFORM, "SixDofPlatform", fmu_dir)]
                     + [_component(a, "HydraulicActuator", fmu_dir) for a in acts])
-    for sig in ("a_ref", "v_ref", "d_ref"):
-        s.connections += [Connection((MOTION, f"{sig}_{d}"), (CTRL, f"{sig}_{d}")) for d in DOFS]
+    # the controller sees the reference 'preview' s early (its tracking delay; the design sets it)
+    for sig in ("a", "v", "d"):
+        s.connections += [Connection((MOTION, f"{sig}_pre_{d}"), (CTRL, f"{sig}_ref_{d}")) for d in DOFS]
     for i, a in enumerate(acts):
         k = f"[{i + 1}]"
         s.connections += [Connection((PLATFORM, "xa_m" + k), (CTRL, "xa_m" + k)),
@@ -303,20 +304,24 @@ def _sixdof(name, controller, fmu_dir, description):
 def sixdof_adc(fmu_dir="../fmus"):
     """The 6-DOF table under ADC, gains derived from the plant's parameter sets (design_adc)."""
     from .control.sixdof import SixDofModel
-    from .design.sixdof import design_adc
+    from .design.sixdof import design_adc, tracking_delay
     s = _sixdof("sixdof_adc", "ADC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under acceleration decoupling control")
-    d = design_adc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
+    model, dt = SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION
+    d = design_adc(model, dt)
     s.parameters += _params(CTRL, "ADC", d.parameters())
+    s.parameters += _params(MOTION, "SixDofMotion", {"preview": tracking_delay(model, dt, adc=d)})
     return s
 
 
 def sixdof_tvc(fmu_dir="../fmus"):
     """The 6-DOF table under TVC, tuned per DOF by design_tvc's documented procedure."""
     from .control.sixdof import SixDofModel
-    from .design.sixdof import design_tvc
+    from .design.sixdof import design_tvc, tracking_delay
     s = _sixdof("sixdof_tvc", "TVC", fmu_dir, "6-DOF shake table (ADC paper Table 1) under three-variable control")
-    d = design_tvc(SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION)
+    model, dt = SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION
+    d = design_tvc(model, dt)
     s.parameters += _params(CTRL, "TVC", d.parameters())
+    s.parameters += _params(MOTION, "SixDofMotion", {"preview": tracking_delay(model, dt, tvc=d)})
     return s
 
 

@@ -57,7 +57,8 @@ def test_the_sixdof_loop_is_the_adc_system(tmp_path, fmu_dir):
 
     p = sl["platform"]
     o = simulate_sixdof(Controller(), sl["ref"].refs, stop, plat=p.model.p, act=sl["act1"].model.p,
-                        noise_xa=p.noise_xa, noise_aa=p.noise_aa, seed=p.seed)
+                        noise_xa=p.noise_xa, noise_aa=p.noise_aa, seed=p.seed, preview=float(sl["ref"].preview))
+    assert sl["ref"].preview > 1e-3  # the shipped design's preview is in the loop
     for name, key in (("platform.xa", "xa"), ("ctrl.u", "u")):
         mine = np.column_stack([rec[f"{name}[{i + 1}]"] for i in range(8)])[2::2]
         assert mine.shape == o[key].shape and np.max(np.abs(mine)) > 0

@@ -246,5 +246,35 @@ def closed_loop_frf(model, f, dt, adc=None, tvc=None, plant=None, acts=None):
     return out
 
 
+#: band over which the tracking delay is fitted [Hz]: where the records carry their motion
+DELAY_BAND = (0.5, 10.0)
+
+
+def tracking_delay(model, dt, adc=None, tvc=None, band=DELAY_BAND):
+    """The delay the linear closed loop tracks with [s]: the slope of the diagonal terms' phase
+    over ``band``, averaged over the six DOFs. A reference source that offers the reference this
+    much early (``SixDofMotion.preview``) takes it back, as ``GroundMotion.preview`` does the
+    uniaxial designs' delay.
+
+    Parameters
+    ----------
+    model : SixDofModel
+    dt : float
+        Control period [s].
+    adc, tvc : ADCDesign or TVCDesign
+        Exactly one.
+    band : tuple of float
+        [Hz].
+
+    Returns
+    -------
+    float
+    """
+    f = np.linspace(band[0], band[1], 40)
+    H = closed_loop_frf(model, f, dt, adc=adc, tvc=tvc)
+    w = 2.0 * np.pi * f
+    return float(np.mean([-np.polyfit(w, np.unwrap(np.angle(H[:, j, j])), 1)[0] for j in range(6)]))
+
+
 __all__ = ["blend_crossover", "ADCDesign", "TVCDesign", "design_adc", "design_tvc", "dof_model", "plant_frf",
-           "closed_loop_frf"]
+           "closed_loop_frf", "tracking_delay"]

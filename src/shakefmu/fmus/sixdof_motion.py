@@ -45,10 +45,15 @@ class SixDofMotion(ReferenceSlave):
            Var("acc_limit", "parameter", "m/s2", "peak translational acceleration allowed", 2.0 * G),
            Var("rot_limit", "parameter", "rad", "peak rotation allowed", 0.04),
            Var("rot_vel_limit", "parameter", "rad/s", "peak angular velocity allowed", 0.15),
-           Var("rot_acc_limit", "parameter", "rad/s2", "peak angular acceleration allowed", 20.0)]
+           Var("rot_acc_limit", "parameter", "rad/s2", "peak angular acceleration allowed", 20.0),
+           Var("preview", "parameter", "s", "how far ahead the *_pre outputs see the reference (the controller's "
+               "tracking delay, which the design derives; 0..1 s)", 0.0)]
         + task_rows("a_ref", "output", ("m/s2", "rad/s2"), "reference acceleration", "o_a")
         + task_rows("v_ref", "output", ("m/s", "rad/s"), "reference velocity", "o_v")
         + task_rows("d_ref", "output", ("m", "rad"), "reference displacement / angle", "o_d")
+        + task_rows("a_pre", "output", ("m/s2", "rad/s2"), "reference acceleration 'preview' s ahead", "o_ap")
+        + task_rows("v_pre", "output", ("m/s", "rad/s"), "reference velocity 'preview' s ahead", "o_vp")
+        + task_rows("d_pre", "output", ("m", "rad"), "reference displacement / angle 'preview' s ahead", "o_dp")
         + [Var("factor", "calculatedParameter", "1", "total amplitude factor applied", attr="o_factor"),
            Var("duration", "calculatedParameter", "s", "length of the reference incl. rest", attr="o_dur")]
     )
@@ -121,15 +126,22 @@ class SixDofMotion(ReferenceSlave):
             self.log(f"{self.instance_name}: reference scaled by {factor:.4f} to fit the table's {which}")
         self.refs = refs
         self.factor_applied = factor * (float(self.scale) if sig == 0 else 1.0)
+        if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
+            raise ConfigurationError(f"SixDofMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
+        self._preview = float(self.preview)
         self._seek(0.0)
 
     def _seek(self, t):
         self.t = t
-        trip = [r.at(t) if r is not None else (0.0, 0.0, 0.0) for r in self.refs]
-        self._now = [x[i] for i in range(3) for x in trip]  # a (6), v (6), d (6)
+        zero = (0.0, 0.0, 0.0)
+        trip = [r.at(t) if r is not None else zero for r in self.refs]
+        ahead = [r.at(t + self._preview) if r is not None else zero for r in self.refs] if self._preview else trip
+        # a (6), v (6), d (6), then the same 'preview' s ahead
+        self._now = [x[i] for i in range(3) for x in trip] + [x[i] for i in range(3) for x in ahead]
 
     o_factor = property(lambda self: self.factor_applied if self._ready else 1.0)
     o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
 
 
-grouped_outputs(SixDofMotion, lambda s: s._now, [f"{a}{k}" for a in ("o_a", "o_v", "o_d") for k in range(6)])
+grouped_outputs(SixDofMotion, lambda s: s._now,
+                [f"{a}{k}" for a in ("o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp") for k in range(6)])

@@ -77,7 +77,7 @@ def simulate_uniaxial(controller, ref, t_end, act=None, plat=None, specimen=None
 
 
 def simulate_sixdof(controller, refs, t_end, plat=None, act=None, step=2.5e-4, decimation=2,
-                    noise_xa=NOISE_X, noise_aa=NOISE_A, seed=1, record_every=1):
+                    noise_xa=NOISE_X, noise_aa=NOISE_A, seed=1, record_every=1, preview=0.0):
     """Run the 6-DOF table (platform + eight actuators) under ``controller`` without FMI.
 
     Parameters
@@ -91,6 +91,7 @@ def simulate_sixdof(controller, refs, t_end, plat=None, act=None, step=2.5e-4, d
     step : plant exchange step [s]; ``decimation`` : control period in steps
     noise_xa, noise_aa : actuator displacement and acceleration sensor noise RMS [m], [m/s2]
     record_every : keep every n-th control sample
+    preview : how far ahead the controller sees the references [s] (``SixDofMotion.preview``)
 
     Returns
     -------
@@ -120,7 +121,7 @@ def simulate_sixdof(controller, refs, t_end, plat=None, act=None, step=2.5e-4, d
     for n in range(n_ticks):
         t = n * step
         if n % decimation == 0:
-            trip = [r.at(t) if r is not None else zero for r in refs]
+            trip = [r.at(t + preview) if r is not None else zero for r in refs]
             ra, rv, rd = (np.array([x[i] for x in trip]) for i in range(3))
             o = p.outputs(F)
             pL = np.array([a.load_pressure for a in acts])
