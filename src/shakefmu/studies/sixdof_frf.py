@@ -19,6 +19,7 @@ from scipy import signal
 from ..errors import ConfigurationError
 from ..catalogue import ACTUATORS, CTRL, MOTION, PLATFORM, params_of
 from ..cosim.batch import map_jobs
+from ..cosim.ssp import as_parameters
 from ..plotting import Result, axes
 from ..models.sixdof import DOFS, LABELS  # noqa: F401 (LABELS: the studies' import)
 from ..signals.at2 import G
@@ -346,7 +347,8 @@ def static_preload(system, params=()):
 def linear_frf(system, f, params=()):
     """The linear model's FRF matrix (:func:`shakefmu.design.sixdof.closed_loop_frf`) for a system's
     controller as designed (its ``ctrl`` parameters) on the system's plant with ``params`` applied
-    (:func:`plant_of`), in the paper's units."""
+    (:func:`plant_of`), in the paper's units; from the reference of the moment, so the reference
+    source's ``preview`` is an advance exp(s preview)."""
     from ..control.sixdof import TVCGains
     from ..design.sixdof import ADCDesign, TVCDesign, closed_loop_frf
     kind = controller_name(system)
@@ -366,6 +368,11 @@ def linear_frf(system, f, params=()):
         raise ConfigurationError(f"{system.path}: controller {kind} is not ADC or TVC")
     sc = np.array([_unit_scale(k) for k in range(6)])
     H = H * sc[None, :, None] / sc[None, None, :]
+    preview = float(system.parameter_values(MOTION).get("preview", 0.0))
+    for p in as_parameters(params):
+        if p.component == MOTION and p.name == "preview":
+            preview = float(p.value)
+    H = H * np.exp(2j * np.pi * np.asarray(f, float) * preview)[:, None, None]
     return FrfMatrix(kind + " (linear model)", np.asarray(f, float), H, np.full(H.shape, np.nan), list(range(6)),
                      (float(f[0]), float(f[-1])))
 
