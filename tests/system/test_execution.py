@@ -124,3 +124,21 @@ def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, 
         ex.step(40)  # a whole number of every component's decimation
     assert calls[0] / 40 == _calls_per_step(ex)
     assert calls[0] > 40 * 3 * len(ex._rows) / 2  # at least set, step and get of each, every other tick
+
+
+def test_the_6dof_preview_outputs_are_the_reference_ahead(tmp_path, fmu_dir):
+    """SixDofMotion's *_pre outputs are its reference 'preview' s ahead, and the shipped ADC system
+    feeds them to the controller while scoring against the reference of the moment."""
+    spec = spec_copy(tmp_path, fmu_dir, "sixdof_adc")
+    system = read_ssd(spec)
+    assert {(c.start, c.end) for c in system.connections} >= {(("ref", "a_pre_x"), ("ctrl", "a_ref_x")),
+                                                              (("ref", "d_pre_rz"), ("ctrl", "d_ref_rz"))}
+    with Execution(system, in_process=True) as ex:
+        ref = ex.fmus["ref"].fmu.slave
+        assert ref.preview == pytest.approx(2.383e-3, abs=1e-6)
+        ex.simulate_until(3.0)  # into the record's motion
+        t = ex.time
+        for k, d in enumerate(("x", "y", "z")):
+            a, v, dd = ref.refs[k].at(t + ref.preview)
+            assert (ex.value("ref", f"a_pre_{d}"), ex.value("ref", f"v_pre_{d}"), ex.value("ref", f"d_pre_{d}")) == (a, v, dd)
+            assert ex.value("ref", f"a_ref_{d}") == ref.refs[k].at(t)[0] != a

@@ -404,3 +404,23 @@ def test_adc_holds_gravity_through_measured_pressures(model):
         sag[gc] = abs(o["q"][-1, 2])
     assert sag[True] < 0.2 * sag[False]
 
+
+
+def test_the_design_preview_takes_back_the_closed_loops_tracking_delay():
+    """tracking_delay is the delay the linear closed loop tracks with: the reference offered that
+    much early leaves |1 - h_jj| at 6 Hz a few thousandths (under a tenth of the delayed loop's) and
+    the phase within 0.1 deg over 0.5-10 Hz, for both designs and every DOF."""
+    from shakefmu.catalogue import CONTROL_DECIMATION, STEP, sixdof_plant
+    from shakefmu.control.sixdof import SixDofModel
+    from shakefmu.design.sixdof import closed_loop_frf, design_adc, design_tvc, tracking_delay
+    model, dt = SixDofModel(*sixdof_plant()), STEP * CONTROL_DECIMATION
+    f = np.linspace(0.5, 10.0, 20)
+    k6 = int(np.argmin(np.abs(f - 6.0)))
+    for kw in (dict(adc=design_adc(model, dt)), dict(tvc=design_tvc(model, dt))):
+        tau = tracking_delay(model, dt, **kw)
+        assert 1e-3 < tau < 3e-3
+        H = closed_loop_frf(model, f, dt, **kw)
+        ahead = H * np.exp(2j * np.pi * f * tau)[:, None, None]
+        for j in range(6):
+            assert np.max(np.abs(np.degrees(np.angle(ahead[:, j, j])))) < 0.1
+            assert abs(1 - ahead[k6, j, j]) < 0.1 * abs(1 - H[k6, j, j])
