@@ -53,8 +53,9 @@ def test_design_writes_the_identified_plant_into_every_spec(tmp_path, fmu_dir, s
 def test_a_specimen_by_frequency_and_damping_is_checked():
     from shakefmu.cosim.execution import specimen_params
     from shakefmu.errors import ConfigurationError, SpecError
-    assert specimen_params("400,4,0.03") == ["specimen.n_storeys=1", "specimen.m[1]=400.0",
-                                             f"specimen.k[1]={_K!r}", f"specimen.c[1]={_C!r}"]
+    got = [(p.component, p.name, p.value, p.type) for p in specimen_params("400,4,0.03")]
+    assert got == [("specimen", "n_storeys", 1, "Integer"), ("specimen", "m[1]", 400.0, "Real"),
+                   ("specimen", "k[1]", _K, "Real"), ("specimen", "c[1]", _C, "Real")]
     with pytest.raises(SpecError, match="MASS,FREQ,ZETA"):
         specimen_params("400,4")
     with pytest.raises(ConfigurationError, match="must be > 0"):

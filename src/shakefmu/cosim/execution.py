@@ -29,8 +29,8 @@ def specimen_params(text, component="specimen"):
 
     Returns
     -------
-    list of str
-        ``component.name=value`` overrides.
+    list of Parameter
+        The overrides.
 
     Raises
     ------
@@ -48,8 +48,8 @@ def specimen_params(text, component="specimen"):
 
 
 def single_storey_params(mass, freq, zeta, component="specimen"):
-    """A one-storey Specimen as ``component.name=value`` overrides
-    (:meth:`~shakefmu.models.specimen.SpecimenParams.single`, validated).
+    """A one-storey Specimen as overrides (:meth:`~shakefmu.models.specimen.SpecimenParams.single`,
+    validated).
 
     Parameters
     ----------
@@ -64,12 +64,12 @@ def single_storey_params(mass, freq, zeta, component="specimen"):
 
     Returns
     -------
-    list of str
+    list of Parameter
     """
     from ..models.specimen import SpecimenParams
     sp = SpecimenParams.single(mass, freq, zeta).validate()
-    return [f"{component}.n_storeys=1", f"{component}.m[1]={sp.m[0]!r}", f"{component}.k[1]={sp.k[0]!r}",
-            f"{component}.c[1]={sp.c[0]!r}"]
+    return as_parameters({f"{component}.n_storeys": 1, f"{component}.m[1]": float(sp.m[0]),
+                          f"{component}.k[1]": float(sp.k[0]), f"{component}.c[1]": float(sp.c[0])}, "--specimen")
 
 
 #: the 6-DOF table's DOFs, in the order of the SixDofMotion and SixDofPlatform variable names

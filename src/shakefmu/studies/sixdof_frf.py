@@ -260,15 +260,16 @@ def measure(spec, duration=64.0, band=(1.0, 120.0), amplitude=1.0, rot_amplitude
     # the whole band must reach the table: the reference's own low-pass sits well above it, its
     # baseline high-pass at the band's lower edge (lower, a random record drifts centimetres below
     # the band, and the table's kinematic nonlinearities then colour the coupling)
-    common = [*params, "ref.signal=1", f"ref.f0={band[0]}", f"ref.f1={band[1]}", f"ref.length={duration}",
-              f"ref.pre={pre}", "ref.post=0.5", f"ref.f_lp={2.0 * band[1]}", f"ref.f_hp={band[0]}"]
+    def ref(**values):
+        return as_parameters({f"{MOTION}.{k}": v for k, v in values.items()})
+    common = as_parameters(params) + ref(signal=1, f0=band[0], f1=band[1], length=duration, pre=pre, post=0.5,
+                                         f_lp=2.0 * band[1], f_hp=band[0])
     if simultaneous:
-        jobs_ = [(str(spec), dofs, common + ["ref.dof=0", f"ref.amplitude={amplitude}",
-                                             f"ref.rot_amplitude={rot_amplitude}", f"ref.seed={int(seed)}"],
-                  stop, segment, trim)]
+        jobs_ = [(str(spec), dofs, common + ref(dof=0, amplitude=amplitude, rot_amplitude=rot_amplitude,
+                                                seed=int(seed)), stop, segment, trim)]
     else:
-        jobs_ = [(str(spec), [j], common + [f"ref.dof={j + 1}", f"ref.seed={int(seed) + j}",
-                                            f"ref.amplitude={amplitude if j < 3 else rot_amplitude}"],
+        jobs_ = [(str(spec), [j], common + ref(dof=j + 1, seed=int(seed) + j,
+                                               amplitude=amplitude if j < 3 else rot_amplitude),
                   stop, segment, trim) for j in dofs]
     results = []
     for r in map_jobs(_excite, jobs_, jobs, progress and not simultaneous, unit="DOF",
