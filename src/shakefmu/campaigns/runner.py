@@ -69,8 +69,12 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
         if scheduler:
             client = Client(scheduler)
         else:
+            # any free port for the dashboard: never clash with another. The workers' own logs are
+            # silenced below CRITICAL: a worker whose heartbeat meets the scheduler already closing
+            # logs a traceback at shutdown (dask/distributed's known shutdown race); a task's failure
+            # reaches the campaign through its future, with its cause
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")  # any free port: never clash with another
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster)
         try:
             futures = [client.submit(run_task, t, key=f"shakefmu-{t.id}", pure=False) for t in pending]
