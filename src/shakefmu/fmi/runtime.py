@@ -241,23 +241,19 @@ class ShakeSlave(Fmi2Slave):
                 runs.append([ge[0], True, [ge[1]]])
         if len(runs) == 1 and runs[0][1]:  # one group (the usual case): one call, one selection
             src, _, ks = runs[0]
-            if len(ks) == 1:
-                k = ks[0]
-                return lambda self: [float(src(self)[k])]
-            take = operator.itemgetter(*ks)
+            take = tuple_getter(ks)
             return lambda self: list(map(float, take(src(self))))
         srcs = list(dict.fromkeys(r[0] for r in runs if r[1]))
-        steps = [(srcs.index(f), operator.itemgetter(*ks, ks[0]), len(ks)) if grp else (-1, f, 1)
-                 for f, grp, ks in runs]
+        steps = [(srcs.index(f), tuple_getter(ks)) if grp else (-1, f) for f, grp, ks in runs]
 
         def read(self):
             vals = [src(self) for src in srcs]
             out = []
-            for g, take, n in steps:
+            for g, take in steps:
                 if g < 0:
                     out.append(float(take()))
                 else:
-                    out.extend(map(float, take(vals[g])[:n]))
+                    out.extend(map(float, take(vals[g])))
             return out
         return read
 
@@ -447,6 +443,28 @@ class ShakeSlave(Fmi2Slave):
                 self.setup()
                 self._ready = True
             self.set_model_state(state["model"])
+
+
+def tuple_getter(keys, get=operator.itemgetter):
+    """``get(*keys)`` that returns a tuple for a single key too (itemgetter and attrgetter return
+    the bare element then).
+
+    Parameters
+    ----------
+    keys : sequence
+        Indices (itemgetter) or attribute names (attrgetter).
+    get : callable
+        ``operator.itemgetter`` or ``operator.attrgetter``.
+
+    Returns
+    -------
+    callable
+        ``f(obj)`` -> tuple of the elements, in the order of ``keys``.
+    """
+    if len(keys) == 1:
+        one = get(keys[0])
+        return lambda s: (one(s),)
+    return get(*keys)
 
 
 def grouped_outputs(cls, source, attrs):

@@ -7,7 +7,7 @@ import os
 
 from ..errors import ConfigurationError
 from ..control.valve import DeltaPCompensation
-from ..fmi.runtime import ShakeSlave, Var, grouped_outputs
+from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
 
 
 #: the sample-period row every controller adapter carries (SampledControllerSlave)
@@ -121,7 +121,7 @@ class SampledControllerSlave(ShakeSlave):
         """
         names = [c for _, c in pairs]
         zeros = (0.0,) * len(names)
-        get = operator.attrgetter(*names, names[0])  # (a tuple even for one name)
+        get = tuple_getter(names, operator.attrgetter)
 
         def source(self):
             c = self.ctrl

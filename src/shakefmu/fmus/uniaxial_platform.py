@@ -71,7 +71,7 @@ class UniaxialPlatform(ShakeSlave):
     # the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)
     def _state_outputs(self):
         m = self.model
-        xa, va = m.xt - m.xb, m.vt - m.vb
+        xa, va = m.xa, m.va
         return m.xt, m.vt, m.xb, m.vb, xa, va, self.s_xa.read(xa), m.stop.force(xa, va)
 
     def _acc_outputs(self):

@@ -127,12 +127,19 @@ def _model_name(path):
     return read_model_description(str(path)).modelName
 
 
-def find_components(system):
-    """Names of the DFCS, platform and specimen components of a uniaxial system (specimen may be None)."""
-    found = {}
+def built_models(system):
+    """{component: FMU model name} of a system, each shakefmu FMU built first if missing or stale."""
     for c in system.components:
         ensure_built(c.path)
-        found.setdefault(_model_name(c.path), c.name)
+    return {c.name: _model_name(c.path) for c in system.components}
+
+
+def find_components(system, models=None):
+    """Names of the DFCS, platform and specimen components of a uniaxial system (specimen may be None);
+    ``models`` as :func:`built_models` gives them (read here when not given)."""
+    found = {}
+    for name, model in (models or built_models(system)).items():
+        found.setdefault(model, name)
     if "DFCS" not in found or "UniaxialPlatform" not in found:
         raise SpecError(f"{system.path}: identification needs a DFCS component (the weak stabilizing loop) "
                         "and a UniaxialPlatform")
@@ -168,7 +175,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     Identification
     """
     system = read_ssd(spec)
-    ctrl, plat, spec_c, n_storeys = find_components(system)
+    models = built_models(system)  # each FMU's modelDescription read once
+    ctrl, plat, spec_c, n_storeys = find_components(system, models)
     dec = next(c.decimation for c in system.components if c.name == ctrl)
     h = system.step
     dt = dec * h
@@ -186,9 +194,9 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
                  Parameter(ctrl, "kd", 0.0, "Real"), Parameter(ctrl, "n_num", 1, "Integer"),
                  Parameter(ctrl, "n_den", 1, "Integer"), Parameter(ctrl, "num[1]", 1.0, "Real"),
                  Parameter(ctrl, "den[1]", 1.0, "Real")]
-    for c in system.components:
-        if _model_name(c.path) == "GroundMotion":  # no reference motion: the table holds its centre
-            overrides += [Parameter(c.name, "signal", 2, "Integer"), Parameter(c.name, "amplitude", 0.0, "Real")]
+    for name, model in models.items():
+        if model == "GroundMotion":  # no reference motion: the table holds its centre
+            overrides += [Parameter(name, "signal", 2, "Integer"), Parameter(name, "amplitude", 0.0, "Real")]
     params = as_parameters(params)
     overrides += params
 
@@ -199,7 +207,7 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
 
     rec = MemoryRecorder([f"{ctrl}.u", f"{plat}.xa_m", f"{plat}.at_m"])
     if in_process is None:
-        in_process = all(_model_name(c.path) in ADAPTERS for c in system.components)
+        in_process = all(model in ADAPTERS for model in models.values())
     log.info("%s: the identification run %s", system.name,
              "in-process (shakefmu's FMUs called directly, bit-identical to FMI)" if in_process else "through FMI")
     Master(system, overrides=overrides, observers=[rec], manipulators=[drive], record_every=dec,
