@@ -241,12 +241,60 @@ def campaign(tmp):
     return [shown(cmd, tmp).replace(str(ROOT) + "/", "")], body
 
 
+def iterate(tmp):
+    cmds, rows = [], [("system", "sensor noise", "median NRMS per run [%] (0: single pass)", "median last / single",
+                       "median accelerometer floor [%]", "median non-repeatable part [%]",
+                       "median true-acceleration NRMS per run [%]")]
+    uni = [("uniaxial_attc", "as shipped", []), ("uniaxial_dfcs", "as shipped", []),
+           ("uniaxial_dfcs", "none", ["--param", "platform.noise_xa=0", "--param", "platform.noise_at=0"])]
+    t0 = time.monotonic()
+    per = {}
+    for k, (system, noise, extra) in enumerate(uni):
+        js = tmp / f"iterate_{k}.json"
+        cmd = ["iterate", system, "--all", "--jobs", "2", *extra, "--json", str(js), "--out", str(tmp / f"it{k}"), "-q"]
+        sh(cmd, tmp)
+        cmds.append(shown(cmd, tmp))
+        doc = load(js)
+        s = doc["summary"]
+        per[(system, noise)] = doc["runs"]
+        f = lambda x: f"{x:.3g}" if x is not None else "-"  # noqa: E731
+        rows.append((system, noise, " -> ".join(f(m[0]) for m in s["median_nrms_pct"]), f"{s['median_ratio'][0]:.3f}",
+                     f(s["median_floor_pct"]), f(s["median_random_pct"][0]),
+                     " -> ".join(f(x) for x in s["median_true_nrms_pct"])))
+    six = ["northridge_1994_RSN1084_SCS052", "chichi_1999_RSN1512_TCU078-E", "imperialvalley_1979_RSN181_H-E06140"]
+    js = tmp / "iterate_6dof.json"
+    cmd = ["iterate", "sixdof_adc", *[a for r in six for a in ("--record", r)], "--jobs", "2", "--json", str(js),
+           "--out", str(tmp / "it6"), "-q"]
+    sh(cmd, tmp)
+    cmds.append(shown(cmd, tmp))
+    wall = time.monotonic() - t0
+    rows6 = [("record", "X NRMS per run [%]", "Y", "Z", "non-repeatable part X / Y / Z [%]")]
+    for r in load(js)["runs"]:
+        if "error" in r:
+            rows6.append((r["record"], r["error"], "", "", ""))
+            continue
+        rows6.append((r["record"], *(" -> ".join(f"{m[j]:.3g}" for m in r["nrms_pct"]) for j in range(3)),
+                      " / ".join(f"{x:.3g}" for x in r["random_pct"])))
+    body = ("Offline drive iteration (`shakefmu iterate`): the single pass, then three corrected runs "
+            "(relaxation gain 0.8), each a full co-simulation with its own noise seed; the single pass is "
+            "run twice to measure the error's non-repeatable part, which the correction leaves alone. "
+            "Uniaxial: every shipped record, whole; NRMS of the measured table acceleration against the "
+            "record's reference in the 0-50 Hz band; the accelerometer floor is the NRMS its noise alone "
+            "gives; the true-acceleration NRMS is the simulation's noise-free table acceleration, which a "
+            f"lab cannot see. Wall time: {wall:.0f} s.\n\n" + _md(rows) +
+            "\n\n6-DOF ADC, three stations, whole records (control-point acceleration, noise-free in the "
+            "simulation; the non-repeatable part is the table's response to the actuator sensors' noise):"
+            "\n\n" + _md(rows6))
+    return cmds, body
+
+
 SECTIONS = {"table1": ("ATTC vs DFCS on every shipped record (Nakata 2010 Table 1)", table1),
             "coupling": ("The actuator-platform joint: damping by exchange step", coupling),
             "frf": ("6-DOF FRF matrix: bandwidth and coupling, ADC vs TVC", frf),
             "quakes": ("6-DOF earthquakes: ADC vs TVC, RMS error per DOF", quakes),
             "bench": ("Speed (`shakefmu bench`)", bench),
-            "campaign": ("A campaign on two workers", campaign)}
+            "campaign": ("A campaign on two workers", campaign),
+            "iterate": ("Drive iteration: what a second, third and fourth run take away", iterate)}
 
 
 def _stamp(wall):

@@ -59,10 +59,23 @@ def cmd_validate(args):
     return min(problems, 125)
 
 
-def _report(res, score=None, seed=None, plot=None, in_process=None):
+def _targets(score, drive):
+    """The reference each scored column pair is measured against: the recorded reference, or with a
+    drive file the target it holds (the reference played is the drive)."""
+    import numpy as np
+    refs = score.columns[0::2]
+    if not drive:
+        return {c: score[c] for c in refs}
+    from .signals.drive import read_drive
+    d = read_drive(drive)
+    return {c: np.interp(score.time, d.time, d.target[:, k], right=0.0) for k, c in enumerate(refs)}
+
+
+def _report(res, score=None, seed=None, plot=None, in_process=None, drive=None):
     """Print metrics for a run whose system has a GroundMotion and a platform (scored on ``score``,
     the recorder :func:`shakefmu.cosim.execution.scoring` gave); write the plot. ``in_process``: say
-    which path the run took (None: say nothing)."""
+    which path the run took (None: say nothing); ``drive``: the drive file played (scored against its
+    target)."""
     import numpy as np
     from fmpy.util import read_csv
     from .metrics.tracking import table1
@@ -82,10 +95,12 @@ def _report(res, score=None, seed=None, plot=None, in_process=None):
         if plot:
             log.warning("--plot: %s has no reference source and platform to compare, so no plot", res.system.name)
         return None
+    target = _targets(score, drive)
+    against = "the drive's target" if drive else "reference"
     if len(score.columns) > 2:
-        return _report_sixdof(res, score, seed, plot)
+        return _report_sixdof(res, score, seed, plot, target, against)
     ref, meas = score.columns
-    m = table1(score.time, score[ref], score[meas])
+    m = table1(score.time, target[ref], score[meas])
     m["noise_seed"] = seed
     t = score.time
     lim = {}
@@ -94,7 +109,7 @@ def _report(res, score=None, seed=None, plot=None, in_process=None):
         if c:
             lim[key] = float(np.max(np.abs(data[c])))
     m.update(lim)
-    print(f"tracking (measured vs reference table acceleration, at {m['score_rate_hz']:g} Hz, noise seed {seed}):")
+    print(f"tracking (measured vs {against} table acceleration, at {m['score_rate_hz']:g} Hz, noise seed {seed}):")
     # three significant digits: a quiet stretch of a record scores in the 1e-4 g range
     print(f"  time-domain RMS error   {m['rms_time_g']:.3g} g")
     print(f"  frequency-domain RMS    {m['rms_freq_g2hz']:.3e} g^2/Hz")
@@ -106,21 +121,24 @@ def _report(res, score=None, seed=None, plot=None, in_process=None):
         from .plotting import plot_tracking
         ctrl = next((c.path.stem for c in res.system.components if c.name == CTRL), "")
         on = f" on {Path(res.record).stem}" if res.record else ""
-        plot_tracking(plot, t, score[ref], score[meas],
-                      title=f"{res.system.name} ({ctrl}){on}: reference vs measured table acceleration")
+        on = on or (f" on the drive {Path(drive).name}" if drive else "")
+        plot_tracking(plot, t, target[ref], score[meas],
+                      title=f"{res.system.name} ({ctrl}){on}: {against} vs measured table acceleration")
         print(f"plot: {plot}")
     return m
 
 
-def _report_sixdof(res, score, seed, plot=None):
+def _report_sixdof(res, score, seed, plot=None, target=None, against="reference"):
     """The 6-DOF run's tracking per DOF (translations in g, rotations in rad/s2: their reference is
-    zero, so the error is the parasitic rotation), as compare-6dof scores it; the plot."""
+    zero, so the error is the parasitic rotation), as compare-6dof scores it, against ``target``
+    (reference column -> what it is scored against); the plot."""
     from .models.sixdof import DOFS
     from .metrics.tracking import sixdof_tracking
     t, cols = score.time, score.columns
-    r = sixdof_tracking(t, [score[c] for c in cols[0::2]], [score[c] for c in cols[1::2]], DOFS)
+    target = target or {c: score[c] for c in cols[0::2]}
+    r = sixdof_tracking(t, [target[c] for c in cols[0::2]], [score[c] for c in cols[1::2]], DOFS)
     m = {"noise_seed": seed, **r}
-    print(f"tracking (measured vs reference control-point acceleration, noise seed {seed}):")
+    print(f"tracking (measured vs {against} control-point acceleration, noise seed {seed}):")
     print(f"  {'DOF':<4} {'RMS error':>12} {'NRMS':>8}   (reference peak)")
     for k, d in enumerate(DOFS):
         unit = "g" if k < 3 else "rad/s2"
@@ -132,7 +150,7 @@ def _report_sixdof(res, score, seed, plot=None):
         from .plotting import plot_tracking_6dof
         ctrl = next((c.path.stem for c in res.system.components if c.name == CTRL), "")
         on = f" on {Path(res.record).stem}" if res.record else ""
-        plot_tracking_6dof(plot, t, [score[c] for c in cols[0::2]], [score[c] for c in cols[1::2]],
+        plot_tracking_6dof(plot, t, [target[c] for c in cols[0::2]], [score[c] for c in cols[1::2]],
                            title=f"{res.system.name} ({ctrl}){on}: reference vs measured, per DOF")
         print(f"plot: {plot}")
     return m
@@ -190,8 +208,8 @@ def cmd_run(args):
     res = run_system(args.spec, record=args.record, stop_time=args.stop_time, out=args.out,
                      params=params, progress=not args.quiet, columns=args.columns,
                      record_every=args.every, observers=[score] if score else [],
-                     allow_beyond_record=args.allow_beyond_record, in_process=args.in_process)
-    m = _report(res, score, seed, plot=args.plot, in_process=args.in_process)
+                     allow_beyond_record=args.allow_beyond_record, in_process=args.in_process, drive=args.drive)
+    m = _report(res, score, seed, plot=args.plot, in_process=args.in_process, drive=args.drive)
     if args.json and m is not None:
         Path(args.json).write_text(json.dumps(m, indent=2) + "\n")
     return 0
@@ -496,6 +514,91 @@ def cmd_compare6(args):
     return 4 if s["failed"] else 0
 
 
+def cmd_iterate(args):
+    from .catalogue import system_spec
+    from .studies import iterate as it_
+    spec = system_spec(args.spec)
+    out = Path(args.out)
+    path = "in-process" if not args.through_fmi else "through FMI"
+    if args.iterations < 1:
+        raise ConfigurationError(f"--iterations must be >= 1, got {args.iterations}")
+    kw = dict(iterations=args.iterations, gain=args.gain, in_process=not args.through_fmi, params=_plant_params(args),
+              stop_time=args.stop_time)
+    records = args.record or []
+    if args.all:
+        from .signals.at2 import shipped_records
+        records = [r.stem for r in shipped_records()]
+    what = (f"{len(records)} records, {args.jobs} process(es)" if len(records) > 1 else
+            (records[0] if records else "its own reference"))
+    print(f"drive iteration: {Path(spec).stem} on {what}, {args.iterations} iteration(s), gain {args.gain:g}, "
+          f"FRF {args.frf}, {path}")
+    if len(records) > 1:
+        return _iterate_many(args, spec, records, out, kw)
+
+    def said(k, nrms):
+        print(f"  run {k}{' (single pass)' if k == 0 else ''}: NRMS " + ", ".join(
+            f"{x:.3g} %" if x is not None else "-" for x in nrms),
+              flush=True)
+    it = it_.iterate(spec, records[0] if records else None, frf=args.frf, out_dir=out, progress=not args.quiet,
+                     on_run=said, **kw)
+    print(f"FRF inverted: {it.frf}")
+    print(f"{'run':>4}  " + "  ".join(f"{'NRMS ' + (d.upper() or 'table'):>11}" for d in it.dofs) + "  drive")
+    for k, (n, d) in enumerate(zip(it.nrms_pct, it.drives)):
+        print(f"{k:>4}  " + "  ".join(f"{x:9.3f} %" if x is not None else f"{'-':>11}" for x in n) + f"  {d}")
+    if it.true_nrms_pct:
+        print("true table acceleration (what the accelerometer does not add): NRMS "
+              + " -> ".join(f"{x:.3f} %" for x in it.true_nrms_pct))
+    if it.floor_pct is not None:
+        print(f"accelerometer floor (its noise alone, in the scored band): {it.floor_pct:.3f} %")
+    if it.random_pct:
+        print("non-repeatable part of the single pass's error (two runs, noise seeds apart; no drive corrects it): "
+              + ", ".join(f"{(d.upper() + ' ') if d else ''}{x:.3f} %" for d, x in zip(it.dofs, it.random_pct)
+                          if x is not None))
+    print(f"after {args.iterations} iteration(s): " + ", ".join(
+        f"{(d.upper() + ' ') if d else ''}{x / f0:.3f} x the single pass" for d, x, f0 in
+        zip(it.dofs, it.nrms_pct[-1], it.nrms_pct[0]) if f0 and x is not None))
+    js = it.save_json(args.json or out / "iteration.json")
+    png = it.savefig(args.plot or out / "iteration.png")
+    print(f"replay the last drive: shakefmu run {args.spec} --drive {it.drives[-1]}")
+    print(f"json: {js}\nplot: {png}")
+    return 0
+
+
+def _iterate_many(args, spec, records, out, kw):
+    """``iterate`` on several records: a line each, the medians, the JSON and the plot."""
+    from .studies import iterate as it_
+    runs, s = it_.iterate_records(spec, records, out_dir=out, jobs=args.jobs, progress=not args.quiet,
+                                  frf=args.frf, **kw)
+    for r in runs:
+        if "error" in r:
+            continue
+        line = "  ".join(" -> ".join(f"{x[j]:.3g}" for x in r["nrms_pct"]) + " %" for j in range(len(r["dofs"]))
+                         if r["nrms_pct"][0][j] is not None)
+        extra = f"  (accelerometer floor {r['floor_pct']:.3g} %)" if r.get("floor_pct") is not None else ""
+        print(f"  {r['record']:<36} {line}{extra}")
+    if s["records"]:
+        dofs = [d.upper() for d in s["dofs"]]
+        print(f"median over {s['records']} records, NRMS per run [%]: " + "; ".join(
+            f"{d} " + " -> ".join(f"{m[j]:.3g}" for m in s["median_nrms_pct"]) for j, d in enumerate(dofs)))
+        print("median last / single pass: " + ", ".join(f"{d} {x:.3f}" for d, x in zip(dofs, s["median_ratio"])))
+        if s["median_floor_pct"] is not None:
+            print(f"median accelerometer floor: {s['median_floor_pct']:.3f} %")
+        if s["median_random_pct"]:
+            print("median non-repeatable part of the single pass's error: "
+                  + ", ".join(f"{d} {x:.3f} %" for d, x in zip(dofs, s["median_random_pct"])))
+        if s["median_true_nrms_pct"]:
+            print("median NRMS of the true table acceleration per run: "
+                  + " -> ".join(f"{x:.3g} %" for x in s["median_true_nrms_pct"]))
+    js = Path(args.json or out / "iterations.json")
+    js.parent.mkdir(parents=True, exist_ok=True)
+    js.write_text(json.dumps({"system": Path(spec).stem, "gain": args.gain, "iterations": args.iterations,
+                              "runs": runs, "summary": s}, indent=1) + "\n")
+    print(f"json: {js}")
+    for f in s["failed"]:
+        log.error("%s", f)
+    return 4 if s["failed"] else 0
+
+
 def cmd_specs(args):
     from .fmi.docs import write_readmes
     from .catalogue import write_specs
@@ -527,6 +630,8 @@ def make_parser():
     r.add_argument("--record", help="AT2 record for the GroundMotion component (a 6-DOF table: X, and its station's "
                                     "other component Y): a path, or a shipped record's name (e.g. "
                                     "elcentro_1940_RSN6_I-ELC180)")
+    r.add_argument("--drive", metavar="FILE.csv", help="play a drive file (from 'shakefmu iterate') instead of a "
+                   "record, and score the run against the target it holds")
     r.add_argument("--stop-time", type=float, help="[s] (default: record length, else the spec's)")
     r.add_argument("--allow-beyond-record", action="store_true",
                    help="run a --stop-time past the end of the record (refused otherwise, with the run's size)")
@@ -637,6 +742,29 @@ def make_parser():
     c6.add_argument("--jobs", type=int, default=1, help="worker processes [1]")
     c6.add_argument("-q", "--quiet", action="store_true")
     c6.set_defaults(func=cmd_compare6)
+    it = sub.add_parser("iterate", help="iterate a system's drive on a record offline (inverse FRF, relaxation gain): "
+                                       "error per iteration, the drives saved for 'run --drive'")
+    it.add_argument("spec", help=".ssd file, or a shipped system's name (uniaxial or 6-DOF)")
+    it.add_argument("--record", action="append", help="the record to reproduce: a path or a shipped record's name "
+                                                      "(repeatable; default: what the system's reference source plays)")
+    it.add_argument("--all", action="store_true", help="every shipped record (a line each, then the medians)")
+    it.add_argument("--stop-time", type=float, help="the runs' stop time [s] (default: the record's length; not shorter than the reference)")
+    it.add_argument("--jobs", type=int, default=1, help="worker processes for several records [1]")
+    it.add_argument("--iterations", type=int, default=3, help="corrected runs after the single pass [3]")
+    it.add_argument("--gain", type=float, default=0.8, help="relaxation gain, (0, 1.5] [0.8]")
+    it.add_argument("--frf", default="auto", choices=("auto", "run", "linear", "measured"),
+                    help="the FRF inverted: 'run' (uniaxial) each run's own H1 at the record's amplitude, the model "
+                         "where it is not coherent; 'linear' the linear model; 'measured' a random test of the system; "
+                         "'auto' is 'run' on the uniaxial table and 'linear' on the 6-DOF one [auto]")
+    it.add_argument("--param", action="append", metavar="COMP.NAME=VALUE", help="parameter override (repeatable)")
+    it.add_argument("--specimen", metavar="MASS,FREQ,ZETA", help="as for run")
+    it.add_argument("--out", default="iterate", help="folder for the drives, the JSON and the plot [iterate]")
+    it.add_argument("--json", help="the iteration's JSON [OUT/iteration.json]")
+    it.add_argument("--plot", help="NRMS per iteration, PNG [OUT/iteration.png]")
+    it.add_argument("--through-fmi", action="store_true",
+                    help="run the FMUs through FMI (default: shakefmu's own in-process, bit-identical and faster)")
+    it.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    it.set_defaults(func=cmd_iterate)
     bn = sub.add_parser("bench", help="co-simulation speed: shakefmu's master vs fmpy.ssp, libcosimpy and the "
                                       "no-FMI floor, on the uniaxial ATTC and 6-DOF ADC systems")
     bn.add_argument("--json", help="write the report as JSON")
@@ -673,7 +801,7 @@ def make_parser():
 
 #: the commands that step models: their kernels are compiled (or loaded from the cache) first, with a
 #: line saying so when that takes a noticeable time, so no run pauses unannounced at its first step
-SIMULATING = ("run", "demo", "compare", "compare-6dof", "frf", "identify", "design", "sweep", "bench")
+SIMULATING = ("run", "demo", "compare", "compare-6dof", "frf", "identify", "design", "sweep", "bench", "iterate")
 
 
 def _warm(args):

@@ -8,6 +8,7 @@ from ..errors import RecordError, SpecError
 from ..fmi.build import ensure_system_built
 from ..models.sixdof import DOFS
 from ..signals.at2 import find_record, read_at2, station_mate
+from ..signals.drive import read_drive
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
 from .ssp import Parameter, as_parameters, read_ssd
@@ -214,6 +215,40 @@ def _sources(system):
     return grounds, motions, n_outputs
 
 
+def drive_overrides(system, path, drive, grounds, motions):
+    """The parameters that make ``system`` play the drive file ``path`` (read as ``drive``).
+
+    Parameters
+    ----------
+    system : System
+        The system (its FMUs built).
+    path : str or Path
+        The drive file.
+    drive : Drive
+        Its contents (:func:`shakefmu.signals.drive.read_drive`).
+    grounds, motions : list of str
+        The system's GroundMotion and SixDofMotion components.
+
+    Returns
+    -------
+    list of Parameter
+        Every GroundMotion (uniaxial drive) or SixDofMotion (6-DOF drive) plays it.
+
+    Raises
+    ------
+    SpecError
+        If the system has no reference source for that kind of drive.
+    """
+    from ..signals.drive import SIXDOF
+    names = motions if drive.dofs == SIXDOF else grounds
+    if not names:
+        kind = "6-DOF" if drive.dofs == SIXDOF else "uniaxial"
+        raise SpecError(f"{system.path}: the drive {path} is a {kind} drive, and the system has no "
+                        f"{'SixDofMotion' if drive.dofs == SIXDOF else 'GroundMotion'} to play it")
+    where = str(Path(path).resolve())
+    return [Parameter(n, "drive", where, "String", "", "--drive") for n in names]
+
+
 def record_overrides(system, record, grounds=None, motions=None):
     """The parameters that make ``system`` play ``record``: every GroundMotion plays it; a
     SixDofMotion plays it in X and its station's other horizontal component in Y (Z stays the
@@ -261,7 +296,7 @@ def record_overrides(system, record, grounds=None, motions=None):
 
 def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=True, keep_in_memory=False,
                build=True, columns=None, record_every=1, csv=True, observers=(), in_process=False,
-               allow_beyond_record=False):
+               allow_beyond_record=False, drive=None):
     """Run a system, optionally on a record and with overrides, streaming or keeping its results.
 
     Parameters
@@ -298,6 +333,10 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     allow_beyond_record : bool
         Run a stop time past the end of the record the GroundMotion plays (refused otherwise, with
         the run's size: the table would sit at rest for the rest of it).
+    drive : str or Path, optional
+        A drive file (:mod:`shakefmu.signals.drive`, from ``shakefmu iterate``) for the system's
+        GroundMotion or SixDofMotion to play instead of its record; ``stop_time`` defaults to its
+        length. Not with ``record``: the drive holds its record's target.
 
     Returns
     -------
@@ -313,6 +352,10 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     """
     system = read_ssd(spec)
     rec = None
+    if drive is not None and record is not None:
+        raise SpecError("a drive and a record given: the drive file already holds its record's target; "
+                        "give one of them")
+    played_drive = read_drive(drive) if drive is not None else None  # a bad file refused before any build
     if record is not None:  # before any FMU is built: a wrong name costs nothing
         rec = find_record(record)
         read_at2(rec)  # refuse a corrupt record before any FMU starts
@@ -327,7 +370,13 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
         overrides += more
         if stop_time is None:
             stop_time = max(record_duration(r) for r in (rec, mate) if r is not None)
+    if played_drive is not None:
+        overrides += drive_overrides(system, drive, played_drive, grounds, motions)
+        if stop_time is None:
+            stop_time = system.start_time + (played_drive.acc.shape[0] - 1) / played_drive.fs
     played = [_played_record(system, g, rec, overrides) for g in grounds] + [rec for _ in motions if rec]
+    if played_drive is not None:
+        played = []  # the drive's length, not a record's, bounds the run
     if stop_time is not None:
         # a whole number of steps of every component: a record's length is rounded down (and said);
         # a stop time the user asked for is refused rather than silently cut

@@ -12,7 +12,8 @@ from shakefmu.fmi.runtime import Var, grouped_outputs, reference_rows
 from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
-from shakefmu.signals.reference import TableLimits, make_reference
+from shakefmu.signals.drive import UNIAXIAL, read_drive
+from shakefmu.signals.reference import Reference, TableLimits, make_reference
 
 _L = TableLimits()
 SIGNALS = {0: "record", 1: "band-limited random", 2: "sine", 3: "sweep"}
@@ -29,6 +30,8 @@ class GroundMotion(ReferenceSlave):
         Var("record", "parameter", "", "AT2 file path, or the name of a record bundled in the FMU",
             "kobe_1995_RSN1106_KJM000.AT2", "String"),
         Var("signal", "parameter", "", "0 record, 1 band-limited random, 2 sine, 3 sweep", 0, "Integer"),
+        Var("drive", "parameter", "", "drive file (shakefmu iterate) played as is instead of the record or "
+            "signal; empty: none", "", "String"),
     ] + reference_rows(0.5, 30.0, "m/s2", "test-signal amplitude (RMS for random)") + [
         Var("stroke_limit", "parameter", "m", "peak displacement allowed", _L.stroke),
         Var("vel_limit", "parameter", "m/s", "peak velocity allowed", _L.velocity),
@@ -51,7 +54,17 @@ class GroundMotion(ReferenceSlave):
         lim = TableLimits(self.stroke_limit, self.vel_limit, self.acc_limit).validate()
         common = dict(fs=self.fs, f_hp=self.f_hp, f_lp=self.f_lp, pre=self.pre, post=self.post,
                       scale=self.scale, limits=lim, auto_scale=bool(self.auto_scale))
-        if sig == 0:
+        drive = str(self.drive).strip()
+        if drive:
+            d = read_drive(drive, UNIAXIAL)
+            self.ref = d.references()[0] or Reference(fs=d.fs, acc=d.acc[:, 0], vel=d.vel[:, 0], disp=d.disp[:, 0])
+            self.log(f"{self.instance_name}: playing the drive {drive} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz"
+                     + (f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta
+                        else "") + ")")
+            over = lim.exceeded_by(self.ref)
+            if over:
+                self.warn_once("drive", f"the drive exceeds the table's {over}")
+        elif sig == 0:
             rec = read_at2(self.record_path(self.record))
             self.ref = make_reference(rec.acc, rec.dt, name=rec.name, **common)
             src = rec.name
@@ -65,7 +78,7 @@ class GroundMotion(ReferenceSlave):
                 acc = test_signals.sweep(self.length, fs, self.f0, self.f1, self.amplitude)
             self.ref = make_reference(acc, 1.0 / fs, name=SIGNALS[sig], **common)
             src = SIGNALS[sig]
-        if self.ref.limited_by:
+        if not drive and self.ref.limited_by:
             self.log(f"{self.instance_name}: {src} scaled by {self.ref.limit_factor:.4f} to fit the table's "
                      f"{self.ref.limited_by} limit (total factor {self.ref.factor:.4f})")
         if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):

@@ -16,6 +16,7 @@ from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.fmus.sixdof_common import DOFS, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2
+from shakefmu.signals.drive import SIXDOF, read_drive
 from shakefmu.signals.reference import make_reference
 
 SIGNALS = {0: "records", 1: "band-limited random", 2: "sine"}
@@ -36,6 +37,8 @@ class SixDofMotion(ReferenceSlave):
          Var("vertical_ratio", "parameter", "1", "Z as this fraction of the X record when record_z is empty "
              "(a stand-in for a vertical component; 0 = no Z motion)", 0.0),
          Var("signal", "parameter", "", "0 records, 1 band-limited random, 2 sine", 0, "Integer"),
+         Var("drive", "parameter", "", "drive file (shakefmu iterate) played as is instead of the records or "
+             "signal; empty: none", "", "String"),
          Var("dof", "parameter", "", "DOF a test signal drives (1..6 = X, Y, Z, Rx, Ry, Rz; 0 = all six at once, "
              "DOF k with seed + k - 1)", 1, "Integer"),
          Var("rot_amplitude", "parameter", "", "test-signal amplitude of the rotations when dof = 0 [rad/s2]", 1.0)]
@@ -72,7 +75,14 @@ class SixDofMotion(ReferenceSlave):
             raise ConfigurationError(f"SixDofMotion: parameter 'signal' must be one of {sorted(SIGNALS)}, got {sig}")
         common = dict(fs=self.fs, f_hp=self.f_hp, f_lp=self.f_lp, pre=self.pre, post=self.post, limits=None)
         refs = [None] * 6
-        if sig == 0:
+        drive = str(self.drive).strip()
+        if drive:
+            d = read_drive(drive, SIXDOF)
+            refs = d.references()
+            self.log(f"{self.instance_name}: playing the drive {drive} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz"
+                     + (f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta
+                        else "") + ")")
+        elif sig == 0:
             recs = {}
             for k, attr in enumerate(("record_x", "record_y", "record_z")):
                 name = str(getattr(self, attr)).strip()
@@ -113,7 +123,11 @@ class SixDofMotion(ReferenceSlave):
                 peak = float(np.max(np.abs(sig_)))
                 if peak > 0 and lim / peak < factor:
                     factor, which = lim / peak, f"{DOFS[k]} {n}"
-        if factor < 1.0:
+        if drive:  # played as is: a drive is already in the table's units
+            if factor < 1.0:
+                self.warn_once("drive", f"the drive exceeds the table's {which} (by {1 / factor:.4f} x)")
+            factor = 1.0
+        elif factor < 1.0:
             if not self.auto_scale:
                 raise LimitError(f"SixDofMotion: the motion exceeds the table's {which}; scale by {factor:.4f} or "
                                  "less, or enable auto_scale")
@@ -125,7 +139,7 @@ class SixDofMotion(ReferenceSlave):
                     ref.factor *= factor
             self.log(f"{self.instance_name}: reference scaled by {factor:.4f} to fit the table's {which}")
         self.refs = refs
-        self.factor_applied = factor * (float(self.scale) if sig == 0 else 1.0)
+        self.factor_applied = factor * (float(self.scale) if sig == 0 and not drive else 1.0)
         if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
             raise ConfigurationError(f"SixDofMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
         self._preview = float(self.preview)

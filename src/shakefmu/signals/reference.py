@@ -47,6 +47,16 @@ class TableLimits:
             positive("TableLimits", n, getattr(self, n))
         return self
 
+    def exceeded_by(self, ref):
+        """The limits ``ref`` (a :class:`Reference`) goes past, as text ("" if none)."""
+        units = {"stroke": "m", "velocity": "m/s", "acceleration": "m/s2"}
+        over = []
+        for n, x in (("stroke", ref.disp), ("velocity", ref.vel), ("acceleration", ref.acc)):
+            peak = float(np.max(np.abs(x))) if len(x) else 0.0
+            if peak > getattr(self, n):
+                over.append(f"{n} limit (peak {peak:.4g} {units[n]} > {getattr(self, n):.4g} {units[n]})")
+        return "; ".join(over)
+
 
 @dataclass
 class Reference:
@@ -133,6 +143,34 @@ def _smooth_ramp(n):
     return x ** 3 * (10 - 15 * x + 6 * x * x)
 
 
+def band_pass_mag(f, f_hp, f_lp, order=4, order_lp=None):
+    """Magnitude of the reference's band-pass at ``f`` [Hz]: Butterworth high-pass at ``f_hp`` times
+    low-pass at ``f_lp`` [Hz], of ``order`` (the low-pass of ``order_lp`` if given; zero phase:
+    applied to a spectrum)."""
+    return _butter_mag(f, f_hp, order, "high") * _butter_mag(f, f_lp, order_lp or order, "low")
+
+
+def pad_window(n, fs, pre, post):
+    """The window that brings a reference's displacement to rest: 1, with C2-smooth ramps from 0 over
+    the first ``pre`` and to 0 over the last ``post`` seconds of ``n`` samples at ``fs`` [Hz]."""
+    win = np.ones(n)
+    nwp, nwq = int(round(pre * fs)), int(round(post * fs))
+    if nwp:
+        win[:nwp] = _smooth_ramp(nwp)
+    if nwq:
+        win[-nwq:] = _smooth_ramp(nwq)[::-1]
+    return win
+
+
+def derivatives(d, fs):
+    """(acceleration, velocity) of the displacement ``d`` sampled at ``fs`` [Hz], exact in the frequency
+    domain (the signal taken as periodic: it must start and end at rest, as :func:`pad_window` makes it)."""
+    n = d.size
+    w = 2 * np.pi * np.fft.rfftfreq(n, 1.0 / fs)
+    Dw = np.fft.rfft(d)
+    return np.fft.irfft(-(w ** 2) * Dw, n), np.fft.irfft(1j * w * Dw, n)
+
+
 def make_reference(acc, dt, fs=2000.0, f_hp=0.1, f_lp=50.0, order=4, pre=1.0, post=2.0, taper=0.5,
                    scale=1.0, limits=None, auto_scale=True, name="record"):
     """Build a drift-free reference triple from an acceleration signal.
@@ -181,30 +219,20 @@ def make_reference(acc, dt, fs=2000.0, f_hp=0.1, f_lp=50.0, order=4, pre=1.0, po
     n_out = int(round(n_src * ratio))
     X = np.fft.rfft(x)
     f = np.fft.rfftfreq(n_src, dt)
-    H = _butter_mag(f, f_hp, order, "high") * _butter_mag(f, min(f_lp, 0.5 / dt), order, "low")
-    X = X * H
+    X = X * band_pass_mag(f, f_hp, min(f_lp, 0.5 / dt), order)
     # move to the output grid: same spectrum, more bins (band-limited interpolation)
     Xo = np.zeros(n_out // 2 + 1, complex)
     m = min(Xo.size, X.size)
     Xo[:m] = X[:m] * (n_out / n_src)
     if n_src % 2 == 0 and m == X.size:
         Xo[m - 1] *= 0.5  # split the source Nyquist bin (keeps a real signal real)
-    fo = np.fft.rfftfreq(n_out, 1.0 / fs)
-    w = 2 * np.pi * fo
+    w = 2 * np.pi * np.fft.rfftfreq(n_out, 1.0 / fs)
     D = np.zeros_like(Xo)
     D[1:] = -Xo[1:] / (w[1:] ** 2)
     d = np.fft.irfft(D, n_out)
     # window the displacement to exactly zero in the pads, then re-derive v and a from it
-    win = np.ones(n_out)
-    nwp, nwq = int(round(pre * fs)), int(round(post * fs))
-    if nwp:
-        win[:nwp] = _smooth_ramp(nwp)
-    if nwq:
-        win[-nwq:] = _smooth_ramp(nwq)[::-1]
-    d = d * win
-    Dw = np.fft.rfft(d)
-    v = np.fft.irfft(1j * w * Dw, n_out)
-    a = np.fft.irfft(-(w ** 2) * Dw, n_out)
+    d = d * pad_window(n_out, fs, pre, post)
+    a, v = derivatives(d, fs)
     ref = Reference(fs=fs, acc=a * scale, vel=v * scale, disp=d * scale, factor=scale, t0=pre)
     if limits is not None:
         limits.validate()
