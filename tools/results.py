@@ -242,7 +242,8 @@ def campaign(tmp):
 
 
 def iterate(tmp):
-    cmds, rows = [], [("system", "sensor noise", "median NRMS per run [%] (0: single pass)", "median last / single",
+    cmds, rows = [], [("system", "sensor noise", "median NRMS per run [%] (0: single pass)", "median best run",
+                       "median best / single",
                        "median accelerometer floor [%]", "median non-repeatable part [%]",
                        "median true-acceleration NRMS per run [%]")]
     uni = [("uniaxial_attc", "as shipped", []), ("uniaxial_dfcs", "as shipped", []),
@@ -258,7 +259,8 @@ def iterate(tmp):
         s = doc["summary"]
         per[(system, noise)] = doc["runs"]
         f = lambda x: f"{x:.3g}" if x is not None else "-"  # noqa: E731
-        rows.append((system, noise, " -> ".join(f(m[0]) for m in s["median_nrms_pct"]), f"{s['median_ratio'][0]:.3f}",
+        rows.append((system, noise, " -> ".join(f(m[0]) for m in s["median_nrms_pct"]), f(s["median_best_nrms_pct"][0]),
+                     f"{s['median_best_ratio'][0]:.3f}",
                      f(s["median_floor_pct"]), f(s["median_random_pct"][0]),
                      " -> ".join(f(x) for x in s["median_true_nrms_pct"])))
     six = ["northridge_1994_RSN1084_SCS052", "chichi_1999_RSN1512_TCU078-E", "imperialvalley_1979_RSN181_H-E06140"]
@@ -268,15 +270,16 @@ def iterate(tmp):
     sh(cmd, tmp)
     cmds.append(shown(cmd, tmp))
     wall = time.monotonic() - t0
-    rows6 = [("record", "X NRMS per run [%]", "Y", "Z", "non-repeatable part X / Y / Z [%]")]
+    rows6 = [("record", "X NRMS per run [%]", "Y", "Z", "best run", "non-repeatable part X / Y / Z [%]")]
     for r in load(js)["runs"]:
         if "error" in r:
-            rows6.append((r["record"], r["error"], "", "", ""))
+            rows6.append((r["record"], r["error"], "", "", "", ""))
             continue
         rows6.append((r["record"], *(" -> ".join(f"{m[j]:.3g}" for m in r["nrms_pct"]) for j in range(3)),
-                      " / ".join(f"{x:.3g}" for x in r["random_pct"])))
+                      str(r["best_run"]), " / ".join(f"{x:.3g}" for x in r["random_pct"])))
     body = ("Offline drive iteration (`shakefmu iterate`): the single pass, then three corrected runs "
-            "(relaxation gain 0.8), each a full co-simulation with its own noise seed; the single pass is "
+            "(relaxation gain 0.8, halved after a run that came out worse; each correction starts from the "
+            "best drive so far), each a full co-simulation with its own noise seed; the single pass is "
             "run twice to measure the error's non-repeatable part, which the correction leaves alone. "
             "Uniaxial: every shipped record, whole; NRMS of the measured table acceleration against the "
             "record's reference in the 0-50 Hz band; the accelerometer floor is the NRMS its noise alone "

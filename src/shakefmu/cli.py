@@ -542,9 +542,10 @@ def cmd_iterate(args):
     it = it_.iterate(spec, records[0] if records else None, frf=args.frf, out_dir=out, progress=not args.quiet,
                      on_run=said, **kw)
     print(f"FRF inverted: {it.frf}")
-    print(f"{'run':>4}  " + "  ".join(f"{'NRMS ' + (d.upper() or 'table'):>11}" for d in it.dofs) + "  drive")
-    for k, (n, d) in enumerate(zip(it.nrms_pct, it.drives)):
-        print(f"{k:>4}  " + "  ".join(f"{x:9.3f} %" if x is not None else f"{'-':>11}" for x in n) + f"  {d}")
+    print(f"{'run':>4}  " + "  ".join(f"{'NRMS ' + (d.upper() or 'table'):>11}" for d in it.dofs) + "   gain  drive")
+    for k, (n, d, g) in enumerate(zip(it.nrms_pct, it.drives, it.gains)):
+        print(f"{k:>4}  " + "  ".join(f"{x:9.3f} %" if x is not None else f"{'-':>11}" for x in n)
+              + (f"  {g:5.3g}" if g else "      -") + f"  {d}" + ("  (best)" if k == it.best_run else ""))
     if it.true_nrms_pct:
         print("true table acceleration (what the accelerometer does not add): NRMS "
               + " -> ".join(f"{x:.3f} %" for x in it.true_nrms_pct))
@@ -554,12 +555,12 @@ def cmd_iterate(args):
         print("non-repeatable part of the single pass's error (two runs, noise seeds apart; no drive corrects it): "
               + ", ".join(f"{(d.upper() + ' ') if d else ''}{x:.3f} %" for d, x in zip(it.dofs, it.random_pct)
                           if x is not None))
-    print(f"after {args.iterations} iteration(s): " + ", ".join(
+    print(f"best after {args.iterations} iteration(s): run {it.best_run}, " + ", ".join(
         f"{(d.upper() + ' ') if d else ''}{x / f0:.3f} x the single pass" for d, x, f0 in
-        zip(it.dofs, it.nrms_pct[-1], it.nrms_pct[0]) if f0 and x is not None))
+        zip(it.dofs, it.best_nrms_pct, it.nrms_pct[0]) if f0 and x is not None))
     js = it.save_json(args.json or out / "iteration.json")
     png = it.savefig(args.plot or out / "iteration.png")
-    print(f"replay the last drive: shakefmu run {args.spec} --drive {it.drives[-1]}")
+    print(f"replay the best drive: shakefmu run {args.spec} --drive {it.drives[it.best_run]}")
     print(f"json: {js}\nplot: {png}")
     return 0
 
@@ -574,13 +575,16 @@ def _iterate_many(args, spec, records, out, kw):
             continue
         line = "  ".join(" -> ".join(f"{x[j]:.3g}" for x in r["nrms_pct"]) + " %" for j in range(len(r["dofs"]))
                          if r["nrms_pct"][0][j] is not None)
-        extra = f"  (accelerometer floor {r['floor_pct']:.3g} %)" if r.get("floor_pct") is not None else ""
+        extra = f"  best: run {r['best_run']}" + (f"; accelerometer floor {r['floor_pct']:.3g} %"
+                                                   if r.get("floor_pct") is not None else "")
         print(f"  {r['record']:<36} {line}{extra}")
     if s["records"]:
         dofs = [d.upper() for d in s["dofs"]]
         print(f"median over {s['records']} records, NRMS per run [%]: " + "; ".join(
             f"{d} " + " -> ".join(f"{m[j]:.3g}" for m in s["median_nrms_pct"]) for j, d in enumerate(dofs)))
-        print("median last / single pass: " + ", ".join(f"{d} {x:.3f}" for d, x in zip(dofs, s["median_ratio"])))
+        print(f"median of each record's best run (after {args.iterations} iteration(s)) [%]: " + ", ".join(
+            f"{d} {x:.3g}" for d, x in zip(dofs, s["median_best_nrms_pct"])))
+        print("median best / single pass: " + ", ".join(f"{d} {x:.3f}" for d, x in zip(dofs, s["median_best_ratio"])))
         if s["median_floor_pct"] is not None:
             print(f"median accelerometer floor: {s['median_floor_pct']:.3f} %")
         if s["median_random_pct"]:

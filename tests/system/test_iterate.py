@@ -57,6 +57,7 @@ def test_iterating_a_table_without_noise_takes_its_error_away(specs, tmp_path, a
     assert n[0] > 1.0 and n[1] < first * n[0] and n[2] < 0.8 * n[1], n
     assert np.allclose(it.true_nrms_pct, n)
     assert ("H1" in it.frf) == (frf == "auto")
+    assert it.best_run == 2 and it.gains == [None, 1.0, 1.0]  # every run better: the gain kept
     # the last drive is a file that replays that run: the same error again
     d = read_drive(it.drives[-1])
     assert d.meta["iteration"] == 2 and d.meta["controller"] == "DFCS"
@@ -74,7 +75,7 @@ def test_with_noise_what_does_not_repeat_is_measured_and_left_alone(specs, tmp_p
     assert 0 < it.floor_pct < it.nrms_pct[0][0]
     assert it.random_pct[0] == pytest.approx(it.floor_pct, rel=0.2)  # ATTC's random error: its accelerometer
     assert it.nrms_pct[1][0] < 1.05 * it.nrms_pct[0][0]
-    assert it.seeds == [1, 2]
+    assert it.seeds == [1, 2] and it.best_run == int(np.argmin([x[0] for x in it.nrms_pct]))
 
 
 @pytest.mark.slow

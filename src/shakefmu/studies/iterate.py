@@ -7,18 +7,21 @@ error through the inverse closed-loop FRF, repeat:
 .. math:: D_{k+1}(f) = D_k(f) + \beta\,W(f)\,\hat H(f)^{-1}\,[T(f) - Y_k(f)]
 
 with the target :math:`T` (the record's reference, as the system plays it), the relaxation gain
-:math:`\beta`, the reference's band-pass :math:`W` (the drive stays in the table's band) and
-:math:`\hat H` the reference-to-table-acceleration FRF: the linear model's (the design's plant and
-the controller as built, with its preview) or one measured by a random test of the system. The
-correction is applied to the displacement, windowed to rest in the pads, and velocity and
-acceleration are derived from it, so every drive is a drift-free triple like the record's.
+:math:`\beta`, the correction band :math:`W` (:func:`correction_band`) and :math:`\hat H` the
+reference-to-table-acceleration FRF: on the uniaxial table each run's own H1 at the record's
+amplitude (:func:`run_frf`), on the 6-DOF table the linear model's 6x6 matrix (the design's plant
+and the controller as built, with its preview), or one measured by a random test. The correction
+is applied to the displacement, brought to rest in the pads, and velocity and acceleration are
+derived from it, so every drive is a drift-free triple like the record's.
 
 Each iteration is a full co-simulation of the system; run ``k`` uses noise seed ``seed + k``, as
 a lab's runs each meet their own sensor noise (with the same seed every run, the drive would learn
-the noise and score below what the sensor can resolve). The measurement floor, the NRMS the
-accelerometer noise alone gives in the scored band, is :math:`\mathrm{rms}(\bar n) /
-\mathrm{rms}(\bar T)` with :math:`n` the measured minus the true table acceleration of the first
-run and the bar the scoring band-limit.
+the noise and score below what the sensor can resolve). The single pass is run twice, seeds apart:
+half their difference times :math:`\sqrt 2` is the part of the error no drive can correct, and
+the correction leaves it alone (:func:`noise_weight`). The accelerometer floor, the NRMS its noise
+alone gives in the scored band, is :math:`\mathrm{rms}(\bar n) / \mathrm{rms}(\bar T)` with
+:math:`n` the measured minus the true table acceleration of the first run and the bar the scoring
+band-limit.
 """
 from dataclasses import dataclass, field
 import logging
@@ -85,6 +88,12 @@ class Iteration(Result):
         The drive file of each run (run 0: the record itself).
     seeds : list of int
         The noise seed of each run.
+    gains : list of float or None
+        The gain each corrected run's drive was made with (None for the single pass): the given one,
+        halved after each run that came out worse than the best so far.
+    best_run : int
+        The run with the least NRMS (mean over the scored DOFs): its drive is the one to keep, and
+        the one the next correction started from.
     """
 
     system: str
@@ -100,12 +109,20 @@ class Iteration(Result):
     true_nrms_pct: list = field(default_factory=list)
     drives: list = field(default_factory=list)
     seeds: list = field(default_factory=list)
+    gains: list = field(default_factory=list)
+    best_run: int = 0
+
+    @property
+    def best_nrms_pct(self):
+        """Per scored DOF, the NRMS of the best run [%]."""
+        return self.nrms_pct[self.best_run]
 
     def to_json(self):
         return {"system": self.system, "controller": self.controller, "record": self.record, "gain": self.gain,
                 "frf": self.frf, "dofs": [d or "x" for d in self.dofs], "nrms_pct": self.nrms_pct,
                 "metrics": self.metrics, "floor_pct": self.floor_pct, "random_pct": self.random_pct,
-                "true_nrms_pct": self.true_nrms_pct, "drives": self.drives, "seeds": self.seeds}
+                "true_nrms_pct": self.true_nrms_pct, "drives": self.drives, "seeds": self.seeds,
+                "gains": self.gains, "best_run": self.best_run, "best_nrms_pct": self.best_nrms_pct}
 
     def plot(self, ax=None):
         """NRMS per iteration (log scale), per DOF, with the measurement floor."""
@@ -121,6 +138,7 @@ class Iteration(Result):
         for j, x in enumerate(self.random_pct or ()):
             if x:
                 ax.axhline(x, color=f"C{j}", ls="-.", lw=0.8, label=f"non-repeatable part {x:.3g} %")
+        ax.axvline(self.best_run, color="0.8", lw=6, zorder=0, label=f"best: run {self.best_run}")
         ax.set_xticks(k)
         ax.set_xlabel("iteration (0: single pass)")
         ax.set_ylabel("NRMS [%]")
@@ -487,15 +505,18 @@ def iterate(spec, record, iterations=3, gain=0.8, frf="auto", out_dir="iterate",
     H, out.frf, from_runs = model(f[1:m_bins + 1]), model.which, model.from_runs
     if from_runs:
         out.frf = f"each run's own H1 (coherence >= {RUN_COHERENCE:g}), else the {model.which}"
-    rk = r0
+    rk, best, g = r0, None, gain
     for k_run in range(iterations + 1):
         if k_run:
+            # correct the best drive so far: a run that came out worse is not built on, and the
+            # next step from the best one is half as long (the table is not as linear as H says there)
+            drive, y = best["drive"], best["y"]
             err = target - y
             wt = noise_weight(err, random, fs, f[1:m_bins + 1]) if weigh else None
             Hk = run_frf(drive.acc[:, 0], y[:, 0], fs, f[1:m_bins + 1], H) if from_runs else H
-            da, dv, dd = correction(err, fs, Hk, f_hp, f_lp, gain, pre, post, wt)
+            da, dv, dd = correction(err, fs, Hk, f_hp, f_lp, g, pre, post, wt)
             drive = Drive(fs, drive.acc + da, drive.vel + dv, drive.disp + dd, target, dofs,
-                          {**drive.meta, "iteration": k_run})
+                          {**drive.meta, "iteration": k_run, "from_run": best["k"], "gain": g})
             path = write_drive(out_dir / f"drive_{k_run}.csv", drive)
             rk = run(k_run, path).recorder
             y = grab(rk, meas_cols)
@@ -504,11 +525,19 @@ def iterate(spec, record, iterations=3, gain=0.8, frf="auto", out_dir="iterate",
             out.drives.append(str(write_drive(out_dir / "drive_0.csv", drive)))
         nrms, met = _scored(dofs, t, target, y, fs)
         out.nrms_pct.append([None if x is None else float(x) for x in nrms])
+        out.gains.append(g if k_run else None)
+        score = float(np.mean([x for x in nrms if x is not None]))
+        if best is None or score < best["score"]:
+            best = {"score": score, "drive": drive, "y": y, "k": k_run}
+        elif k_run:
+            g *= 0.5
+        out.best_run = best["k"]
         if dofs == UNIAXIAL:
             out.true_nrms_pct.append(_nrms(rk[f"{PLATFORM}.at"] - target[:, 0], target[:, 0], fs))
         out.metrics.append(met)
         out.seeds.append(seed0 + k_run)
-        log.info("%s on %s, run %d: NRMS %s %%", system.name, name, k_run, ", ".join(f"{x:.3g}" if x is not None else "-" for x in nrms))
+        log.info("%s on %s, run %d: NRMS %s %%", system.name, name, k_run,
+                 ", ".join(f"{x:.3g}" if x is not None else "-" for x in nrms))
         if on_run:
             on_run(k_run, nrms)
     return out
@@ -576,6 +605,7 @@ def summary(runs):
     dict
         ``records``; ``median_nrms_pct`` per run (0 = single pass) and scored DOF [%];
         ``median_ratio`` per scored DOF, of the last run's NRMS over the single pass's [1];
+        ``median_best_nrms_pct`` and ``median_best_ratio``, the same of each record's best run;
         ``median_floor_pct`` (uniaxial: the accelerometer's) and ``median_random_pct`` per DOF (the
         non-repeatable part) [%]; ``median_true_nrms_pct`` per run (uniaxial) [%]; ``failed``.
     """
@@ -586,8 +616,11 @@ def summary(runs):
     nrms = np.array([r["nrms_pct"] for r in ok], float)  # (records, runs, DOFs)
     out["dofs"] = ok[0]["dofs"]
     out["median_nrms_pct"] = np.median(nrms, axis=0).tolist()
+    best = np.array([r["best_nrms_pct"] for r in ok], float)  # (records, DOFs)
+    out["median_best_nrms_pct"] = np.median(best, axis=0).tolist()
     with np.errstate(invalid="ignore"):
         out["median_ratio"] = np.median(nrms[:, -1, :] / nrms[:, 0, :], axis=0).tolist()
+        out["median_best_ratio"] = np.median(best / nrms[:, 0, :], axis=0).tolist()
     floors = [r["floor_pct"] for r in ok if r.get("floor_pct") is not None]
     out["median_floor_pct"] = float(np.median(floors)) if floors else None
     rnd = [r["random_pct"] for r in ok if r.get("random_pct")]
