@@ -2,6 +2,8 @@
 in-process, uniaxial and 6-DOF); on a table without sensor noise, whose error all repeats, the
 iteration takes most of it away; with noise, what does not repeat is measured and left alone;
 bad input is refused by name."""
+import json
+
 import numpy as np
 import pytest
 
@@ -65,6 +67,13 @@ def test_iterating_a_table_without_noise_takes_its_error_away(specs, tmp_path, a
                    record_every=2, csv=False, in_process=True, progress=False, build=False).recorder
     from shakefmu.metrics.tracking import tracking_metrics
     assert tracking_metrics(d.target[:, 0], r["platform.at_m"], 2000.0)["nrms_pct"] == pytest.approx(n[2], rel=1e-12)
+    # and 'run --drive' scores it against the drive's target, not against the drive it plays
+    args = ["run", specs / "uniaxial_dfcs.ssd", "--drive", it.drives[-1], "--in-process", "--json", tmp_path / "m.json",
+            "--out", tmp_path / "replay.csv", "-q"] + [a for k, v in QUIET.items() for a in ("--param", f"{k}={v}")]
+    c = cli_main(args, tmp_path)
+    assert c.returncode == 0, c.stderr
+    assert "the drive's target" in c.stdout
+    assert json.loads((tmp_path / "m.json").read_text())["nrms_pct"] == pytest.approx(n[2], rel=1e-9)
 
 
 def test_with_noise_what_does_not_repeat_is_measured_and_left_alone(specs, tmp_path):
