@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .version import __version__
 from .catalogue import CTRL, repo_dir
-from .errors import ConfigurationError, ShakefmuError, SimulationError
+from .errors import ConfigurationError, Interrupted, ShakefmuError, SimulationError
 
 log = logging.getLogger("shakefmu")
 
@@ -820,10 +820,11 @@ def _run(args):
         if getattr(args, "cmd", None) in SIMULATING:
             _warm(args)
         return args.func(args)
+    except Interrupted as e:
+        log.error("%s", e)
+        return 143 if e.sigterm else 130
     except SimulationError as e:
         log.error("%s", e)
-        if "interrupted" in str(e):
-            return 143 if "SIGTERM" in str(e) else 130
         return 3
     except ShakefmuError as e:
         log.error("%s", e)

@@ -49,6 +49,24 @@ class SimulationError(ShakefmuError, RuntimeError):
         self.time = time
 
 
+class Interrupted(SimulationError):
+    """A run stopped by Ctrl-C or SIGTERM (what was computed is kept, marked incomplete). A batch of
+    runs stops at it, where it would go on past a run that failed.
+
+    Attributes
+    ----------
+    sigterm : bool
+        Stopped by SIGTERM (else by Ctrl-C).
+    """
+
+    def __init__(self, message, component=None, time=None, sigterm=False):
+        super().__init__(message, component, time)
+        self.sigterm = bool(sigterm)
+
+    def __reduce__(self):  # across worker processes, with its attributes
+        return (type(self), (str(self), self.component, self.time, self.sigterm))
+
+
 class LimitError(ConfigurationError):
     """A reference motion exceeds the table's stroke, velocity or force limits."""
 

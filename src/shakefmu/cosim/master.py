@@ -25,7 +25,7 @@ import sys
 import threading
 import time as _time
 
-from ..errors import ConnectionCheckError, SimulationError, SpecError
+from ..errors import ConnectionCheckError, Interrupted, SimulationError, SpecError
 from .fmu import FMUInstance
 from .ssp import Parameter, as_parameters
 
@@ -708,7 +708,7 @@ class Execution:
             by = "SIGTERM" if signal.SIGTERM in self._interrupted else "the user"
             info.reason = f"interrupted by {by} at t={info.t_end:.6g} s"
             self._finish(info, self._wall0)
-            raise SimulationError(info.reason, None, info.t_end) from None
+            raise Interrupted(info.reason, None, info.t_end, sigterm=signal.SIGTERM in self._interrupted) from None
         except SimulationError as e:
             info.reason = str(e)
             self._finish(info, self._wall0)

@@ -34,7 +34,7 @@ from ..catalogue import CTRL, GROUND, MOTION, PLATFORM
 from ..cosim.batch import map_jobs
 from ..cosim.execution import run_system
 from ..cosim.ssp import Parameter, as_parameters, read_ssd
-from ..errors import ConfigurationError, ShakefmuError, SpecError
+from ..errors import ConfigurationError, Interrupted, ShakefmuError, SpecError
 from ..fmi.build import ensure_system_built
 from ..metrics.tracking import SCORE_RATE, band_limit, sixdof_tracking, tracking_metrics
 from ..models.sixdof import DOFS
@@ -554,6 +554,8 @@ def _iterate_job(job):
     spec, record, out_dir, kw = job
     try:
         return iterate(spec, record, out_dir=out_dir, **kw).to_json()
+    except Interrupted:  # Ctrl-C or SIGTERM stops the batch; a failed run is one result of it
+        raise
     except ShakefmuError as e:
         return {"record": Path(record).stem, "error": str(e)}
 

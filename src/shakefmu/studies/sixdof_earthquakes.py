@@ -13,7 +13,7 @@ import numpy as np
 
 from ..catalogue import MOTION, PLATFORM
 from ..cosim.execution import SIXDOF_SCORE_EVERY
-from ..errors import ConfigurationError, ShakefmuError
+from ..errors import ConfigurationError, Interrupted, ShakefmuError
 from .sixdof_frf import DOFS, LABELS, static_preload
 from ..metrics.tracking import sixdof_tracking
 from ..cosim.batch import map_jobs
@@ -76,6 +76,8 @@ def _run_one(job):
     name = Path(x).stem + (f"+{Path(y).stem.split('_')[-1]}" if y else "")
     try:
         return {"record": name, "controller": controller, **run_metrics(spec, x, y, (), stop_time)}
+    except Interrupted:  # Ctrl-C or SIGTERM stops the batch; a failed run is one result of it
+        raise
     except ShakefmuError as e:
         return {"record": name, "controller": controller, "error": str(e)}
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from ..errors import ConfigurationError, ShakefmuError
+from ..errors import ConfigurationError, Interrupted, ShakefmuError
 from ..metrics.tracking import band_limit, table1
 from ..catalogue import CTRL, GROUND, PLATFORM, spec_name
 from ..cosim.batch import map_jobs
@@ -79,6 +79,8 @@ def _run_one(job):
     head = {"record": Path(record).stem, "controller": controller, "seed": seed}
     try:
         m, rec = run_metrics(spec, record, as_parameters({f"{PLATFORM}.seed": int(seed)}), stop_time)
+    except Interrupted:  # Ctrl-C or SIGTERM stops the batch; a failed run is one result of it
+        raise
     except ShakefmuError as e:
         return {**head, "error": str(e)}
     out = {**head, **m}
