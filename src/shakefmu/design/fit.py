@@ -277,7 +277,13 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     if not candidates:
         raise ConfigurationError("fit: the nonlinear least-squares polish failed (no finite solution)")
     # a pole pair cancelled by zeros of both numerators is noise being fitted, not a plant mode
-    clean = [c for c in candidates if not c[4]] or candidates
+    # A delay on its bound is no optimum of the delay: the polish traded it against the pole pairs
+    # put beyond the band. Such a fit is taken only if every one is there, before the cancelling
+    # pairs are weighed (measured: a 40 s identification with a specimen chose 2 ms, cost 0.67 and
+    # 1.2 deg RMS phase error, over 0.27 ms, cost 0.17 and 0.73 deg, whose specimen pair the
+    # valve barely excites)
+    interior = [c for c in candidates if c[2] < 0.99 * td_max] or candidates
+    clean = [c for c in interior if not c[4]] or interior
     _, theta, td, r_used, cancel = min(clean, key=lambda c: c[0])
     if cancel:
         notes.append(f"{cancel} pole pair(s) nearly cancelled by zeros of both numerators (a mode the valve "
