@@ -59,15 +59,14 @@ def cmd_validate(args):
     return min(problems, 125)
 
 
-def _targets(score, drive):
+def _targets(score, d):
     """The reference each scored column pair is measured against: the recorded reference, or with a
-    drive file the target it holds (the reference played is the drive)."""
+    drive ``d`` (:class:`~shakefmu.signals.drive.Drive`) the target it holds (the reference played
+    is the drive)."""
     import numpy as np
     refs = score.columns[0::2]
-    if not drive:
+    if d is None:
         return {c: score[c] for c in refs}
-    from .signals.drive import read_drive
-    d = read_drive(drive)
     return {c: np.interp(score.time, d.time, d.target[:, k], right=0.0) for k, c in enumerate(refs)}
 
 
@@ -95,7 +94,7 @@ def _report(res, score=None, seed=None, plot=None, in_process=None, drive=None):
         if plot:
             log.warning("--plot: %s has no reference source and platform to compare, so no plot", res.system.name)
         return None
-    target = _targets(score, drive)
+    target = _targets(score, res.drive)
     against = "the drive's target" if drive else "reference"
     if len(score.columns) > 2:
         return _report_sixdof(res, score, seed, plot, target, against)
@@ -151,7 +150,7 @@ def _report_sixdof(res, score, seed, plot=None, target=None, against="reference"
         ctrl = next((c.path.stem for c in res.system.components if c.name == CTRL), "")
         on = f" on {Path(res.record).stem}" if res.record else ""
         plot_tracking_6dof(plot, t, [target[c] for c in cols[0::2]], [score[c] for c in cols[1::2]],
-                           title=f"{res.system.name} ({ctrl}){on}: reference vs measured, per DOF")
+                           title=f"{res.system.name} ({ctrl}){on}: {against} vs measured, per DOF")
         print(f"plot: {plot}")
     return m
 
@@ -520,8 +519,6 @@ def cmd_iterate(args):
     spec = system_spec(args.spec)
     out = Path(args.out)
     path = "in-process" if not args.through_fmi else "through FMI"
-    if args.iterations < 1:
-        raise ConfigurationError(f"--iterations must be >= 1, got {args.iterations}")
     kw = dict(iterations=args.iterations, gain=args.gain, in_process=not args.through_fmi, params=_plant_params(args),
               stop_time=args.stop_time)
     records = args.record or []

@@ -102,11 +102,12 @@ def test_iterating_the_sixdof_table_without_noise_lowers_every_translation(specs
 @pytest.mark.parametrize("args, words", [
     (["iterate", "uniaxial_attc", "--gain", "0"], ["--gain", "(0, 1.5]"]),
     (["iterate", "uniaxial_attc", "--iterations", "0"], ["--iterations", ">= 1"]),
+    (["iterate", "uniaxial_attc", "--all", "--gain", "2"], ["--gain", "(0, 1.5]"]),
     (["iterate", "uniaxial_attc", "--record", "nowhere_1999"], ["nowhere_1999"]),
     (["run", "uniaxial_attc", "--drive", "nowhere.csv"], ["drive file not found", "nowhere.csv"]),
     (["run", "uniaxial_attc", "--drive", "d.csv", "--record", "kobe_1995_RSN1106_KJM000"], ["give one of them"]),
     (["run", "sixdof_adc", "--drive", "d.csv"], ["uniaxial drive", "no GroundMotion"]),
-], ids=["gain", "iterations", "record", "no drive file", "drive and record", "wrong kind of drive"])
+], ids=["gain", "iterations", "gain, every record", "record", "no drive file", "drive and record", "wrong kind of drive"])
 def test_bad_iteration_input_is_refused_by_name(specs, tmp_path, args, words):
     write_drive(tmp_path / "d.csv", Drive(2000.0, *(np.zeros((10, 1)),) * 4, UNIAXIAL))
     args = [str(specs / f"{a}.ssd") if a in ("uniaxial_attc", "sixdof_adc") else a for a in args]

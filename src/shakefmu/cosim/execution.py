@@ -8,7 +8,7 @@ from ..errors import RecordError, SpecError
 from ..fmi.build import ensure_system_built
 from ..models.sixdof import DOFS
 from ..signals.at2 import find_record, read_at2, station_mate
-from ..signals.drive import read_drive
+from ..signals.drive import SIXDOF, read_drive
 from .master import Master
 from .observers import CSVRecorder, MemoryRecorder, SpoolRecorder
 from .ssp import Parameter, as_parameters, read_ssd
@@ -138,6 +138,8 @@ class RunResult:
         The system as run.
     record : Path or None
         The AT2 file the (first) GroundMotion played; None for a test signal.
+    drive : Drive or None
+        The drive file played, as read (:mod:`shakefmu.signals.drive`).
     """
 
     info: object
@@ -145,6 +147,7 @@ class RunResult:
     recorder: object
     system: object
     record: Path = None
+    drive: object = None
 
 
 def record_duration(path, pre=1.0, post=2.0):
@@ -239,7 +242,6 @@ def drive_overrides(system, path, drive, grounds, motions):
     SpecError
         If the system has no reference source for that kind of drive.
     """
-    from ..signals.drive import SIXDOF
     names = motions if drive.dofs == SIXDOF else grounds
     if not names:
         kind = "6-DOF" if drive.dofs == SIXDOF else "uniaxial"
@@ -417,4 +419,5 @@ def run_system(spec, record=None, stop_time=None, out=None, params=(), progress=
     master = Master(system, overrides=overrides, observers=observers + extra, progress=progress,
                     record_every=record_every, in_process=in_process)
     info = master.run(stop_time)
-    return RunResult(info, rec_csv.final if rec_csv else None, mem, system, played[0] if played else None)
+    return RunResult(info, rec_csv.final if rec_csv else None, mem, system, played[0] if played else None,
+                     played_drive)

@@ -8,6 +8,7 @@ import os
 from ..errors import ConfigurationError
 from ..control.valve import DeltaPCompensation
 from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
+from ..signals.drive import read_drive
 
 
 #: the sample-period row every controller adapter carries (SampledControllerSlave)
@@ -40,6 +41,13 @@ class ReferenceSlave(ShakeSlave):
             return bundled
         raise ConfigurationError(f"{type(self).__name__}: record file not found: {rec!r} (neither a path nor "
                                  "a record bundled in the FMU)")
+
+    def play_drive(self, path, dofs):
+        """The drive file ``path`` read for ``dofs`` (:mod:`shakefmu.signals.drive`), said in the log."""
+        d = read_drive(path, dofs)
+        made = f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta else ""
+        self.log(f"{self.instance_name}: playing the drive {path} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz{made})")
+        return d
 
     def step(self, t, h):
         self._seek(t + h)

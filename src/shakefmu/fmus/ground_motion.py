@@ -12,7 +12,7 @@ from shakefmu.fmi.runtime import Var, grouped_outputs, reference_rows
 from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import read_at2
-from shakefmu.signals.drive import UNIAXIAL, read_drive
+from shakefmu.signals.drive import UNIAXIAL
 from shakefmu.signals.reference import Reference, TableLimits, make_reference
 
 _L = TableLimits()
@@ -56,11 +56,8 @@ class GroundMotion(ReferenceSlave):
                       scale=self.scale, limits=lim, auto_scale=bool(self.auto_scale))
         drive = str(self.drive).strip()
         if drive:
-            d = read_drive(drive, UNIAXIAL)
+            d = self.play_drive(drive, UNIAXIAL)
             self.ref = d.references()[0] or Reference(fs=d.fs, acc=d.acc[:, 0], vel=d.vel[:, 0], disp=d.disp[:, 0])
-            self.log(f"{self.instance_name}: playing the drive {drive} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz"
-                     + (f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta
-                        else "") + ")")
             over = lim.exceeded_by(self.ref)
             if over:
                 self.warn_once("drive", f"the drive exceeds the table's {over}")

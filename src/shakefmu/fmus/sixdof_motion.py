@@ -16,7 +16,7 @@ from shakefmu.fmus.common import ReferenceSlave
 from shakefmu.fmus.sixdof_common import DOFS, task_rows
 from shakefmu.signals import test_signals
 from shakefmu.signals.at2 import G, read_at2
-from shakefmu.signals.drive import SIXDOF, read_drive
+from shakefmu.signals.drive import SIXDOF
 from shakefmu.signals.reference import make_reference
 
 SIGNALS = {0: "records", 1: "band-limited random", 2: "sine"}
@@ -77,11 +77,7 @@ class SixDofMotion(ReferenceSlave):
         refs = [None] * 6
         drive = str(self.drive).strip()
         if drive:
-            d = read_drive(drive, SIXDOF)
-            refs = d.references()
-            self.log(f"{self.instance_name}: playing the drive {drive} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz"
-                     + (f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta
-                        else "") + ")")
+            refs = self.play_drive(drive, SIXDOF).references()
         elif sig == 0:
             recs = {}
             for k, attr in enumerate(("record_x", "record_y", "record_z")):

@@ -403,6 +403,16 @@ def _scored(dofs, t, target, meas, fs):
     return [m[f"nrms_{d}_pct"] for d in DOFS[:3]], m
 
 
+def _check(iterations, gain, frf):
+    """Refuse bad settings of an iteration by name, before anything runs."""
+    if not (isinstance(iterations, int) and iterations >= 1):
+        raise ConfigurationError(f"--iterations must be a whole number >= 1, got {iterations!r}")
+    if not (math.isfinite(gain) and 0 < gain <= 1.5):
+        raise ConfigurationError(f"--gain must be in (0, 1.5], got {gain}")
+    if not isinstance(frf, FrfModel) and frf not in FRFS:
+        raise ConfigurationError(f"--frf must be one of {', '.join(FRFS)}, got {frf!r}")
+
+
 def iterate(spec, record, iterations=3, gain=0.8, frf="auto", out_dir="iterate", in_process=True, progress=False,
             params=(), on_run=None, weigh=True, stop_time=None):
     """Iterate a system's drive on a record: a single pass, then ``iterations`` corrected runs.
@@ -442,12 +452,7 @@ def iterate(spec, record, iterations=3, gain=0.8, frf="auto", out_dir="iterate",
     -------
     Iteration
     """
-    if not (isinstance(iterations, int) and iterations >= 1):
-        raise ConfigurationError(f"--iterations must be a whole number >= 1, got {iterations!r}")
-    if not (math.isfinite(gain) and 0 < gain <= 1.5):
-        raise ConfigurationError(f"--gain must be in (0, 1.5], got {gain}")
-    if not isinstance(frf, FrfModel) and frf not in FRFS:
-        raise ConfigurationError(f"--frf must be one of {', '.join(FRFS)}, got {frf!r}")
+    _check(iterations, gain, frf)
     rec = find_record(record) if record is not None else None
     system = read_ssd(spec)
     dofs, src, cols, meas_cols = _layout(system)
@@ -589,6 +594,8 @@ def iterate_records(spec, records, out_dir="iterate", jobs=1, progress=True, frf
     summary : dict
         :func:`summary` of them.
     """
+    # here, not only in each worker: bad settings are one error, not a failed result per record
+    _check(kw.get("iterations", 3), kw.get("gain", 0.8), frf)
     system = read_ssd(spec)
     dofs = _layout(system)[0]
     ensure_system_built(system)
