@@ -184,13 +184,15 @@ def _factor_poly(x, deg):
     """Monic polynomial of degree ``deg`` from :func:`_factor_params` output (quadratics first)."""
     # np.exp, not math.exp: a trial step of the optimizer may overflow, and an infinite residual
     # makes least_squares shrink its trust region instead of failing
+    # np.convolve is np.polymul's own product, without its poly1d objects (which were half of an
+    # identification's time): every factor is monic, so no leading zero is there to trim
     c = np.array([1.0])
     i = 0
     while deg - (i // 2) * 2 >= 2 and i + 1 < len(x) and (len(x) - i) >= 2:
-        c = np.polymul(c, [1.0, np.exp(x[i]), np.exp(x[i + 1])])
+        c = np.convolve(c, [1.0, np.exp(x[i]), np.exp(x[i + 1])])
         i += 2
     if i < len(x):
-        c = np.polymul(c, [1.0, np.exp(x[i])])
+        c = np.convolve(c, [1.0, np.exp(x[i])])
     return c
 
 
