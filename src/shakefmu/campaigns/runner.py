@@ -7,12 +7,25 @@ import time
 from pathlib import Path
 
 from ..catalogue import CTRL
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, ShakefmuError
 from .report import report
 from .spec import read_results
 from .tasks import headline, run_task
 
 log = logging.getLogger(__name__)
+
+
+def _cost(task):
+    """A task's expected run time, for the order of submission: its simulated seconds, times about
+    what a simulated second of a 6-DOF run costs over a uniaxial one (an integer priority)."""
+    from ..signals.at2 import read_at2
+    try:
+        length = read_at2(task.record).duration
+    except (ShakefmuError, OSError):  # an unreadable record fails in its task, where it is reported
+        return 0
+    if task.stop_time is not None:
+        length = min(length, float(task.stop_time))
+    return int(round(length * (8.0 if task.kind == "sixdof" else 1.0)))
 
 
 def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
@@ -77,7 +90,10 @@ def sweep(campaign, out_dir, scheduler=None, workers=2, progress=None):
                                    dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster)
         try:
-            futures = [client.submit(run_task, t, key=f"shakefmu-{t.id}", pure=False) for t in pending]
+            # the longest runs first: a long record started last would leave the other workers idle
+            # while it finishes (dask runs higher priorities first)
+            futures = [client.submit(run_task, t, key=f"shakefmu-{t.id}", pure=False, priority=_cost(t))
+                       for t in pending]
             by_key = {f.key: t for f, t in zip(futures, pending)}
             for k, fut in enumerate(as_completed(futures), start=1):
                 task = by_key[fut.key]
