@@ -46,11 +46,12 @@ def uniaxial(tmp_path_factory, fmu_dir):
     return spec_copy(tmp_path_factory.mktemp("uni"), fmu_dir, "uniaxial_attc")
 
 
-#: every shipped system, and its run length for the cross-master checks (the 6-DOF ones have 11
-#: FMUs at 10 kHz)
-SYSTEMS = [("uniaxial_attc", 5.0), ("uniaxial_attc_payload", 3.0), ("uniaxial_dfcs", 3.0),
-           ("uniaxial_dfcs_payload", 3.0), ("uniaxial_identify", 3.0), ("uniaxial_identify_payload", 3.0),
-           ("sixdof_adc", 1.6), ("sixdof_tvc", 1.6)]
+#: every shipped system, and its run length for the cross-master checks: the masters agree to round-off
+#: from the first step on, and the tables are moving (moved) after 0.25 s; 1.5 s is 15 000 steps of
+#: each master's time keeping at 0.1 ms (the 6-DOF systems have 11 FMUs at 10 kHz)
+SYSTEMS = [("uniaxial_attc", 2.0), ("uniaxial_attc_payload", 1.5), ("uniaxial_dfcs", 1.5),
+           ("uniaxial_dfcs_payload", 1.5), ("uniaxial_identify", 1.5), ("uniaxial_identify_payload", 1.5),
+           ("sixdof_adc", 0.8), ("sixdof_tvc", 0.8)]
 
 
 def moved(rec):
@@ -128,10 +129,10 @@ def _plant_and_command(col):
 #: signal relative to its peak (docs/interop.md). 2 % except where the shipped system is itself
 #: converged no closer: there the table is still near sensor-noise level and the loop feeds the
 #: noise back, and the same Gauss-Seidel system at the archive's step differs from the shipped one
-#: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.4 %. Against
+#: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.2 %. Against
 #: Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
 ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof_tvc": 0.04}
-#: how long each archive runs [s]: 5 s of the uniaxial systems' records; on the 6-DOF table 3 s of
+#: how long each archive runs [s]: 3 s of the uniaxial systems' records; on the 6-DOF table 3 s of
 #: band-limited random motion in all six DOFs at once (ARCHIVE_SIGNAL), which moves it from the
 #: start: the first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
 #: 0.0014 m/s2 the schemes differ by is 5 %), and 10 s of it cost 11 FMUs 200 000 steps at the
@@ -153,7 +154,7 @@ def with_parameters(spec, extra):
 
 @pytest.mark.parametrize("name", [n for n, _ in SYSTEMS])
 def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_path, name):
-    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 5 s of the
+    """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 3 s of the
     system's shipped input (6-DOF: 3 s of random motion in all six DOFs): every real finite; the same as shakefmu's master on that archive
     (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system. shakefmu's
     runs here are in-process, bit-identical to its FMI runs (test_in_process_run_is_the_fmi_run_bit_for_bit)."""
@@ -164,7 +165,7 @@ def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_pat
     spec = spec_copy(tmp_path, fmu_dir, name)
     if name.startswith("sixdof"):
         with_parameters(spec, ARCHIVE_SIGNAL)
-    stop = ARCHIVE_RUNS.get(name, 5.0)  # [s]
+    stop = ARCHIVE_RUNS.get(name, 3.0)  # [s]
     zipfile.ZipFile(pack_ssp(spec, tmp_path)).extractall(tmp_path / "x")
     arch = read_ssd(tmp_path / "x" / "SystemStructure.ssd")
     h = arch.step

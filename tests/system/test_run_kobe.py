@@ -15,12 +15,18 @@ from shakefmu.signals.reference import TableLimits
 pytestmark = pytest.mark.slow
 
 
+CHECKED = ["platform.xa", "platform.va", "platform.F_stop", "actuator.Fa", "ctrl.u", "ground.a_ref", "platform.at_m"]
+
+
 def test_run_uniaxial_attc_on_kobe(tmp_path, specs):
     out = tmp_path / "kobe.csv"
     rec = PKG_RECORDS / "kobe_1995_RSN1106_KJM000.AT2"
     r = subprocess.run([sys.executable, "-m", "shakefmu.cli", "run", str(specs / "uniaxial_attc.ssd"),
                         "--record", str(rec), "--out", str(out), "--json", str(tmp_path / "m.json"), "-q",
-                        "--in-process"],  # bit-identical to FMI (test_bad_input), twice as fast
+                        "--in-process",  # bit-identical to FMI (test_bad_input), twice as fast
+                        # what is checked here: all columns of 150 s would be a 350 MB CSV (the run
+                        # itself refuses a non-finite value in any column)
+                        "--columns", *CHECKED],
                        capture_output=True, text=True, cwd=tmp_path)
     meta_file = out.with_suffix(".json")
     finished = meta_file.is_file() and json.loads(meta_file.read_text())["complete"] and (tmp_path / "m.json").is_file()
@@ -30,6 +36,7 @@ def test_run_uniaxial_attc_on_kobe(tmp_path, specs):
     assert meta["complete"] is True
     d = read_csv(out)
     assert d["time"][-1] >= 150.0                      # the whole record (150 s) plus rest
+    assert sorted(d.dtype.names) == sorted(["time"] + CHECKED)
     for n in d.dtype.names:
         assert np.all(np.isfinite(d[n])), n
     act, plat, lim = ActuatorParams(), UniaxialParams(), TableLimits()
