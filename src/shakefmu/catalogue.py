@@ -175,12 +175,16 @@ def _suffix(payload):
     return "_payload" if payload else ""
 
 
-def _delta_p(s, controller):
-    """Load-pressure compensation of the valve command, with the actuator's pressures as the system
-    sets them (both controllers alike; shakefmu.control.valve)."""
+def _delta_p(s, controller, lead):
+    """Load-pressure compensation of the valve command, with the actuator's pressures and valve as the
+    system sets them (shakefmu.control.valve); ``lead``: the measured pressure is led by the valve's
+    dynamics."""
     act = s.parameter_values(ACTUATOR)
     s.connections.append(Connection((ACTUATOR, "pL"), (CTRL, "pL")))
-    s.parameters += _params(CTRL, controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"]})
+    s.parameters += _params(CTRL, controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"],
+                                               "dp_lead": int(act["valve_order"]) if lead else 0,
+                                               "valve_tau": act["tau"], "valve_f": act["f_v"],
+                                               "valve_zeta": act["zeta_v"]})
 
 
 def uniaxial_identify(fmu_dir="../fmus", payload=False):
@@ -208,7 +212,10 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None, plant=None):
                   "Uniaxial shake table (JHU-like) under displacement feedback with command shaping", plant)
     s.connections.append(Connection((GROUND, "d_pre"), (CTRL, "x_ref")))
     design = design_dfcs(model.tfs()[0], td=model.td)
-    _delta_p(s, "DFCS")
+    # no pressure lead: DFCS's loop puts the displacement sensor's noise into the load pressure, and the
+    # lead's high-frequency gain would feed it into the command (El Centro: NRMS 3.93 % -> 4.43 %, PSD
+    # metric 3.1e-8 -> 4.3e-8 g2/Hz with the lead; docs/studies.md)
+    _delta_p(s, "DFCS", lead=False)
     s.parameters += (_params(CTRL, "DFCS", design.parameters())
                      + _params(GROUND, "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
     return s
@@ -224,7 +231,7 @@ def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None, plant=None):
     s.connections += [Connection((GROUND, "v_pre"), (CTRL, "v_ref")),
                       Connection((GROUND, "d_pre"), (CTRL, "d_ref"))]
     design = design_attc(model, dt=STEP * CONTROL_DECIMATION)
-    _delta_p(s, "ATTC")
+    _delta_p(s, "ATTC", lead=True)
     s.parameters += (_params(CTRL, "ATTC", design.parameters())
                      + _params(GROUND, "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
     return s

@@ -191,12 +191,15 @@ class ATTC:
     def get_state(self):
         return {"ff": self.ff.get_state(), "xr": self.xr.get_state(), "gt": self.gt.get_state(),
                 "kf": self.xp.tolist(),
-                "pd": [self.e_prev, self.deriv, self.u, self.u_ff, self.u_fb, self.x_ref, self.x_hat, self.x_est]}
+                "pd": [self.e_prev, self.deriv, self.u, self.u_ff, self.u_fb, self.x_ref, self.x_hat, self.x_est],
+                "dp": self.dp_comp.get_state() if self.dp_comp is not None else None}
 
     def set_state(self, s):
         self.ff.set_state(s["ff"])
         self.xr.set_state(s["xr"])
         self.gt.set_state(s["gt"])
+        if self.dp_comp is not None:
+            self.dp_comp.set_state(s.get("dp"))
         self.xp = np.array(s["kf"], float).reshape(self.kA.shape[0])
         (self.e_prev, self.deriv, self.u, self.u_ff, self.u_fb, self.x_ref, self.x_hat,
          self.x_est) = (float(v) for v in s["pd"])

@@ -82,8 +82,11 @@ class DFCS:
         return u
 
     def get_state(self):
-        return {"shaper": self.shaper.get_state(), "pid": [self.integral, self.e_prev, self.deriv, self.u, self.x_cmd]}
+        return {"shaper": self.shaper.get_state(), "pid": [self.integral, self.e_prev, self.deriv, self.u, self.x_cmd],
+                "dp": self.dp_comp.get_state() if self.dp_comp is not None else None}
 
     def set_state(self, s):
         self.shaper.set_state(s["shaper"])
+        if self.dp_comp is not None:
+            self.dp_comp.set_state(s.get("dp"))
         self.integral, self.e_prev, self.deriv, self.u, self.x_cmd = (float(v) for v in s["pid"])

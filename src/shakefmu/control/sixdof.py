@@ -46,7 +46,7 @@ from ..models.checks import finite, nonnegative, positive
 from ..models.hydraulics import ActuatorParams
 from ..models.sixdof import Geometry, SixDofParams
 from .lti import BiquadBank
-from .valve import DeltaPCompensation
+from .valve import DeltaPCompensation, pressure_lead
 
 
 class SixDofModel:
@@ -145,8 +145,6 @@ class _SixDofController:
     """Common part: forward kinematics, reference, delta-p compensation, saturation and outputs."""
 
     NAME = "6-DOF controller"
-    #: roll-off of the pressure lead of the delta-p compensation, as a fraction of the sample rate [1]
-    DP_LEAD_FC = 0.45
 
     def __init__(self, dt, model, f0, zeta0, u_max, dp_comp, f_blend=0.0):
         self.dt = positive(self.NAME, "dt", dt, "s")
@@ -173,12 +171,11 @@ class _SixDofController:
             # V(s)^-1 (1 + tau s) / (1 + s/w_c)^3. Left to the valve's lag, the pressure-dependent flow
             # of the loaded actuators (the holding opening of the verticals) is a per-actuator damping
             # the modal model cannot represent, seen as X -> Ry coupling: -9 dB noise-free at 1 m/s2
-            # with the inverse valve alone rolled off at 500 Hz, -25 dB with the delays led too.
-            w, wc = model.wv, 2.0 * math.pi * self.DP_LEAD_FC / dt
-            tau = 0.5 * dt + 3.0 / wc
-            self.p_lead = (BiquadBank([[1.0 / w ** 2, 2.0 * model.zv / w, 1.0]] * 8,
-                                      [[1.0 / wc ** 2, 2.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead"),
-                           BiquadBank([[tau, 1.0]] * 8, [[1.0 / wc, 1.0]] * 8, dt, f"{self.NAME} pressure lead"))
+            # with the inverse valve alone rolled off at 500 Hz, -25 dB with the delays led too
+            # (shakefmu.control.valve.pressure_lead, the uniaxial controllers' lead as well).
+            name = f"{self.NAME} pressure lead"
+            self.p_lead = tuple(BiquadBank([n] * 8, [d] * 8, dt, name)
+                                for n, d in pressure_lead(dt, 2, w_v=model.wv, zeta_v=model.zv))
             self._p_primed = False
         self.q = np.zeros(6)
         self.u = np.zeros(8)

@@ -10,10 +10,52 @@ same square root restores the gain the linear model (Nakata eq. 1) assumes:
 .. math:: u_c = u\,\Big/\sqrt{1 - \mathrm{sgn}(u)\,p_L/(P_s - P_r)}
 
 with the pressure ratio limited to ``r_max`` so the correction stays bounded near stall.
+
+The flow the command meets is set by the load pressure once the spool has followed the command, a
+valve lag later. Compensating with the pressure as measured, the correction reaches the flow late:
+the error it leaves, about the valve's delay times the rate of change of :math:`p_L`, is in phase
+with the flow, so it raises the gain. The measured pressure is therefore led by the inverse valve
+dynamics and by the delays of the command hold (T/2) and of the roll-off that makes the lead proper
+(:func:`pressure_lead`).
 """
 import math
 
+import numpy as np
+
+from ..errors import ConfigurationError
 from ..models.checks import positive
+
+#: roll-off of the pressure lead, as a fraction of the sample rate [1]
+LEAD_FC = 0.45
+
+
+def pressure_lead(dt, valve_order, tau=0.0, w_v=0.0, zeta_v=0.0):
+    """The lead of the measured load pressure, V(s)^-1 (1 + T_d s) / (1 + s/w_c)^(n+1), as factors of
+    order <= 2: the inverse valve rolled off at w_c = 2 pi LEAD_FC / dt, then the delays of the
+    command hold and of that roll-off, T_d = dt/2 + (n + 1)/w_c.
+
+    Parameters
+    ----------
+    dt : float
+        Control period [s].
+    valve_order : int
+        1: first-order valve of time constant ``tau`` [s]; 2: second order, natural frequency ``w_v``
+        [rad/s] and damping ratio ``zeta_v`` [1].
+
+    Returns
+    -------
+    list of (num, den)
+        Continuous factors, descending powers of s; their product is the lead (DC gain 1).
+    """
+    wc = 2.0 * math.pi * LEAD_FC / dt
+    if int(valve_order) == 2:
+        w = positive("pressure lead", "valve natural frequency", w_v, "rad/s")
+        return [([1.0 / w ** 2, 2.0 * zeta_v / w, 1.0], [1.0 / wc ** 2, 2.0 / wc, 1.0]),
+                ([0.5 * dt + 3.0 / wc, 1.0], [1.0 / wc, 1.0])]
+    if int(valve_order) != 1:
+        raise ConfigurationError(f"pressure lead: the valve order must be 1 or 2, got {valve_order}")
+    tau = positive("pressure lead", "valve time constant", tau, "s")
+    return [([tau, 1.0], [1.0 / wc, 1.0]), ([0.5 * dt + 2.0 / wc, 1.0], [1.0 / wc, 1.0])]
 
 
 class DeltaPCompensation:
@@ -23,14 +65,60 @@ class DeltaPCompensation:
     ----------
     Ps, Pr : supply and return pressure [Pa]
     r_max : largest |p_L| / (Ps - Pr) used [1]
+    dt : float or None
+        Control period [s], with ``valve``: the measured pressure is led (:func:`pressure_lead`).
+    valve : dict or None
+        :func:`pressure_lead`'s ``valve_order``, ``tau``, ``w_v``, ``zeta_v``; None: no lead.
     """
 
-    def __init__(self, Ps, Pr, r_max=0.9):
+    def __init__(self, Ps, Pr, r_max=0.9, dt=None, valve=None):
         self.dp = positive("delta-p compensation", "Ps - Pr", float(Ps) - float(Pr), "Pa")
         self.r_max = positive("delta-p compensation", "r_max", r_max)
+        self.lead = None
+        if valve is not None:
+            from .lti import DiscreteLTI
+            num, den = np.array([1.0]), np.array([1.0])
+            for n, d in pressure_lead(dt, **valve):
+                num, den = np.convolve(num, n), np.convolve(den, d)
+            self.lead = DiscreteLTI(num, den, dt, "bilinear", name="delta-p pressure lead")
+        self._primed = False
 
     def __call__(self, u, pL):
-        """Compensated command [V] for the linear command ``u`` [V] at load pressure ``pL`` [Pa]."""
+        """Compensated command [V] for the linear command ``u`` [V] at load pressure ``pL`` [Pa]
+        (measured now: led first, when the compensation has a lead)."""
+        if self.lead is not None:
+            if not self._primed:  # from the pressure the run starts at, without a start-up transient
+                self.lead.reset(pL)
+                self._primed = True
+            pL = self.lead.step(pL)
         r = pL / self.dp
         r = self.r_max if r > self.r_max else (-self.r_max if r < -self.r_max else r)
         return u / math.sqrt(1.0 - r) if u >= 0.0 else u / math.sqrt(1.0 + r)
+
+    def get_state(self):
+        return None if self.lead is None else {"lead": self.lead.get_state(), "primed": self._primed}
+
+    def set_state(self, s):
+        if self.lead is not None and s is not None:
+            self.lead.set_state(s["lead"])
+            self._primed = bool(s["primed"])
+
+
+def delta_p_compensation(on, Ps, Pr, dt, lead_order=0, valve_tau=0.0, valve_f=0.0, valve_zeta=0.0):
+    """The compensation a controller's parameters ask for (None when ``on`` is false).
+
+    Parameters
+    ----------
+    on : bool
+    Ps, Pr : supply and return pressure [Pa]
+    dt : control period [s]
+    lead_order : 0 (the pressure as measured), or the valve's order for the lead (1 or 2)
+    valve_tau : first-order valve time constant [s]
+    valve_f, valve_zeta : second-order valve natural frequency [Hz] and damping ratio [1]
+    """
+    if not on:
+        return None
+    if int(lead_order) == 0:
+        return DeltaPCompensation(Ps, Pr)
+    return DeltaPCompensation(Ps, Pr, dt=dt, valve={"valve_order": int(lead_order), "tau": valve_tau,
+                                                     "w_v": 2.0 * math.pi * valve_f, "zeta_v": valve_zeta})

@@ -71,7 +71,7 @@ class ATTC(SampledControllerSlave):
     def make_controller(self, h):
         c = self.coef
         return Controller(h, c["at_num"], c["at_den"], c["xa_num"], c["xa_den"], self.lf_order, self.f_lf,
-                          self.tau, self.kp, self.kd, self.fd, self.q_kf, self.r_kf, self.u_max, self.delta_p())
+                          self.tau, self.kp, self.kd, self.fd, self.q_kf, self.r_kf, self.u_max, self.delta_p(h))
 
     def sample(self):
         self.ctrl.step(self.v_ref, self.d_ref, self.xa_m, self.pL)

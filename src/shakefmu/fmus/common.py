@@ -6,7 +6,8 @@ import operator
 import os
 
 from ..errors import ConfigurationError
-from ..control.valve import DeltaPCompensation
+from ..control.valve import delta_p_compensation
+from ..models.hydraulics import ActuatorParams
 from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
 from ..signals.drive import read_drive
 
@@ -18,12 +19,21 @@ SAMPLE_PERIOD_VARIABLES = [
         "(a Jacobi master then passes the command on after one short step, not one control period)", 0.0),
 ]
 
+_A = ActuatorParams()
+
 #: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve)
 DELTA_P_VARIABLES = [
     Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", False, "Boolean"),
     Var("Ps", "parameter", "Pa", "supply pressure (for dp_comp)", 20.7e6),
     Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", 0.35e6),
     Var("pL", "input", "Pa", "measured actuator load pressure (for dp_comp)", 0.0),
+    # the valve the pressure is led by (shakefmu.control.valve.pressure_lead); defaults: the default
+    # actuator's
+    Var("dp_lead", "parameter", "", "dp_comp leads the measured pressure by the valve's dynamics: 0 no lead, "
+        "1 a first-order valve (valve_tau), 2 a second-order one (valve_f, valve_zeta)", _A.valve_order, "Integer"),
+    Var("valve_tau", "parameter", "s", "servo-valve time constant (dp_lead = 1)", _A.tau),
+    Var("valve_f", "parameter", "Hz", "servo-valve natural frequency (dp_lead = 2)", _A.f_v),
+    Var("valve_zeta", "parameter", "1", "servo-valve damping ratio (dp_lead = 2)", _A.zeta_v),
 ]
 
 
@@ -93,11 +103,11 @@ class SampledControllerSlave(ShakeSlave):
         self.ctrl = self.make_controller(h)
         self.dt = h
 
-    def delta_p(self):
-        """The load-pressure compensation the parameters ask for (None when off)."""
-        if not self.dp_comp:
-            return None
-        return DeltaPCompensation(self.Ps, self.Pr)
+    def delta_p(self, h):
+        """The load-pressure compensation the parameters ask for at the control period ``h`` [s]
+        (None when off)."""
+        return delta_p_compensation(self.dp_comp, self.Ps, self.Pr, h, self.dp_lead, self.valve_tau, self.valve_f,
+                                    self.valve_zeta)
 
     def step(self, t, h):
         Ts = self.Ts

@@ -46,7 +46,7 @@ class DFCS(SampledControllerSlave):
     def make_controller(self, h):
         nn, nd = int(self.n_num), int(self.n_den)
         return Controller(h, self.kp, self.ki, self.kd, self.fd, self.num[:nn], self.den[:nd], self.u_max,
-                          self.delta_p())
+                          self.delta_p(h))
 
     def sample(self):
         self.ctrl.step(self.x_ref, self.xa_m, self.u_ext, self.pL)

@@ -324,13 +324,17 @@ def controller_of(system):
     """(kind, sampled controller, preview [s]) rebuilt from a uniaxial system's parameters."""
     from ..control.attc import ATTC
     from ..control.dfcs import DFCS
-    from ..control.valve import DeltaPCompensation
+    from ..control.valve import delta_p_compensation
+    from ..models.hydraulics import ActuatorParams
     c = system.component(CTRL)
     dt = system.step * c.decimation
     par = system.parameter_values(CTRL)
     pre = float(system.parameter_values(GROUND).get("preview", 0.0))
     kind = Path(c.source).stem
-    dp = DeltaPCompensation(par["Ps"], par["Pr"]) if par.get("dp_comp") else None
+    act = ActuatorParams()  # the FMUs' defaults of what the system does not set
+    dp = delta_p_compensation(par.get("dp_comp", False), par.get("Ps", act.Ps), par.get("Pr", act.Pr), dt,
+                              par.get("dp_lead", act.valve_order), par.get("valve_tau", act.tau),
+                              par.get("valve_f", act.f_v), par.get("valve_zeta", act.zeta_v))
     if kind == "ATTC":
         ctl = ATTC(dt, _coeffs(par, "at_num"), _coeffs(par, "at_den"), _coeffs(par, "xa_num"), _coeffs(par, "xa_den"),
                    int(par["lf_order"]), par["f_lf"], par["tau"], par["kp"], par.get("kd", 0.0), par.get("fd", 50.0),
