@@ -134,11 +134,15 @@ def test_bad_models_are_refused():
         ATTC(**ok, r_kf=0.0)
 
 
-def test_state_round_trip_reproduces_the_output():
+@pytest.mark.parametrize("lead", [False, True], ids=["plain", "delta-p lead"])
+def test_state_round_trip_reproduces_the_output(lead):
+    from shakefmu.control.valve import DeltaPCompensation
     d = design_attc(analytic_model())
     ctl = d.controller()
+    if lead:  # the pressure lead's filter state travels with the controller's
+        ctl.dp_comp = DeltaPCompensation(20.7e6, 0.35e6, dt=DT, valve={"valve_order": 1, "tau": 0.01})
     rng = np.random.default_rng(1)
-    x = rng.standard_normal((300, 3)) * [0.1, 0.01, 1e-3]
+    x = rng.standard_normal((300, 4)) * [0.1, 0.01, 1e-3, 2e6]
     for r in x[:100]:
         ctl.step(*r)
     s = ctl.get_state()
