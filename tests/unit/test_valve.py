@@ -82,3 +82,13 @@ def test_pressure_lead_is_unity_at_dc_and_refuses_a_bad_valve():
         pressure_lead(5e-4, 3, tau=0.01)
     with pytest.raises(ConfigurationError, match="time constant"):
         pressure_lead(5e-4, 1, tau=0.0)
+
+
+@pytest.mark.parametrize("kw,words", [({"lead_order": 3}, "'dp_lead' must be 0"),
+                                      ({"lead_order": 1, "valve_tau": 0.0}, "'valve_tau' must be > 0"),
+                                      ({"lead_order": 2, "valve_f": -1.0}, "'valve_f' must be > 0")])
+def test_a_bad_lead_is_refused_by_the_parameter_name(kw, words):
+    from shakefmu.control.valve import delta_p_compensation
+    assert delta_p_compensation(False, 20.7e6, 0.35e6, 5e-4, **kw) is None  # off: nothing is built
+    with pytest.raises(ConfigurationError, match=words):
+        delta_p_compensation(True, 20.7e6, 0.35e6, 5e-4, **kw)

@@ -118,7 +118,15 @@ def delta_p_compensation(on, Ps, Pr, dt, lead_order=0, valve_tau=0.0, valve_f=0.
     """
     if not on:
         return None
-    if int(lead_order) == 0:
+    o = "delta-p compensation"
+    if lead_order not in (0, 1, 2):
+        raise ConfigurationError(f"{o}: parameter 'dp_lead' must be 0 (no lead), 1 or 2 (the valve's order), "
+                                 f"got {lead_order}")
+    if lead_order == 0:
         return DeltaPCompensation(Ps, Pr)
-    return DeltaPCompensation(Ps, Pr, dt=dt, valve={"valve_order": int(lead_order), "tau": valve_tau,
-                                                     "w_v": 2.0 * math.pi * valve_f, "zeta_v": valve_zeta})
+    if lead_order == 1:
+        valve = {"valve_order": 1, "tau": positive(o, "valve_tau", valve_tau, "s")}
+    else:
+        valve = {"valve_order": 2, "w_v": 2.0 * math.pi * positive(o, "valve_f", valve_f, "Hz"),
+                 "zeta_v": positive(o, "valve_zeta", valve_zeta)}
+    return DeltaPCompensation(Ps, Pr, dt=dt, valve=valve)
