@@ -92,3 +92,12 @@ def test_a_bad_lead_is_refused_by_the_parameter_name(kw, words):
     assert delta_p_compensation(False, 20.7e6, 0.35e6, 5e-4, **kw) is None  # off: nothing is built
     with pytest.raises(ConfigurationError, match=words):
         delta_p_compensation(True, 20.7e6, 0.35e6, 5e-4, **kw)
+
+
+def test_the_shipped_attc_leads_by_its_own_actuators_valve_and_dfcs_does_not():
+    """A lab's plant (here a 20 ms valve) reaches ATTC's lead; DFCS compensates the pressure as measured."""
+    from shakefmu import catalogue
+    attc = catalogue.uniaxial_attc(plant={"HydraulicActuator": {"tau": 0.02}}).parameter_values("ctrl")
+    assert (attc["dp_comp"], attc["dp_lead"], attc["valve_tau"]) == (True, 1, 0.02)
+    dfcs = catalogue.uniaxial_dfcs().parameter_values("ctrl")
+    assert (dfcs["dp_comp"], dfcs["dp_lead"]) == (True, 0)
