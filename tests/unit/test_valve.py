@@ -82,6 +82,8 @@ def test_pressure_lead_is_unity_at_dc_and_refuses_a_bad_valve():
         pressure_lead(5e-4, 3, tau=0.01)
     with pytest.raises(ConfigurationError, match="time constant"):
         pressure_lead(5e-4, 1, tau=0.0)
+    with pytest.raises(ConfigurationError, match="control period"):
+        DeltaPCompensation(20.7e6, 0.35e6, valve={"valve_order": 1, "tau": 0.01})
 
 
 @pytest.mark.parametrize("kw,words", [({"lead_order": 3}, "'dp_lead' must be 0"),

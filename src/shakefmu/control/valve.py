@@ -77,6 +77,7 @@ class DeltaPCompensation:
         self.lead = None
         if valve is not None:
             from .lti import DiscreteLTI
+            dt = positive("delta-p compensation", "dt (the control period the lead is discretized at)", dt, "s")
             num, den = np.array([1.0]), np.array([1.0])
             for n, d in pressure_lead(dt, **valve):
                 num, den = np.convolve(num, n), np.convolve(den, d)
