@@ -21,14 +21,14 @@ SAMPLE_PERIOD_VARIABLES = [
 
 _A = ActuatorParams()
 
-#: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve)
+#: the load-pressure compensation rows every controller adapter carries (shakefmu.control.valve);
+#: their defaults are the default actuator's
 DELTA_P_VARIABLES = [
     Var("dp_comp", "parameter", "", "compensate the valve flow for the load pressure", False, "Boolean"),
-    Var("Ps", "parameter", "Pa", "supply pressure (for dp_comp)", 20.7e6),
-    Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", 0.35e6),
+    Var("Ps", "parameter", "Pa", "supply pressure (for dp_comp)", _A.Ps),
+    Var("Pr", "parameter", "Pa", "return pressure (for dp_comp)", _A.Pr),
     Var("pL", "input", "Pa", "measured actuator load pressure (for dp_comp)", 0.0),
-    # the valve the pressure is led by (shakefmu.control.valve.pressure_lead); defaults: the default
-    # actuator's
+    # the valve the pressure is led by (shakefmu.control.valve.pressure_lead)
     Var("dp_lead", "parameter", "", "dp_comp leads the measured pressure by the valve's dynamics: 0 no lead, "
         "1 a first-order valve (valve_tau), 2 a second-order one (valve_f, valve_zeta)", _A.valve_order, "Integer"),
     Var("valve_tau", "parameter", "s", "servo-valve time constant (dp_lead = 1)", _A.tau),

@@ -403,6 +403,10 @@ def _scored(dofs, t, target, meas, fs):
     return [m[f"nrms_{d}_pct"] for d in DOFS[:3]], m
 
 
+#: the defaults of an iteration: corrected runs after the single pass, and the relaxation gain
+ITERATIONS, GAIN = 3, 0.8
+
+
 def _check(iterations, gain, frf):
     """Refuse bad settings of an iteration by name, before anything runs."""
     if not (isinstance(iterations, int) and iterations >= 1):
@@ -413,8 +417,8 @@ def _check(iterations, gain, frf):
         raise ConfigurationError(f"--frf must be one of {', '.join(FRFS)}, got {frf!r}")
 
 
-def iterate(spec, record, iterations=3, gain=0.8, frf="auto", out_dir="iterate", in_process=True, progress=False,
-            params=(), on_run=None, weigh=True, stop_time=None):
+def iterate(spec, record, iterations=ITERATIONS, gain=GAIN, frf="auto", out_dir="iterate", in_process=True,
+            progress=False, params=(), on_run=None, weigh=True, stop_time=None):
     """Iterate a system's drive on a record: a single pass, then ``iterations`` corrected runs.
 
     Parameters
@@ -595,7 +599,7 @@ def iterate_records(spec, records, out_dir="iterate", jobs=1, progress=True, frf
         :func:`summary` of them.
     """
     # here, not only in each worker: bad settings are one error, not a failed result per record
-    _check(kw.get("iterations", 3), kw.get("gain", 0.8), frf)
+    _check(kw.get("iterations", ITERATIONS), kw.get("gain", GAIN), frf)
     system = read_ssd(spec)
     dofs = _layout(system)[0]
     ensure_system_built(system)

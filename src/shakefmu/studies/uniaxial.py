@@ -325,26 +325,26 @@ def controller_of(system):
     from ..control.attc import ATTC
     from ..control.dfcs import DFCS
     from ..control.valve import delta_p_compensation
-    from ..models.hydraulics import ActuatorParams
+    from ..fmi.build import adapter_class
     c = system.component(CTRL)
     dt = system.step * c.decimation
-    par = system.parameter_values(CTRL)
     pre = float(system.parameter_values(GROUND).get("preview", 0.0))
     kind = Path(c.source).stem
-    act = ActuatorParams()  # the FMUs' defaults of what the system does not set
-    dp = delta_p_compensation(par.get("dp_comp", False), par.get("Ps", act.Ps), par.get("Pr", act.Pr), dt,
-                              par.get("dp_lead", act.valve_order), par.get("valve_tau", act.tau),
-                              par.get("valve_f", act.f_v), par.get("valve_zeta", act.zeta_v))
+    if kind not in ("ATTC", "DFCS"):
+        raise ConfigurationError(f"{system.path}: controller {kind} is not ATTC or DFCS")
+    # what the system does not set, the FMU runs at its own default
+    par = {**{v.name: v.start for v in adapter_class(kind).VARIABLES if v.causality == "parameter"},
+           **system.parameter_values(CTRL)}
+    dp = delta_p_compensation(par["dp_comp"], par["Ps"], par["Pr"], dt, par["dp_lead"], par["valve_tau"],
+                              par["valve_f"], par["valve_zeta"])
     if kind == "ATTC":
         ctl = ATTC(dt, _coeffs(par, "at_num"), _coeffs(par, "at_den"), _coeffs(par, "xa_num"), _coeffs(par, "xa_den"),
-                   int(par["lf_order"]), par["f_lf"], par["tau"], par["kp"], par.get("kd", 0.0), par.get("fd", 50.0),
-                   par["q_kf"], par["r_kf"], par.get("u_max", 10.0), dp)
-    elif kind == "DFCS":
-        ctl = DFCS(dt, par["kp"], par.get("ki", 0.0), par.get("kd", 0.0), par.get("fd", 200.0),
-                   [float(par[f"num[{i + 1}]"]) for i in range(int(par["n_num"]))],
-                   [float(par[f"den[{i + 1}]"]) for i in range(int(par["n_den"]))], par.get("u_max", 10.0), dp)
+                   int(par["lf_order"]), par["f_lf"], par["tau"], par["kp"], par["kd"], par["fd"],
+                   par["q_kf"], par["r_kf"], par["u_max"], dp)
     else:
-        raise ConfigurationError(f"{system.path}: controller {kind} is not ATTC or DFCS")
+        ctl = DFCS(dt, par["kp"], par["ki"], par["kd"], par["fd"],
+                   [float(par[f"num[{i + 1}]"]) for i in range(int(par["n_num"]))],
+                   [float(par[f"den[{i + 1}]"]) for i in range(int(par["n_den"]))], par["u_max"], dp)
     return kind, ctl, pre
 
 
