@@ -72,3 +72,68 @@ def test_an_overflowing_trial_step_is_infinite_not_an_error():
         c = _factor_poly(np.array([800.0, 1.0, 2.0]), 3)
     assert c.shape == (4,) and not np.all(np.isfinite(c))
     np.testing.assert_allclose(_factor_poly(np.log([3.0, 2.0, 5.0]), 3), np.polymul([1, 3, 2], [1, 5]))
+
+
+def _ratio(m, f):
+    hx, ha = m.frf(f)
+    return (2j * np.pi * f) ** 2 * hx / ha
+
+
+def test_the_shared_fit_holds_the_static_ratio_the_free_fit_misses():
+    """At rest a_t / (s^2 x_a) is the platform's Z_b / N = 1 (eqs. 12-13); noisy data fitted freely miss
+    it by their noise, the shared fit holds it."""
+    hx, ha, _ = truth(F)
+    rng = np.random.default_rng(3)
+    nx = hx * (1 + 0.01 * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)))
+    na = ha * (1 + 0.01 * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)))
+    coh = np.full(F.size, 0.99)
+    free = fit_plant(F, nx, na, coh, coh, shared=False)
+    shared = fit_plant(F, nx, na, coh, coh)
+    f = np.array([1e-6, 0.1, 1.0])
+    assert abs(_ratio(shared, f[:1])[0] - 1) < 1e-8
+    err_free = np.abs(_ratio(free, f) - 1)
+    err_shared = np.abs(_ratio(shared, f) - 1)
+    assert err_free[1] > 1e-3 and err_shared[1] < err_free[1] / 10
+    assert any("static ratio of 1" in n for n in shared.quality["notes"])
+    assert not any("static ratio" in n for n in free.quality["notes"])
+
+
+def _specimen_truth(f, td=TD, ms=250.0, fs=3.0, zeta=0.02):
+    """The table with a one-storey specimen, from python-control (an independent state-space form)."""
+    import control
+    from shakefmu.design.analytic import actuator_ss
+    act, p = ActuatorParams(), UniaxialParams()
+    ks, cs = ms * (2 * np.pi * fs) ** 2, 2 * zeta * np.sqrt(ms * ms * (2 * np.pi * fs) ** 2)
+    # states xt vt xb vb u ud (u: the storey's drift); a_t = (Fa - ct vt + ks u + cs ud) / mt
+    A = np.zeros((6, 6))
+    B = np.zeros((6, 1))
+    A[0, 1] = A[2, 3] = A[4, 5] = 1.0
+    A[1, 1], A[1, 4], A[1, 5], B[1, 0] = -p.ct / p.mt, ks / p.mt, cs / p.mt, 1 / p.mt
+    A[3, 2], A[3, 3], B[3, 0] = -p.kb / p.mb, -p.cb / p.mb, -1 / p.mb
+    A[5], B[5, 0] = -A[1], -B[1, 0]
+    A[5, 4] -= ks / ms
+    A[5, 5] -= cs / ms
+    C = np.array([[1, 0, -1, 0, 0, 0], [0, 1, 0, -1, 0, 0], A[1]])
+    plat = control.ss(A, B, C, [[0], [0], [B[1, 0]]], inputs=["Fa"], outputs=["xa", "va", "at"], name="plat")
+    a = actuator_ss(act)
+    sys_ = control.interconnect([control.ss(a.A, a.B, a.C, a.D, inputs=["u", "va"], outputs=["Fa"], name="act"),
+                                 plat], inplist=["u"], outlist=["xa", "at"])
+    r = sys_(2j * np.pi * np.asarray(f)) * np.exp(-2j * np.pi * np.asarray(f) * td)
+    return r[0, 0], r[1, 0]
+
+
+def test_the_shared_fit_of_a_table_with_a_specimen_is_its_response():
+    """The specimen's zeros are the same in both responses up to the base's compliance, whose share of
+    x_a is M(s) s^2 / k_b with M the table's apparent mass: 2e-4 of the response in most of the band,
+    2e-3 at the specimen's mode, where M peaks (measured: 0.11 %). The measured responses scatter by
+    about 1 % a bin, so the shared form costs nothing there."""
+    f = F[F <= 30.0]
+    hx, ha = _specimen_truth(f)
+    coh = np.full(f.size, 0.99)
+    m = fit_plant(f, hx, ha, coh, coh, n_extra=2)
+    mx, ma = m.frf(f)
+    assert np.max(np.abs(ma / ha - 1)) < 2e-3 and np.max(np.abs(mx / hx - 1)) < 2e-3
+    near = (f > 2.5) & (f < 3.5)                                # the specimen's pole and zero pair
+    assert np.max(np.abs(ma[near] / ha[near] - 1)) < 3e-3
+    assert np.max(np.abs(ma[~near] / ha[~near] - 1)) < 1e-3
+    assert abs(_ratio(m, np.array([1e-6]))[0] - 1) < 1e-8

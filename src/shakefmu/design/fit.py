@@ -196,7 +196,59 @@ def _factor_poly(x, deg):
     return c
 
 
-def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8, td_max=2e-3, f_scale=None):
+def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
+    """Refit ``theta`` with the numerators ``kx C Qx`` and ``ka C Qa``: ``C`` (degree ``n_extra``) shared,
+    ``Qx`` and ``Qa`` quadratics, ``ka`` set by a static ratio of 1. Returns (theta, td, cost)."""
+    d0, nx0, na0 = _unpack(theta, nd, nn)
+    c0, q0 = _split_zeros(nx0, na0, n_extra)
+    nq = nn - n_extra
+    # both quadratics start as nx's: their ratio is 1 within the band (the base-support modes lie above it)
+    x0 = np.concatenate([_factor_params(np.roots(d0)), [nx0[0]], _factor_params(c0) if n_extra else [],
+                         _factor_params(q0), _factor_params(q0), [td * 1e3]])
+
+    def unpack(x):
+        i = 0
+        d = _factor_poly(x[i:i + nd], nd); i += nd
+        kx = x[i]; i += 1
+        c = _factor_poly(x[i:i + n_extra], n_extra) if n_extra else np.array([1.0]); i += n_extra
+        qx = _factor_poly(x[i:i + nq], nq); i += nq
+        qa = _factor_poly(x[i:i + nq], nq); i += nq
+        # H_at / (s^2 H_xa) = Na / (w0^2 Nx) in p = s / w0: 1 at p = 0
+        ka = kx * w0 * w0 * qx[-1] / qa[-1]
+        return np.concatenate([d[1:], kx * np.convolve(c, qx), ka * np.convolve(c, qa)]), x[i] * 1e-3
+
+    def fun(x):
+        th, td_ = unpack(x)
+        return _res_vec(th, *fun_args, td_, nd, nn)
+
+    lo = np.full(x0.size, -np.inf)
+    hi = np.full(x0.size, np.inf)
+    lo[-1], hi[-1] = 0.0, td_max * 1e3
+    x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
+    with np.errstate(all="ignore"):
+        sol = optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+    th, td_ = unpack(sol.x)
+    if not (np.all(np.isfinite(th)) and td_ >= 0):
+        raise ConfigurationError("fit: the shared-zeros polish failed (no finite solution); fit freely "
+                                 "(shared=False) to see the unconstrained model")
+    return th, td_, float(sol.cost)
+
+
+def _split_zeros(nx, na, n_shared):
+    """A start for the shared-zeros fit: the ``n_shared`` zeros of ``nx`` nearest to zeros of ``na``
+    (whole conjugate pairs), and the rest of ``nx``'s."""
+    zx, za = np.roots(nx), np.roots(na)
+    groups = [[z, z.conjugate()] if z.imag > 1e-9 else [z] for z in zx if z.imag >= -1e-9]
+    groups.sort(key=lambda g: np.min(np.abs(za - g[0])) / max(abs(g[0]), 1e-12))
+    shared, rest = [], []
+    for g in groups:
+        # the degrees' parities agree (deg nx = n_shared + 2), so the real zeros always fill the count
+        (shared if len(shared) + len(g) <= n_shared else rest).extend(g)
+    return np.array(shared, complex), np.array(rest, complex)
+
+
+def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8, td_max=2e-3, f_scale=None,
+              shared=True):
     """Fit the joint rational model to measured responses.
 
     Parameters
@@ -208,6 +260,12 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     coh_min : bins with lower coherence are left out [1]
     td_max : largest delay searched [s]
     f_scale : frequency normalization [Hz] (default: geometric middle of the band)
+    shared : bool
+        Fit the two responses as one table's: the specimen's zeros shared by both numerators, and
+        their ratio :math:`H_{a_t u} / (s^2 H_{x_a u})` exactly 1 at rest (it is the platform's
+        mechanics, :math:`Z_b / N` in eqs. 12-13, whose static value is 1: the base carries no static
+        force of the motion). False fits every coefficient freely (two sensors whose calibrations
+        disagree, say).
 
     Returns
     -------
@@ -290,6 +348,13 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     if cancel:
         notes.append(f"{cancel} pole pair(s) nearly cancelled by zeros of both numerators (a mode the valve "
                      "barely excites, e.g. a specimen on a stiff actuator, or one the band does not pin)")
+    if shared:
+        cost_free = min(clean, key=lambda c: c[0])[0]
+        theta, td, cost_shared = _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args=(Hx_, Ha_, p, wx, wa, w),
+                                                td_max=td_max)
+        what = "share the specimen's zeros and a static ratio of 1" if n_extra else "have a static ratio of 1"
+        notes.append(f"fitted as one table's: the responses {what} (cost {cost_shared:.4g}; {cost_free:.4g} "
+                     "fitted freely)")
     d, nx, na = _unpack(theta, nd, nn)
     d_s, nx_s, na_s = _to_s(d, w0), _to_s(nx, w0), _to_s(na, w0)
     # H in p is the same function, only the polynomial variable changed:
