@@ -261,7 +261,7 @@ def cmd_identify(args):
             raise ConfigurationError(f"--columns {args.columns!r}: expected u=NAME,xa=NAME,at=NAME") from None
         u, xa, at, fs = read_data(args.data, columns)
         res = identify_data(u, xa, at, fs, rest=args.rest, band=tuple(args.band), n_storeys=args.storeys,
-                            noise_xa=args.noise_xa, noise_at=args.noise_at,
+                            noise_xa=args.noise_xa, noise_at=args.noise_at, shared=not args.free_fit,
                             meta={"system": Path(args.data).stem, "data": str(args.data), "columns": columns})
         print(f"{args.data}: {u.size} samples at {fs:g} Hz ({u.size / fs:.1f} s)")
     else:
@@ -269,7 +269,8 @@ def cmd_identify(args):
             raise ConfigurationError("identify: give a system SPEC (.ssd or a shipped system's name) or --data FILE.csv")
         args.spec = system_spec(args.spec)
         res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band),
-                       kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params)
+                       kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params,
+                       shared=not args.free_fit)
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
     out = Path(args.out)
@@ -346,8 +347,10 @@ def cmd_design(args):
     print(f"ATTC: G_lf Bessel order {a.lf_order} at {a.f_lf:g} Hz, tau {1e3 * a.tau:.3f} ms, kp {a.kp:.2f} V/m, "
           f"kd {a.kd:g}, Kalman q {a.q_kf:.3g} V2 / r {a.r_kf:.3g} m2 (noise gain {a.noise_gain:.3f}); loop "
           f"{a.gm_db:.1f} dB / {a.pm_deg:.1f} deg at {a.f_c:.2f} Hz; preview {1e3 * a.preview:.3f} ms")
+    peak = (f" (and above 0 dB again at {d.peak[0]:.1f} Hz, the oil-column peak, {d.peak[1]:.0f} deg: phase-"
+            f"stabilized, the closed loop is stable)") if d.peak else ""
     print(f"DFCS: kp {d.kp:.1f} V/m, ki {d.ki:.1f} V/(m.s); loop {d.gm_db:.1f} dB / {d.pm_deg:.1f} deg at "
-          f"{d.f_c:.2f} Hz; preview {1e3 * d.preview:.3f} ms")
+          f"{d.f_c:.2f} Hz{peak}; preview {1e3 * d.preview:.3f} ms")
     root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     table = {systems.spec_name("uniaxial_attc", payload):
@@ -670,7 +673,10 @@ def make_parser():
     i.add_argument("--save-data", metavar="FILE.csv", help="also write the series identified from as a CSV that "
                    "--data reads (time, u, xa_m, at_m)")
     i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]")
-    i.add_argument("--amplitude", type=float, default=0.5, help="valve excitation RMS [V] [0.5]")
+    i.add_argument("--amplitude", type=float, default=0.15, help="valve excitation RMS [V] [0.15]")
+    i.add_argument("--free-fit", action="store_true", help="fit the two responses freely, not as one table's "
+                   "(shared specimen zeros, a static ratio a_t/(s^2 x_a) of 1): for sensors whose calibrations "
+                   "disagree")
     i.add_argument("--band", type=float, nargs=2, default=[0.1, 30.0], metavar=("F0", "F1"),
                    help="excitation and fit band [Hz] [0.1 30]")
     i.add_argument("--kp", type=float, default=50.0, help="weak stabilizing loop gain [V/m] [50]")

@@ -55,3 +55,20 @@ def test_dfcs_controller_unit_dc_and_antiwindup():
         u = c.step(1.0, 0.0)  # huge error: saturates
     assert u == pytest.approx(10.0)
     assert c.integral < 1.0 * 2000 * 5e-4  # the integrator stopped growing while saturated
+
+
+def test_dfcs_design_sets_its_corner_by_the_bandwidth_not_the_oil_column_peak():
+    """Behind the hold of a 0.5 ms control period (0.25 ms), at 6 dB of gain margin, the analytic
+    plant's lightly damped oil column lifts the loop above 0 dB again near 39 Hz; the PI corner stays
+    a decade below the bandwidth, and the loop is stable."""
+    d = design_dfcs(td=2.5e-4)
+    assert d.peak is not None and 30.0 < d.peak[0] < 50.0      # the phase-stabilized peak, reported
+    assert 5.0 < d.f_c < 15.0 and d.pm_deg > 40.0              # margins at the bandwidth
+    assert d.ki / d.kp / (2 * np.pi) < 0.15 * d.f_c            # the corner a decade below it
+    L = control.tf([d.kp, d.ki], [1, 0]) * nakata_tfs()["xa_u"] * control.tf(*control.pade(2.5e-4, 3))
+    assert np.all(control.feedback(L, 1).poles().real < 0)
+
+
+def test_dfcs_design_refuses_an_unstable_loop():
+    with pytest.raises(ConfigurationError, match="unstable"):
+        design_dfcs(gm_db=-3.0)

@@ -22,7 +22,7 @@ from scipy import signal
 
 from ..errors import ConfigurationError
 from .analytic import nakata_tfs
-from .margins import frd_margins, grid
+from .margins import frd_margins, grid, lowest_crossover
 
 
 @dataclass
@@ -35,6 +35,7 @@ class DFCSDesign:
     pm_deg: float      # phase margin [deg]
     f_c: float         # loop crossover [Hz]
     preview: float = 0.0  # how far ahead the reference must be seen [s] (low-pass delay + td)
+    peak: tuple = None    # (frequency [Hz], phase margin [deg]) of a further crossover near a mode
 
     def parameters(self):
         """FMU parameter values of the DFCS component."""
@@ -83,13 +84,28 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
         raise ConfigurationError("DFCS design: the plant has no phase crossover; cannot set a gain margin")
     kp = 10 ** ((gm1 - gm_db) / 20)
     for _ in range(4):
-        _, _, fc = frd_margins(kp * Pf, f)
+        # the corner sits below the loop's bandwidth: the lowest crossover, not one the oil-column peak
+        # may add near its mode
+        fc = lowest_crossover(kp * Pf, f)
         wi = wi_ratio * 2 * math.pi * fc
         gm, pm, fc = frd_margins(kp * (1 + wi / (2j * np.pi * f)) * Pf, f)
         kp *= 10 ** ((gm - gm_db) / 20)
-    gm, pm, fc = frd_margins(kp * (1 + wi / (2j * np.pi * f)) * Pf, f)
+    Lf = kp * (1 + wi / (2j * np.pi * f)) * Pf
+    gm, pm_min, f_min = frd_margins(Lf, f)
+    # the margins at the bandwidth; a well-identified, lightly damped oil column may lift the loop above
+    # 0 dB again near its mode, where the phase has passed -180 deg (phase-stabilized: reported, and
+    # the closed loop checked below)
+    fc = lowest_crossover(Lf, f)
+    wc = 2j * np.pi * fc
+    Lc = kp * (1 + wi / wc) * np.polyval(num_p, wc) / np.polyval(den_p, wc) * np.exp(-wc * td)
+    pm = (math.degrees(np.angle(Lc)) + 180.0) % 360.0
+    peak = (float(f_min), float(pm_min)) if abs(f_min - fc) > 0.05 * fc else None
     C = control.tf([kp, kp * wi], [1, 0])
     L = C * P
+    pade = control.tf(*control.pade(td, 3)) if td > 0 else 1
+    if np.any(np.real(control.feedback(L * pade, 1).poles()) >= 0):
+        raise ConfigurationError(f"DFCS design: the {gm_db:g} dB loop (kp {kp:.1f} V/m) is unstable on this plant "
+                                 "model; ask for a larger gain margin (--gm-dfcs)")
     nl = np.atleast_1d(np.squeeze(L.num[0][0]))
     dl = np.atleast_1d(np.squeeze(L.den[0][0]))
     if lowpass == "bessel":
@@ -104,4 +120,4 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     k = den[0]
     return DFCSDesign(kp=float(kp), ki=float(kp * wi), num=(num / k).tolist(), den=(den / k).tolist(),
                       gm_db=float(gm), pm_deg=float(pm), f_c=float(fc),
-                      preview=float(preview))
+                      preview=float(preview), peak=peak)

@@ -16,6 +16,15 @@ def frd_margins(L, f):
     return float(gm_db), float(pm), float(wgc / (2 * np.pi))
 
 
+def lowest_crossover(L, f):
+    """The lowest gain crossover [Hz] of a loop response ``L`` at ``f`` [Hz]: the loop's bandwidth,
+    where :func:`frd_margins` gives the crossover of least phase margin (a lightly damped mode may
+    lift the loop above 0 dB again far above its bandwidth). ``nan`` when there is none."""
+    wgc = control.stability_margins(control.frd(np.asarray(L), 2 * np.pi * np.asarray(f)), returnall=True)[4]
+    wgc = [w for w in np.atleast_1d(wgc) if np.isfinite(w)]
+    return float(min(wgc) / (2 * np.pi)) if wgc else math.nan
+
+
 def grid(f_max, f_min=1e-2, n=4000):
     """Log-spaced frequencies [Hz] for margin evaluation."""
     return np.logspace(math.log10(f_min), math.log10(f_max), n)
