@@ -150,8 +150,16 @@ def find_components(system, models=None):
     return found["DFCS"], found["UniaxialPlatform"], found.get("Specimen"), n_storeys
 
 
-def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
-             segment=16.384, coh_min=0.8, progress=False, params=(), in_process=None):
+#: valve excitation RMS of an identification [V]. The table's linear model depends on the level it is
+#: measured at (the orifice's flow and the chambers' volumes move with the load): 0.15 V RMS over
+#: 0.1-30 Hz moves the table at about 1.2 m/s2 RMS, a few times the shipped records' 0.1-0.4 m/s2;
+#: 0.5 V (4 m/s2) made the specimen table's model 4.6 % off its small-signal response at 1-6 Hz
+#: (2.1 % at 0.15 V), and ATTC's inverse of it that much off (docs/studies.md).
+AMPLITUDE = 0.15
+
+
+def identify(spec, duration=120.0, amplitude=AMPLITUDE, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
+             segment=16.384, coh_min=0.8, progress=False, params=(), in_process=None, shared=True):
     """Identify the table of ``spec`` (.ssd with a DFCS controller).
 
     Parameters
@@ -166,6 +174,8 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
     segment : Welch segment length [s]
     coh_min : coherence below which bins are not fitted [1]
     params : further "comp.name=value" overrides (e.g. another specimen)
+    shared : bool
+        Fit the responses as one table's (:func:`shakefmu.design.fit.fit_plant`); False fits them freely.
     in_process : bool or None
         Run the FMUs in this process (bit-identical to FMI, about twice as fast); None: when every
         component is an FMU shakefmu builds.
@@ -219,11 +229,11 @@ def identify(spec, duration=120.0, amplitude=0.5, band=(0.1, 30.0), kp=50.0, see
             "kp_V_per_m": kp, "seed": seed, "params": [f"{q.component}.{q.name}={q.value}" for q in params],
             "plant": plant_parameters(system, params)}
     return identify_data(u, xa, at, fs, rest=rest, band=band, segment=segment, coh_min=coh_min,
-                         n_storeys=n_storeys, meta=meta)
+                         n_storeys=n_storeys, meta=meta, shared=shared)
 
 
 def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh_min=0.8, n_storeys=0,
-                  noise_xa=None, noise_at=None, meta=None):
+                  noise_xa=None, noise_at=None, meta=None, shared=True):
     """Identify a table from its measured command and responses (a lab's own data, or a co-simulation's).
 
     Parameters
@@ -237,6 +247,10 @@ def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh
     n_storeys : specimen storeys on the table (each adds a pole/zero pair)
     noise_xa, noise_at : the sensor noise levels [m, m/s2] when known (else measured in ``rest``)
     meta : what the model records of where the data came from
+    shared : bool
+        Fit the responses as one table's: shared specimen zeros and a static ratio of 1
+        (:func:`shakefmu.design.fit.fit_plant`); False fits them freely (sensors whose calibrations
+        disagree).
 
     Returns
     -------
@@ -265,9 +279,10 @@ def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh
     _, ca = signal.coherence(u[sl], at[sl], **kw)
     with np.errstate(divide="ignore", invalid="ignore"):
         Hx, Ha = Pux / Puu, Pua / Puu
-    model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min)
+    model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min, shared=shared)
     model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, 1.0 / fs
-    model.meta = {**(meta or {}), "band_hz": list(band), "segment_s": nper / fs, "specimen_storeys": n_storeys}
+    model.meta = {**(meta or {}), "band_hz": list(band), "segment_s": nper / fs, "specimen_storeys": n_storeys,
+                  "fit": "shared" if shared else "free"}
     model.meta.setdefault("system", "data")
     log.info("identified %s: delay %.3g ms, xa fit %.3f dB rms, at fit %.3f dB rms, noise xa %.3g m",
              model.meta["system"], 1e3 * model.td, model.quality["xa"]["mag_rms_db"],
