@@ -12,6 +12,12 @@ for the displacement and 3/5 for the acceleration; :math:`m` specimen storeys ad
 structural roots at :math:`s = 0` are imposed, not fitted. :math:`t_d` is the delay the sampled
 loop adds (half a control period of hold, plus any transport delay); the controllers compensate it.
 
+The two are one table's responses: :math:`s^2 \bar H_{x_a u} / \bar H_{a_t u} = N / Z_b` is the
+platform's mechanics, 1 at rest, and the specimen's zeros are both numerators' up to the base's
+compliance. By default the fit ends with a polish in that form, :math:`N_x = k_x C Q_x`,
+:math:`N_a = k_a C Q_a` with :math:`C` shared, :math:`Q_x, Q_a` quadratics and :math:`k_a` fixed by
+the static ratio (``shared=False`` leaves the free fit).
+
 Method: Sanathanan-Koerner iterations (the linearized weighted problem re-solved with the previous
 denominator as weight) for each candidate delay, then a nonlinear polish of all coefficients and
 the delay with :func:`scipy.optimize.least_squares` on the relative complex error. Written here
