@@ -140,7 +140,7 @@ def test_specimen_study_end_to_end(tmp_path, specs):
     wins it back, and the report tabulates both."""
     res, out = run_campaign(
         tmp_path, f"name: s\nsystems: [{specs / 'uniaxial_attc.ssd'}]\nrecords: [elcentro_1940_RSN6_I-ELC180]\nstop_time: 4\n"
-                  "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 40}\n", 4)
+                  "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 120}\n", 4)
     by = {(float(x["specimen_mass_kg"]), x["reidentified"]): x for x in res}
     bare_nom, bare_re = by[(0.0, "False")], by[(0.0, "True")]
     heavy_nom, heavy_re = by[(250.0, "False")], by[(250.0, "True")]
@@ -149,14 +149,14 @@ def test_specimen_study_end_to_end(tmp_path, specs):
         assert float(x["ident_xa_fit_db"]) < 1.0  # the fit of the new identification
     assert bare_nom["ident_xa_fit_db"] == ""
     # 4 s of El Centro (strong from 1.5 s). The specimen degrades the bare-table design (measured:
-    # NRMS 1.00 % bare, 2.79 % with the specimen), and the design for the re-identified table
-    # recovers much of it (1.69 %)
+    # NRMS 0.58 % bare, 2.58 % with the specimen), and the design for the re-identified table
+    # recovers much of it (1.36 %). 120 s as shipped: at 0.15 V, 40 s left the model 3 % off below 1 Hz
     nrms = {k: float(x["nrms_pct"]) for k, x in by.items()}
     assert nrms[(0.0, "False")] < 2.0
     assert nrms[(250.0, "False")] > 2.0 * nrms[(0.0, "False")]
     assert nrms[(250.0, "True")] < 0.75 * nrms[(250.0, "False")]
-    # re-identifying the bare table gives about the shipped design
-    assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=0.25)
+    # re-identifying the bare table by the shipped procedure gives the shipped model, and its design
+    assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=1e-9)
     assert (out / "report_specimen.png").is_file()
     md = (out / "report.md").read_text()
     assert "| 250 |" in md and "re-identified" in md
