@@ -672,7 +672,8 @@ def make_parser():
     i.add_argument("--storeys", type=int, default=0, help="with --data: specimen storeys on the table [0]")
     i.add_argument("--save-data", metavar="FILE.csv", help="also write the series identified from as a CSV that "
                    "--data reads (time, u, xa_m, at_m)")
-    i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]")
+    i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]; at the default "
+                   "amplitude, shorter costs accuracy below 1 Hz (40 s: 3 %%)")
     i.add_argument("--amplitude", type=float, default=0.15, help="valve excitation RMS [V] [0.15]")
     i.add_argument("--free-fit", action="store_true", help="fit the two responses freely, not as one table's "
                    "(shared specimen zeros, a static ratio a_t/(s^2 x_a) of 1): for sensors whose calibrations "
