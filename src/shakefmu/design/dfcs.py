@@ -86,7 +86,7 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     for _ in range(4):
         # the corner sits below the loop's bandwidth: the lowest crossover, not one the oil-column peak
         # may add near its mode
-        fc = lowest_crossover(kp * Pf, f)
+        fc, _ = lowest_crossover(kp * Pf, f)
         wi = wi_ratio * 2 * math.pi * fc
         gm, pm, fc = frd_margins(kp * (1 + wi / (2j * np.pi * f)) * Pf, f)
         kp *= 10 ** ((gm - gm_db) / 20)
@@ -95,10 +95,7 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     # the margins at the bandwidth; a well-identified, lightly damped oil column may lift the loop above
     # 0 dB again near its mode, where the phase has passed -180 deg (phase-stabilized: reported, and
     # the closed loop checked below)
-    fc = lowest_crossover(Lf, f)
-    wc = 2j * np.pi * fc
-    Lc = kp * (1 + wi / wc) * np.polyval(num_p, wc) / np.polyval(den_p, wc) * np.exp(-wc * td)
-    pm = (math.degrees(np.angle(Lc)) + 180.0) % 360.0
+    fc, pm = lowest_crossover(Lf, f)
     peak = (float(f_min), float(pm_min)) if abs(f_min - fc) > 0.05 * fc else None
     C = control.tf([kp, kp * wi], [1, 0])
     L = C * P

@@ -202,6 +202,17 @@ def _factor_poly(x, deg):
     return c
 
 
+def _polish(fun, x0, td_max):
+    """Nonlinear least-squares polish of ``x0`` (its last entry the loop delay in ms, kept causal and
+    at most ``td_max`` [s]); returns scipy's solution."""
+    lo = np.full(x0.size, -np.inf)
+    hi = np.full(x0.size, np.inf)
+    lo[-1], hi[-1] = 0.0, td_max * 1e3
+    x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
+    with np.errstate(all="ignore"):
+        return optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+
+
 def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
     """Refit ``theta`` with the numerators ``kx C Qx`` and ``ka C Qa``: ``C`` (degree ``n_extra``) shared,
     ``Qx`` and ``Qa`` quadratics, ``ka`` set by a static ratio of 1. Returns (theta, td, cost)."""
@@ -227,12 +238,7 @@ def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
         th, td_ = unpack(x)
         return _res_vec(th, *fun_args, td_, nd, nn)
 
-    lo = np.full(x0.size, -np.inf)
-    hi = np.full(x0.size, np.inf)
-    lo[-1], hi[-1] = 0.0, td_max * 1e3
-    x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
-    with np.errstate(all="ignore"):
-        sol = optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+    sol = _polish(fun, x0, td_max)
     th, td_ = unpack(sol.x)
     if not (np.all(np.isfinite(th)) and td_ >= 0):
         raise ConfigurationError("fit: the shared-zeros polish failed (no finite solution); fit freely "
@@ -331,12 +337,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
             na0 = np.polymul(na0, [1.0, 0.4 * 1.1 * wh, (1.1 * wh) ** 2]) / (1.1 * wh / wh) ** 2
         x0 = np.concatenate([_factor_params(np.roots(d0)), [nx0[0]], _factor_params(np.roots(nx0)),
                              [na0[0]], _factor_params(np.roots(na0)), [best[1] * 1e3]])
-        lo = np.full(x0.size, -np.inf)
-        hi = np.full(x0.size, np.inf)
-        lo[-1], hi[-1] = 0.0, td_max * 1e3  # a causal delay, in ms
-        x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
-        with np.errstate(all="ignore"):
-            sol = optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+        sol = _polish(fun, x0, td_max)
         th, td_ = unpack(sol.x)
         if np.all(np.isfinite(th)) and td_ >= 0:
             candidates.append((float(sol.cost), th, td_, r, _cancelling_pairs(th, nd, nn)))
@@ -350,12 +351,11 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     # valve barely excites)
     interior = [c for c in candidates if c[2] < 0.99 * td_max] or candidates
     clean = [c for c in interior if not c[4]] or interior
-    _, theta, td, r_used, cancel = min(clean, key=lambda c: c[0])
+    cost_free, theta, td, r_used, cancel = min(clean, key=lambda c: c[0])
     if cancel:
         notes.append(f"{cancel} pole pair(s) nearly cancelled by zeros of both numerators (a mode the valve "
                      "barely excites, e.g. a specimen on a stiff actuator, or one the band does not pin)")
     if shared:
-        cost_free = min(clean, key=lambda c: c[0])[0]
         theta, td, cost_shared = _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args=(Hx_, Ha_, p, wx, wa, w),
                                                 td_max=td_max)
         what = "share the specimen's zeros and a static ratio of 1" if n_extra else "have a static ratio of 1"

@@ -17,12 +17,17 @@ def frd_margins(L, f):
 
 
 def lowest_crossover(L, f):
-    """The lowest gain crossover [Hz] of a loop response ``L`` at ``f`` [Hz]: the loop's bandwidth,
-    where :func:`frd_margins` gives the crossover of least phase margin (a lightly damped mode may
-    lift the loop above 0 dB again far above its bandwidth). ``nan`` when there is none."""
-    wgc = control.stability_margins(control.frd(np.asarray(L), 2 * np.pi * np.asarray(f)), returnall=True)[4]
-    wgc = [w for w in np.atleast_1d(wgc) if np.isfinite(w)]
-    return float(min(wgc) / (2 * np.pi)) if wgc else math.nan
+    """The lowest gain crossover [Hz] of a loop response ``L`` at ``f`` [Hz] and its phase margin [deg]:
+    the loop's bandwidth, where :func:`frd_margins` gives the crossover of least phase margin (a
+    lightly damped mode may lift the loop above 0 dB again far above its bandwidth). ``(nan, nan)``
+    when there is none."""
+    _, pm, _, _, wgc, _ = control.stability_margins(control.frd(np.asarray(L), 2 * np.pi * np.asarray(f)),
+                                                     returnall=True)
+    found = [(w, p) for w, p in zip(np.atleast_1d(wgc), np.atleast_1d(pm)) if np.isfinite(w)]
+    if not found:
+        return math.nan, math.nan
+    w, p = min(found)
+    return float(w / (2 * np.pi)), float(p)
 
 
 def grid(f_max, f_min=1e-2, n=4000):
