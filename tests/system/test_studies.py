@@ -155,8 +155,11 @@ def test_specimen_study_end_to_end(tmp_path, specs):
     assert nrms[(0.0, "False")] < 2.0
     assert nrms[(250.0, "False")] > 2.0 * nrms[(0.0, "False")]
     assert nrms[(250.0, "True")] < 0.75 * nrms[(250.0, "False")]
-    # re-identifying the bare table by the shipped procedure gives the shipped model, and its design
-    assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=1e-9)
+    # re-identifying the bare table by the shipped procedure gives the shipped model, and its design.
+    # Not to the last bit on every machine: the fit's polish moves by about 1e-5 with the CPU's
+    # floating point (measured on an AMD EPYC: the in-band response within 5e-5 of the shipped
+    # model's, this NRMS 6e-5 from the shipped design's); the free fit's design is 7e-3 off
+    assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=1e-3)
     assert (out / "report_specimen.png").is_file()
     md = (out / "report.md").read_text()
     assert "| 250 |" in md and "re-identified" in md
