@@ -137,3 +137,34 @@ def test_the_shared_fit_of_a_table_with_a_specimen_is_its_response():
     assert np.max(np.abs(ma[near] / ha[near] - 1)) < 3e-3
     assert np.max(np.abs(ma[~near] / ha[~near] - 1)) < 1e-3
     assert abs(_ratio(m, np.array([1e-6]))[0] - 1) < 1e-8
+
+
+@pytest.mark.parametrize("n_extra", [0, 2])
+def test_the_polish_jacobian_is_the_residuals_derivative(monkeypatch, n_extra):
+    """The polishes' analytic Jacobians against scipy's central differences of the same residual, at
+    every start the fit polishes (the free form's, then the shared form's; bare and with a specimen)."""
+    from scipy.optimize._numdiff import approx_derivative
+    import shakefmu.design.fit as fit
+    checked, polish = [], fit._polish
+
+    def check(fun, x0, td_max, jac):
+        x = x0.copy()
+        x[-1] = min(max(x[-1], 1e-3), td_max * 1e3)  # inside the delay's bounds
+        ja, jn = jac(x), approx_derivative(fun, x, method="3-point")
+        assert ja.shape == jn.shape
+        checked.append(float(np.max(np.max(np.abs(ja - jn), axis=0) / np.max(np.abs(jn), axis=0))))  # per parameter
+        return polish(fun, x0, td_max, jac)
+
+    monkeypatch.setattr(fit, "_polish", check)
+    if n_extra:
+        f = F[F <= 30.0]
+        hx, ha = _specimen_truth(f)
+    else:
+        f = F
+        hx, ha, _ = truth(f)
+    rng = np.random.default_rng(5)
+    hx = hx * (1 + 0.01 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)))
+    coh = np.full(f.size, 0.99)
+    fit.fit_plant(f, hx, ha, coh, coh, n_extra=n_extra)
+    assert len(checked) == (2 + n_extra) // 2 + 2  # a start per pole pairs left out, and the shared form
+    assert max(checked) < 1e-4, checked  # central differences agree to 1e-5; a term 1 % off shows as 1e-2

@@ -20,7 +20,9 @@ the static ratio (``shared=False`` leaves the free fit).
 
 Method: Sanathanan-Koerner iterations (the linearized weighted problem re-solved with the previous
 denominator as weight) for each candidate delay, then a nonlinear polish of all coefficients and
-the delay with :func:`scipy.optimize.least_squares` on the relative complex error. Written here
+the delay with :func:`scipy.optimize.least_squares` on the relative complex error, whose Jacobian
+is analytic (each polynomial is a product of factors, so its log-derivatives are one division a
+factor). Written here
 because neither scipy nor python-control fits a rational model to frequency-response data; the
 linear algebra is numpy's ``lstsq``.
 """
@@ -202,15 +204,60 @@ def _factor_poly(x, deg):
     return c
 
 
-def _polish(fun, x0, td_max):
+def _factor_values(x, deg, p):
+    """:func:`_factor_poly`'s polynomial at ``p``, factor by factor, with the derivatives of its log.
+
+    Returns
+    -------
+    val : complex ndarray
+        The polynomial at ``p``.
+    dlog : list of complex ndarray
+        Per parameter in ``x``, d log(val) / dx.
+    dlog0 : list of float
+        Per parameter, d log(val(0)) / dx: the constant term's share (1 for a factor's constant, 0
+        for a quadratic's middle coefficient).
+    """
+    val = np.ones_like(p)
+    dlog, dlog0 = [], []
+    i = 0
+    while deg - (i // 2) * 2 >= 2 and i + 1 < len(x) and (len(x) - i) >= 2:
+        ea, eb = np.exp(x[i]), np.exp(x[i + 1])
+        q = p * p + ea * p + eb
+        val = val * q
+        dlog += [ea * p / q, eb / q]
+        dlog0 += [0.0, 1.0]
+        i += 2
+    if i < len(x):
+        ea = np.exp(x[i])
+        q = p + ea
+        val = val * q
+        dlog.append(ea / q)
+        dlog0.append(1.0)
+    return val, dlog, dlog0
+
+
+def _jacobian(cols_x, cols_a):
+    """The real Jacobian of :func:`_res_vec` from its complex columns (d ux/dx, d ua/dx per
+    parameter; 0 where a response does not depend on it), rows in :func:`_res_vec`'s order."""
+    n = next(c.size for c in cols_x if not np.isscalar(c))
+    jc = np.empty((2 * n, len(cols_x)), complex)
+    for k, (cx, ca) in enumerate(zip(cols_x, cols_a)):
+        jc[:n, k] = cx
+        jc[n:, k] = ca
+    return np.vstack([jc.real, jc.imag])
+
+
+def _polish(fun, x0, td_max, jac):
     """Nonlinear least-squares polish of ``x0`` (its last entry the loop delay in ms, kept causal and
-    at most ``td_max`` [s]); returns scipy's solution."""
+    at most ``td_max`` [s]) with the analytic Jacobian ``jac`` (finite differences cost a residual
+    per parameter and were nine tenths of an identification's fit); returns scipy's solution."""
     lo = np.full(x0.size, -np.inf)
     hi = np.full(x0.size, np.inf)
     lo[-1], hi[-1] = 0.0, td_max * 1e3
     x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
     with np.errstate(all="ignore"):
-        return optimize.least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=4000)
+        return optimize.least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                                      max_nfev=4000)
 
 
 def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
@@ -238,7 +285,29 @@ def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
         th, td_ = unpack(x)
         return _res_vec(th, *fun_args, td_, nd, nn)
 
-    sol = _polish(fun, x0, td_max)
+    Hx, Ha, p, wx, wa, w = fun_args
+
+    def jac(x):
+        # mx = kx C Qx / (p D) e, ma = ka p C Qa / D e, ka = kx w0^2 Qx(0) / Qa(0), e = exp(-j w td)
+        i = 0
+        D, dD, _ = _factor_values(x[i:i + nd], nd, p); i += nd
+        kx = x[i]; i += 1
+        C, dC, _ = _factor_values(x[i:i + n_extra], n_extra, p); i += n_extra
+        Qx, dQx, dQx0 = _factor_values(x[i:i + nq], nq, p); i += nq
+        Qa, dQa, dQa0 = _factor_values(x[i:i + nq], nq, p); i += nq
+        e = np.exp(-1j * w * x[i] * 1e-3)
+        ka = kx * w0 * w0 * np.prod(np.exp(x[i - 2 * nq:i - nq])[np.asarray(dQx0) > 0]) \
+            / np.prod(np.exp(x[i - nq:i])[np.asarray(dQa0) > 0])
+        bx = C * Qx / (p * D) * e / Hx * wx  # d ux / d kx
+        ba = p * C * Qa / D * e / Ha * wa
+        sx, sa = kx * bx, ka * ba            # d ux / d log mx, d ua / d log ma
+        cx = [-sx * g for g in dD] + [bx] + [sx * g for g in dC] + [sx * g for g in dQx] + [0.0] * nq
+        ca = ([-sa * g for g in dD] + [ka / kx * ba] + [sa * g for g in dC] + [sa * g0 for g0 in dQx0]
+              + [sa * (g - g0) for g, g0 in zip(dQa, dQa0)])
+        dt = -1j * w * 1e-3
+        return _jacobian(cx + [sx * dt], ca + [sa * dt])
+
+    sol = _polish(fun, x0, td_max, jac)
     th, td_ = unpack(sol.x)
     if not (np.all(np.isfinite(th)) and td_ >= 0):
         raise ConfigurationError("fit: the shared-zeros polish failed (no finite solution); fit freely "
@@ -316,6 +385,21 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
         th, td_ = unpack(x)
         return _res_vec(th, Hx_, Ha_, p, wx, wa, w, td_, nd, nn)
 
+    def jac(x):
+        # mx = gx Nx / (p D) e, ma = ga p Na / D e, e = exp(-j w td)
+        i = 0
+        D, dD, _ = _factor_values(x[i:i + nfd], nd, p); i += nfd
+        gx = x[i]; Nx, dNx, _ = _factor_values(x[i + 1:i + 1 + nfn], nn, p); i += 1 + nfn
+        ga = x[i]; Na, dNa, _ = _factor_values(x[i + 1:i + 1 + nfn], nn, p); i += 1 + nfn
+        e = np.exp(-1j * w * x[i] * 1e-3)
+        bx = Nx / (p * D) * e / Hx_ * wx     # d ux / d gx
+        ba = p * Na / D * e / Ha_ * wa
+        sx, sa = gx * bx, ga * ba            # d ux / d log mx, d ua / d log ma
+        cx = [-sx * g for g in dD] + [bx] + [sx * g for g in dNx] + [0.0] * (1 + nfn)
+        ca = [-sa * g for g in dD] + [0.0] * (1 + nfn) + [ba] + [sa * g for g in dNa]
+        dt = -1j * w * 1e-3
+        return _jacobian(cx + [sx * dt], ca + [sa * dt])
+
     # The band rarely pins the modes above it (the base support sits far above 30 Hz), and a
     # linearized fit at full order then spends that pole pair on noise. So: start from fits with
     # r = 0, 1, ... pole pairs left out, put the left-out pairs well damped beyond the band, and
@@ -337,7 +421,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
             na0 = np.polymul(na0, [1.0, 0.4 * 1.1 * wh, (1.1 * wh) ** 2]) / (1.1 * wh / wh) ** 2
         x0 = np.concatenate([_factor_params(np.roots(d0)), [nx0[0]], _factor_params(np.roots(nx0)),
                              [na0[0]], _factor_params(np.roots(na0)), [best[1] * 1e3]])
-        sol = _polish(fun, x0, td_max)
+        sol = _polish(fun, x0, td_max, jac)
         th, td_ = unpack(sol.x)
         if np.all(np.isfinite(th)) and td_ >= 0:
             candidates.append((float(sol.cost), th, td_, r, _cancelling_pairs(th, nd, nn)))
