@@ -1,9 +1,16 @@
 """Shared fixtures: the FMUs are built once per test session into a temporary folder."""
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+# One BLAS thread per process, set before numpy loads (no plugin loads it earlier) and inherited by
+# the CLI runs: the suite runs a process per core, and OpenBLAS's own threads on the fits' small
+# matrices only contend with them (test_fit alone: 23 s of CPU with one thread, 66 s with two)
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_RECORDS = ROOT.parent / "shared" / "data" / "ground_motions"

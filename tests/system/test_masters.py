@@ -129,15 +129,16 @@ def _plant_and_command(col):
 #: signal relative to its peak (docs/interop.md). 2 % except where the shipped system is itself
 #: converged no closer: there the table is still near sensor-noise level and the loop feeds the
 #: noise back, and the same Gauss-Seidel system at the archive's step differs from the shipped one
-#: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.2 %. Against
+#: by 4.3 % (DFCS), 4.0 % (DFCS, payload) and 1.9 % (TVC); measured 5.5 %, 5.1 % and 2.1 %. Against
 #: Gauss-Seidel at the archive's step every archive is within 2 % (checked first).
 ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof_tvc": 0.04}
-#: how long each archive runs [s]: 3 s of the uniaxial systems' records; on the 6-DOF table 3 s of
+#: how long each archive runs [s]: 3 s of the uniaxial systems' records; on the 6-DOF table 2 s of
 #: band-limited random motion in all six DOFs at once (ARCHIVE_SIGNAL), which moves it from the
 #: start: the first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
 #: 0.0014 m/s2 the schemes differ by is 5 %), and 10 s of it cost 11 FMUs 200 000 steps at the
-#: archive's 0.05 ms under each of four runs
-ARCHIVE_RUNS = {"sixdof_adc": 3.0, "sixdof_tvc": 3.0}
+#: archive's 0.05 ms under each of four runs (3 s: the same worst errors within 0.2 % of peak, half as long
+#: again)
+ARCHIVE_RUNS = {"sixdof_adc": 2.0, "sixdof_tvc": 2.0}
 #: the 6-DOF archives' input: SixDofMotion's random test signal, all DOFs, 1-30 Hz, 1 m/s2 and 1 rad/s2
 ARCHIVE_SIGNAL = [Parameter("ref", "signal", 1, "Integer"), Parameter("ref", "dof", 0, "Integer"),
                   Parameter("ref", "f0", 1.0), Parameter("ref", "f1", 30.0), Parameter("ref", "length", 4.0)]
@@ -155,7 +156,7 @@ def with_parameters(spec, extra):
 @pytest.mark.parametrize("name", [n for n, _ in SYSTEMS])
 def test_archive_as_built_gives_the_systems_physics_in_libcosim(fmu_dir, tmp_path, name):
     """libcosim on the archive exactly as pack_ssp writes it (its own step hints), 3 s of the
-    system's shipped input (6-DOF: 3 s of random motion in all six DOFs): every real finite; the same as shakefmu's master on that archive
+    system's shipped input (6-DOF: 2 s of random motion in all six DOFs): every real finite; the same as shakefmu's master on that archive
     (AGREE); and the plant and command signals those of the shipped Gauss-Seidel system. shakefmu's
     runs here are in-process, bit-identical to its FMI runs (test_in_process_run_is_the_fmi_run_bit_for_bit)."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency: pip install -e '.[test]'")
