@@ -15,6 +15,7 @@ from shakefmu.cosim.ssp import read_ssd
 from shakefmu.models.sixdof import Geometry
 
 RECORD = "kobe_1995_RSN1106_KJM000"
+SPECIMEN_RECORD = "elcentro_1940_RSN6_I-ELC180"
 HEAVY = ["platform.m_load=217.5"]  # the design's 145 kg + 50 %
 
 
@@ -135,35 +136,40 @@ def test_robustness_campaign_end_to_end(tmp_path, specs):
 
 @pytest.mark.campaign
 def test_specimen_study_end_to_end(tmp_path, specs):
-    """Bare table and a 250 kg / 3 Hz specimen, with the bare-table design and re-identified: the
-    re-identification runs, the specimen costs the bare-table design tracking and the new design
-    wins it back, and the report tabulates both."""
+    """A 250 kg / 3 Hz specimen with the bare-table design and re-identified: the re-identification
+    runs, the specimen costs the bare-table design tracking and the new design wins it back, the
+    new design is the shipped specimen design, and the report tabulates both."""
+    from shakefmu.signals.at2 import find_record
+    from shakefmu.studies.uniaxial import run_metrics
     res, out = run_campaign(
-        tmp_path, f"name: s\nsystems: [{specs / 'uniaxial_attc.ssd'}]\nrecords: [elcentro_1940_RSN6_I-ELC180]\nstop_time: 4\n"
-                  "specimen: {mass: [0, 250], freq: [3], reidentify: [false, true], identify_duration: 120}\n", 4)
-    by = {(float(x["specimen_mass_kg"]), x["reidentified"]): x for x in res}
-    bare_nom, bare_re = by[(0.0, "False")], by[(0.0, "True")]
-    heavy_nom, heavy_re = by[(250.0, "False")], by[(250.0, "True")]
-    assert heavy_nom["specimen_freq_hz"] == "3.0" and bare_nom["specimen_freq_hz"] == ""
-    for x in (bare_re, heavy_re):
-        assert float(x["ident_xa_fit_db"]) < 1.0  # the fit of the new identification
-    assert bare_nom["ident_xa_fit_db"] == ""
+        tmp_path, f"name: s\nsystems: [{specs / 'uniaxial_attc.ssd'}]\nrecords: [{SPECIMEN_RECORD}]\nstop_time: 4\n"
+                  "specimen: {mass: [250], freq: [3], reidentify: [false, true], identify_duration: 120}\n", 2)
+    by = {x["reidentified"]: x for x in res}
+    heavy_nom, heavy_re = by["False"], by["True"]
+    assert heavy_nom["specimen_freq_hz"] == "3.0" and float(heavy_nom["specimen_mass_kg"]) == 250.0
+    assert float(heavy_re["ident_xa_fit_db"]) < 1.0  # the fit of the new identification
+    assert heavy_nom["ident_xa_fit_db"] == ""
+    # the shipped systems on the same 4 s, as the campaign scores its rows: the bare table under its
+    # design, and the table with this specimen (the shipped payload systems' own) under the design
+    # identified on it
+    rec = find_record(SPECIMEN_RECORD)
+    bare = run_metrics(specs / "uniaxial_attc.ssd", rec, stop_time=4.0)[0]["nrms_pct"]
+    shipped = run_metrics(specs / "uniaxial_attc_payload.ssd", rec, stop_time=4.0)[0]["nrms_pct"]
     # 4 s of El Centro (strong from 1.5 s). The specimen degrades the bare-table design (measured:
     # NRMS 0.58 % bare, 2.58 % with the specimen), and the design for the re-identified table
     # recovers much of it (1.36 %). 120 s as shipped: at 0.15 V, 40 s left the model 3 % off below 1 Hz
-    nrms = {k: float(x["nrms_pct"]) for k, x in by.items()}
-    assert nrms[(0.0, "False")] < 2.0
-    assert nrms[(250.0, "False")] > 2.0 * nrms[(0.0, "False")]
-    assert nrms[(250.0, "True")] < 0.75 * nrms[(250.0, "False")]
-    # re-identifying the bare table by the shipped procedure gives the shipped model, and its design.
-    # Not to the last bit on every machine: the fit's polish moves by about 1e-5 with the CPU's
-    # floating point (measured on an AMD EPYC: the in-band response within 5e-5 of the shipped
-    # model's, this NRMS 6e-5 from the shipped design's); the free fit's design is 7e-3 off
-    assert float(bare_re["nrms_pct"]) == pytest.approx(float(bare_nom["nrms_pct"]), rel=1e-3)
+    nom, re_ = float(heavy_nom["nrms_pct"]), float(heavy_re["nrms_pct"])
+    assert bare < 2.0
+    assert nom > 2.0 * bare
+    assert re_ < 0.75 * nom
+    # re-identifying by the shipped procedure gives the shipped model, and its design. Not to the
+    # last bit on every machine: the fit moves by about 1e-5 with the CPU's floating point (measured
+    # on an AMD EPYC: 3e-4 of this NRMS; the bare table's in-band response 5e-5 of the shipped
+    # model's), while the free fit's design is 7e-3 off
+    assert re_ == pytest.approx(shipped, rel=1e-3)
     assert (out / "report_specimen.png").is_file()
     md = (out / "report.md").read_text()
     assert "| 250 |" in md and "re-identified" in md
-
 
 BAD = [
     ("uniaxial", "frf: {duration: 4}\n", "measures the 6-DOF table"),
