@@ -13,6 +13,36 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def once_per_run(tmp_path_factory, key, compute):
+    """``compute(folder)`` once per test run, whichever worker process asks first; the others wait
+    for it and get its (pickled) result. A module fixture that several workers need would otherwise
+    run in each (pytest-xdist's own recipe; a lock file, so Linux and macOS).
+
+    Parameters
+    ----------
+    tmp_path_factory : pytest.TempPathFactory
+    key : str
+        Names the result and its folder.
+    compute : callable
+        Of a folder every worker can read; returns a picklable value.
+    """
+    import fcntl
+    import pickle
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the run's folder, shared by its workers
+    done = root / f"{key}.pickle"
+    with open(root / f"{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if done.is_file():
+            return pickle.loads(done.read_bytes())
+        folder = root / key
+        folder.mkdir(exist_ok=True)
+        value = compute(folder)
+        done.write_bytes(pickle.dumps(value))
+        return value
 SHARED_RECORDS = ROOT.parent / "shared" / "data" / "ground_motions"
 PKG_RECORDS = ROOT / "src" / "shakefmu" / "data" / "records"
 

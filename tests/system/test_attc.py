@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from helpers import cli_main
-from conftest import PKG_RECORDS
+from conftest import PKG_RECORDS, once_per_run
 from shakefmu.studies import uniaxial as compare
 from shakefmu.cosim.ssp import read_ssd
 from shakefmu.studies.identify import analytic_frfs, identify
@@ -15,8 +15,9 @@ from shakefmu.studies.identify import analytic_frfs, identify
 
 
 @pytest.fixture(scope="module")
-def identified(specs):
-    return identify(specs / "uniaxial_identify.ssd", duration=60.0)
+def identified(tmp_path_factory, specs):
+    return once_per_run(tmp_path_factory, "identified_60s", lambda _: identify(specs / "uniaxial_identify.ssd",
+                                                                              duration=60.0))
 
 
 @pytest.mark.slow

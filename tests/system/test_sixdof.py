@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from conftest import PKG_RECORDS, exited_by_signal_after_finishing
+from conftest import PKG_RECORDS, exited_by_signal_after_finishing, once_per_run
 from helpers import cli_main, cli_process
 from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
@@ -19,15 +19,16 @@ def cli(args, cwd, timeout=900):
 
 @pytest.fixture(scope="module")
 def frf_x(tmp_path_factory, specs):
-    """ADC and TVC, X excited for 8 s through the frf CLI (both systems in one call)."""
-    d = tmp_path_factory.mktemp("frf")
-    out = d / "frf.json"
-    # in its own process: its --jobs workers fork from it, not from the test's host
-    r = cli_process(["frf", specs / "sixdof_adc.ssd", specs / "sixdof_tvc.ssd", "--dofs", "X", "--duration", "8",
-                     "--json", out, "--out", d, "--jobs", "2"], d, 900)
-    exited_by_signal_after_finishing(r, out.is_file())
-    assert r.returncode == 0, r.stderr[-3000:]
-    return json.loads(out.read_text()), r.stdout, d
+    """ADC and TVC, X excited for 8 s through the frf CLI (both systems in one call), once per run."""
+    def measure(d):
+        out = d / "frf.json"
+        # in its own process: its --jobs workers fork from it, not from the test's host
+        r = cli_process(["frf", specs / "sixdof_adc.ssd", specs / "sixdof_tvc.ssd", "--dofs", "X", "--duration", "8",
+                         "--json", out, "--out", d, "--jobs", "2"], d, 900)
+        exited_by_signal_after_finishing(r, out.is_file())
+        assert r.returncode == 0, r.stderr[-3000:]
+        return json.loads(out.read_text()), r.stdout, d
+    return once_per_run(tmp_path_factory, "frf_x", measure)
 
 
 @pytest.mark.slow

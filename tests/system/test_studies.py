@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, exited_by_signal_after_finishing
+from conftest import ROOT, exited_by_signal_after_finishing, once_per_run
 from helpers import csv_rows, sweep_cli
 from shakefmu.studies import sixdof_frf as frf
 from shakefmu.cosim.ssp import read_ssd
@@ -37,16 +37,18 @@ def run_campaign(tmp_path, text, n_rows):
 
 
 @pytest.fixture(scope="module")
-def simultaneous(specs):
+def simultaneous(tmp_path_factory, specs):
     """ADC nominal, ADC and TVC with a 50 % heavier payload: 10 s of simultaneous excitation each."""
-    out = {}
-    for name, params in (("adc", []), ("adc_heavy", HEAVY), ("tvc_heavy", HEAVY)):
-        spec = specs / f"sixdof_{name.split('_')[0]}.ssd"
-        system = read_ssd(spec)
-        p = params + frf.static_preload(system, params)
-        m = frf.measure(spec, duration=10.0, band=(1.0, 100.0), simultaneous=True, progress=False, params=p)
-        out[name] = (m, frf.linear_frf(system, m.f[1:], p))
-    return out
+    def measure(_):
+        out = {}
+        for name, params in (("adc", []), ("adc_heavy", HEAVY), ("tvc_heavy", HEAVY)):
+            spec = specs / f"sixdof_{name.split('_')[0]}.ssd"
+            system = read_ssd(spec)
+            p = params + frf.static_preload(system, params)
+            m = frf.measure(spec, duration=10.0, band=(1.0, 100.0), simultaneous=True, progress=False, params=p)
+            out[name] = (m, frf.linear_frf(system, m.f[1:], p))
+        return out
+    return once_per_run(tmp_path_factory, "simultaneous_frf", measure)
 
 
 @pytest.mark.slow
