@@ -293,11 +293,11 @@ def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
         D, dD, _ = _factor_values(x[i:i + nd], nd, p); i += nd
         kx = x[i]; i += 1
         C, dC, _ = _factor_values(x[i:i + n_extra], n_extra, p); i += n_extra
-        Qx, dQx, dQx0 = _factor_values(x[i:i + nq], nq, p); i += nq
-        Qa, dQa, dQa0 = _factor_values(x[i:i + nq], nq, p); i += nq
+        xqx, xqa = x[i:i + nq], x[i + nq:i + 2 * nq]
+        Qx, dQx, dQx0 = _factor_values(xqx, nq, p)
+        Qa, dQa, dQa0 = _factor_values(xqa, nq, p); i += 2 * nq
         e = np.exp(-1j * w * x[i] * 1e-3)
-        ka = kx * w0 * w0 * np.prod(np.exp(x[i - 2 * nq:i - nq])[np.asarray(dQx0) > 0]) \
-            / np.prod(np.exp(x[i - nq:i])[np.asarray(dQa0) > 0])
+        ka = kx * w0 * w0 * _factor_poly(xqx, nq)[-1] / _factor_poly(xqa, nq)[-1]  # as unpack's
         bx = C * Qx / (p * D) * e / Hx * wx  # d ux / d kx
         ba = p * C * Qa / D * e / Ha * wa
         sx, sa = kx * bx, ka * ba            # d ux / d log mx, d ua / d log ma
