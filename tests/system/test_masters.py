@@ -136,8 +136,8 @@ ARCHIVE_VS_SPEC = {"uniaxial_dfcs": 0.06, "uniaxial_dfcs_payload": 0.06, "sixdof
 #: band-limited random motion in all six DOFs at once (ARCHIVE_SIGNAL), which moves it from the
 #: start: the first 5 s of Kobe move it at sensor-noise level only (a_z peaks at 0.03 m/s2, where the
 #: 0.0014 m/s2 the schemes differ by is 5 %), and 10 s of it cost 11 FMUs 200 000 steps at the
-#: archive's 0.05 ms under each of four runs (3 s: the same worst errors within 0.2 % of peak, half as long
-#: again)
+#: archive's 0.05 ms under each of four runs (3 s, half as long again, gave worst errors within 0.2 % of
+#: peak of these)
 ARCHIVE_RUNS = {"sixdof_adc": 2.0, "sixdof_tvc": 2.0}
 #: the 6-DOF archives' input: SixDofMotion's random test signal, all DOFs, 1-30 Hz, 1 m/s2 and 1 rad/s2
 ARCHIVE_SIGNAL = [Parameter("ref", "signal", 1, "Integer"), Parameter("ref", "dof", 0, "Integer"),

@@ -165,9 +165,10 @@ def test_specimen_study_end_to_end(tmp_path, specs):
     assert nom > 2.0 * bare
     assert re_ < 0.75 * nom
     # re-identifying by the shipped procedure gives the shipped model, and its design. Not to the
-    # last bit on every machine: the fit moves by about 1e-5 with the CPU's floating point (measured
-    # on an AMD EPYC: 3e-4 of this NRMS; the bare table's in-band response 5e-5 of the shipped
-    # model's), while the free fit's design is 7e-3 off
+    # last bit: the fit's optimum lies in a flat valley, along which the CPU's floating point and
+    # the polish's path move it (the bare table re-identified on an AMD EPYC: 5e-5 of the shipped
+    # model's in-band response; this NRMS there, with the analytic Jacobian: 3e-4 of the shipped
+    # design's), while the free fit's design is 7e-3 off
     assert re_ == pytest.approx(shipped, rel=1e-3)
     assert (out / "report_specimen.png").is_file()
     md = (out / "report.md").read_text()
