@@ -354,9 +354,9 @@ def cmd_design(args):
     root = repo_dir() or Path.cwd()
     out = Path(args.out) if args.out else root / "system_specs"
     table = {systems.spec_name("uniaxial_attc", payload):
-             lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m, plant=plant),
+             lambda fd: systems.uniaxial_attc(fd, payload=payload, model=m, plant=plant, design=a),
              systems.spec_name("uniaxial_dfcs", payload):
-             lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m, plant=plant)}
+             lambda fd: systems.uniaxial_dfcs(fd, payload=payload, model=m, plant=plant, design=d)}
     for p in systems.write_specs(out, fmu_dir=args.fmu_dir, systems=table):
         print(p)
     return 0

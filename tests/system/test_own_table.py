@@ -89,6 +89,29 @@ def test_design_plant_from_another_spec_and_a_clear_error_without_one(tmp_path, 
     assert r.returncode == 2 and "--plant SPEC" in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
+def test_design_writes_the_controllers_its_options_design(tmp_path):
+    """--f-lf, --f-fb and --gm-dfcs reach the written specs: the controllers' parameters are the
+    designs design prints, not the defaults'."""
+    from shakefmu import catalogue
+    from shakefmu.design.attc import design_attc
+    from shakefmu.design.dfcs import design_dfcs
+    model = ROOT / "src" / "shakefmu" / "data" / "identified" / "uniaxial.json"
+    m = PlantModel.load(model)
+    r = cli(["design", model, "--f-lf", "80", "--f-fb", "3", "--gm-dfcs", "8", "--out", tmp_path], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    dt = catalogue.STEP * catalogue.CONTROL_DECIMATION
+    want = {"uniaxial_attc": design_attc(m, dt=dt, f_lf=80.0, f_fb=3.0),
+            "uniaxial_dfcs": design_dfcs(m.tfs()[0], td=m.td, gm_db=8.0)}
+    default = {"uniaxial_attc": design_attc(m, dt=dt), "uniaxial_dfcs": design_dfcs(m.tfs()[0], td=m.td)}
+    for name, d in want.items():
+        got = {p.name: p.value for p in read_ssd(tmp_path / f"{name}.ssd").parameters if p.component == "ctrl"}
+        assert got["kp"] != pytest.approx(default[name].kp, rel=0.05), "the options change the design: no test"
+        for k, v in d.parameters().items():
+            if not isinstance(v, (list, tuple)):
+                assert got[k] == pytest.approx(v, rel=1e-12), (name, k)
+        assert f"kp {d.kp:.{2 if name == 'uniaxial_attc' else 1}f} V/m" in r.stdout
+
+
 def test_compare_finds_a_designs_specs_whatever_their_suffix(tmp_path):
     """compare --specs DIR with a payload design's output and no --payload: the one spec per controller
     is found; a folder without them names what it looked for and what it has."""
