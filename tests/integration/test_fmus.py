@@ -90,12 +90,13 @@ for path in sys.argv[1:]:
                      logger=lambda *a: print(a, file=sys.stderr))
     res[path] = float(r["time"][-1])
 mods = sorted(m for m in sys.modules if m.split(".")[0] in BLOCK)
-print(json.dumps({"res": res, "mods": mods}), flush=True)
+print(json.dumps({"res": res, "mods": mods, "scipy_signal": "scipy.signal" in sys.modules}), flush=True)
 '''
 
 
 def test_fmus_run_without_shakefmu_or_its_design_libraries(fmu_dir, tmp_path):
-    """A Python with numpy/scipy (and fmpy as host) only: the FMUs use their bundled code."""
+    """A Python with numpy/scipy (and fmpy as host) only: the FMUs use their bundled code. Their default
+    experiments do not import scipy.signal either (0.8-1.3 s of an initialization, shakefmu.control.lti)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     r = subprocess.run([sys.executable, "-c", _BLOCKER] + [str(fmu_dir / f"{n}.fmu") for n in NAMES],
                        capture_output=True, text=True, env=env, cwd=tmp_path)
@@ -105,6 +106,7 @@ def test_fmus_run_without_shakefmu_or_its_design_libraries(fmu_dir, tmp_path):
     out = json.loads(lines[-1])
     assert all(abs(t - 0.05) < 1e-9 for t in out["res"].values())
     assert "shakefmu" not in out["mods"] and "control" not in out["mods"]
+    assert not out["scipy_signal"]
 
 
 _CLEAN_RUN = r'''

@@ -5,6 +5,7 @@ import pytest
 from scipy import signal
 
 from shakefmu.control.dfcs import DFCS
+from shakefmu.control import lti
 from shakefmu.control.lti import DiscreteLTI
 from shakefmu.design.analytic import nakata_tfs
 from shakefmu.design.dfcs import design_dfcs
@@ -18,6 +19,31 @@ def test_lti_block_matches_scipy_bilinear():
     u = np.random.default_rng(0).standard_normal(500)
     y = np.array([f.step(x) for x in u])
     np.testing.assert_allclose(y, signal.lfilter(bz, az, u), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_conversions_an_fmu_makes_are_scipy_signals(seed):
+    """tf2ss, both discretizations and the Tustin transform bit for bit; the Bessel low-pass's
+    closed-form coefficients to rounding (scipy finds its poles numerically)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        k = int(rng.integers(2, 8))
+        num = rng.normal(size=int(rng.integers(1, k + 1))) * 10.0 ** rng.uniform(-3, 3)
+        den = np.r_[rng.uniform(0.5, 2.0), rng.uniform(0.1, 3.0, size=k - 1)]
+        ours, ref = lti.tf2ss(num, den), signal.tf2ss(num, den)
+        for x, y in zip(ours, ref):
+            assert x.shape == y.shape and np.array_equal(x, y)
+        for method in ("zoh", "bilinear"):
+            for x, y in zip(lti.cont2discrete(*ref, 5e-4, method=method),
+                            signal.cont2discrete(ref, 5e-4, method=method)[:4]):
+                assert np.array_equal(x, y), method
+        b, a = num[-min(3, num.size):], np.r_[1.0, rng.uniform(10.0, 1e4, size=2)]
+        for x, y in zip(lti.bilinear(b, a, 2000.0), signal.bilinear(b, a, fs=2000.0)):
+            assert np.array_equal(x, y)
+    for n in range(1, 9):
+        for wn in (1.0, 2 * np.pi * 50.0, 2 * np.pi * 100.0):
+            for x, y in zip(lti.bessel_delay(n, wn), signal.bessel(n, wn, analog=True, norm="delay")):
+                np.testing.assert_allclose(x, y, rtol=4e-15, atol=0.0)
 
 
 def test_lti_rejects_improper_and_unstable():

@@ -1,6 +1,6 @@
 r"""ATTC: acceleration trajectory tracking control (Nakata 2010, section 3.2), sampled.
 
-Blocks (continuous designs, discretized here at the control rate with scipy):
+Blocks (continuous designs, discretized here at the control rate, :mod:`shakefmu.control.lti`):
 
 * feed-forward, eq. (15): :math:`u_{ff} = G_{lf}\,\bar H_{a_t u}^{-1}\,\tilde a_t`. The table
   acceleration model has a zero at :math:`s = 0` (eq. 13), so :math:`\bar H_{a_t u}^{-1}` holds an
@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..models.checks import finite, nonnegative, positive
 from ..models.jit import compiled
-from .lti import DiscreteLTI, kalman_correct, lti_step
+from .lti import DiscreteLTI, bessel_delay, kalman_correct, lti_step
 
 
 def _poly(owner, name, coeffs):
@@ -52,10 +52,7 @@ def _strip_origin_root(owner, name, c, what):
 
 def bessel_lowpass(order, f_c):
     """Analog Bessel low-pass with DC group delay ``1/(2 pi f_c)`` [s]; returns (b, a)."""
-    # scipy.signal is imported where it is used: importing it costs about 0.8 s, which an FMU would
-    # otherwise pay while being instantiated, whether or not it needs it
-    from scipy import signal
-    return signal.bessel(int(order), 2 * math.pi * f_c, analog=True, norm="delay")
+    return bessel_delay(int(order), 2 * math.pi * f_c)
 
 
 def _same_poly(p, q):
@@ -137,7 +134,7 @@ class ATTC:
         model = DiscreteLTI(xn, xd, dt, "zoh", name="ATTC Kalman model", marginal=True)
         A, B, C = model.A, model.B.reshape(-1, 1), model.C.reshape(1, -1)
         Qn = self.q_kf * (B @ B.T)
-        from scipy import linalg  # at setup only (see bessel_lowpass)
+        from scipy import linalg  # at setup only (see shakefmu.control.lti)
         try:
             P = linalg.solve_discrete_are(A.T, C.T, Qn, np.array([[self.r_kf]]))
         except (linalg.LinAlgError, ValueError) as e:

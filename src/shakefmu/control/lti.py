@@ -1,4 +1,14 @@
-"""Discrete LTI blocks discretized with scipy at the control rate."""
+"""Discrete LTI blocks discretized at the control rate.
+
+The conversions an FMU makes while initializing (:func:`tf2ss`, :func:`cont2discrete`,
+:func:`bilinear`, :func:`bessel_delay`) are scipy.signal's own algorithms, written here on numpy and
+scipy.linalg: importing scipy.signal costs an FMU 0.8-1.3 s (with scipy 1.17 it imports scipy.stats,
+interpolate, optimize and spatial), more than the whole initialization of a controller. The
+functions give scipy.signal's results bit for bit (Bessel's to rounding: closed-form coefficients
+where scipy finds the poles numerically); ``tests/unit/test_control.py`` holds them to scipy's.
+"""
+import math
+
 import numpy as np
 
 from ..errors import ConfigurationError
@@ -61,6 +71,140 @@ def biquad_step(b, a, s1, s2, x, y):
         y[i] = yi
 
 
+def normalize(num, den):
+    """``num / den`` with the denominator monic and the numerator's leading zeros (``<= 1e-14``) cut,
+    as ``scipy.signal.normalize`` does for one channel.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients, descending powers.
+
+    Returns
+    -------
+    num, den : ndarray
+    """
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if den.size == 0:
+        raise ConfigurationError("transfer function: the denominator must have a non-zero coefficient")
+    num = np.atleast_1d(np.asarray(num, float))
+    num, den = num / den[0], den / den[0]
+    lead = 0
+    while lead < num.size - 1 and abs(num[lead]) <= 1e-14:
+        lead += 1
+    return num[lead:], den
+
+
+def tf2ss(num, den):
+    """Controllable canonical realization of a proper SISO ``num / den`` (``scipy.signal.tf2ss``).
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients, descending powers of s.
+
+    Returns
+    -------
+    A, B, C, D : ndarray
+        (n, n), (n, 1), (1, n) and (1, 1).
+    """
+    num, den = normalize(num, den)
+    M, K = num.size, den.size
+    if M > K:
+        raise ConfigurationError("transfer function is improper (numerator longer than denominator)")
+    num = np.hstack((np.zeros(K - M), num))[None, :]
+    D = np.atleast_2d(num[:, 0])
+    if K == 1:
+        return np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), D.reshape(1, 1)
+    A = np.r_[-np.array([den[1:]]), np.eye(K - 2, K - 1)]
+    B = np.eye(K - 1, 1)
+    C = num[:, 1:] - np.outer(num[:, 0], den[1:])
+    return A, B, C, D.reshape(1, 1)
+
+
+def cont2discrete(A, B, C, D, dt, method="zoh"):
+    """A continuous state-space system sampled at ``dt`` [s] (``scipy.signal.cont2discrete``).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        2-D matrices.
+    dt : float
+        Sample time [s].
+    method : str
+        "zoh" (zero-order hold: ``expm`` of the augmented matrix) or "bilinear" (Tustin).
+
+    Returns
+    -------
+    Ad, Bd, Cd, Dd : ndarray
+    """
+    from scipy import linalg  # scipy.linalg only: see the module docstring
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
+    if method in ("bilinear", "tustin"):
+        alpha = 0.5
+        ima = np.eye(A.shape[0]) - alpha * dt * A
+        Ad = linalg.solve(ima, np.eye(A.shape[0]) + (1.0 - alpha) * dt * A)
+        Bd = linalg.solve(ima, dt * B)
+        Cd = linalg.solve(ima.transpose(), C.transpose()).transpose()
+        return Ad, Bd, Cd, D + alpha * np.dot(C, Bd)
+    if method == "zoh":
+        em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((B.shape[1], A.shape[0])),
+                                                      np.zeros((B.shape[1], B.shape[1]))))))
+        ms = linalg.expm(dt * em)[:A.shape[0], :]
+        return ms[:, 0:A.shape[1]], ms[:, A.shape[1]:], C, D
+    raise ConfigurationError(f"unknown discretization method {method!r} (zoh or bilinear)")
+
+
+def bilinear(b, a, fs):
+    """Tustin transform of ``b(s) / a(s)`` at the sample rate ``fs`` [Hz] (``scipy.signal.bilinear``).
+
+    Parameters
+    ----------
+    b, a : array_like
+        Coefficients, descending powers of s.
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    bz, az : ndarray
+        Coefficients in descending powers of z, ``az[0] = 1``.
+    """
+    b, a = (np.trim_zeros(np.atleast_1d(np.asarray(c, float)), "f") for c in (b, a))
+    # the factor 2 fs split between (z + 1) and (z - 1), against overflow at high orders (as scipy)
+    fac = np.sqrt(fs * 2)
+    zp1 = np.polynomial.Polynomial((+1, 1)) / fac
+    zm1 = np.polynomial.Polynomial((-1, 1)) * fac
+    N = max(len(a), len(b)) - 1
+    num = sum(b_ * zp1 ** (N - q) * zm1 ** q for q, b_ in enumerate(b[::-1]))
+    den = sum(a_ * zp1 ** (N - p) * zm1 ** p for p, a_ in enumerate(a[::-1]))
+    return normalize(num.coef[::-1].copy(), den.coef[::-1].copy())
+
+
+def bessel_delay(order, wn):
+    """Analog Bessel low-pass of DC group delay ``1 / wn`` [s] (``scipy.signal.bessel(order, wn,
+    analog=True, norm="delay")``): ``theta(0) / theta(s / wn)``, ``theta`` the reverse Bessel
+    polynomial, whose coefficients are ``(2n - k)! / (2^(n - k) k! (n - k)!)``.
+
+    Parameters
+    ----------
+    order : int
+        Filter order n >= 1.
+    wn : float
+        [rad/s].
+
+    Returns
+    -------
+    b, a : ndarray
+        Descending powers of s, ``a[0] = 1``.
+    """
+    n = int(order)
+    theta = [math.factorial(2 * n - k) / (2 ** (n - k) * math.factorial(k) * math.factorial(n - k))
+             for k in range(n + 1)]  # ascending powers; theta[n] = 1
+    a = np.array([theta[k] * wn ** (n - k) for k in range(n, -1, -1)])
+    return np.array([a[-1]]), a
+
+
 class DiscreteLTI:
     """SISO discrete state-space block ``x+ = A x + B u, y = C x + D u``.
 
@@ -71,7 +215,7 @@ class DiscreteLTI:
     dt : float
         Sample time [s].
     method : str
-        scipy ``cont2discrete`` method ("bilinear" = Tustin, "zoh", ...).
+        "bilinear" (Tustin) or "zoh" (:func:`cont2discrete`).
     name : str
         For messages.
     marginal : bool
@@ -102,13 +246,9 @@ class DiscreteLTI:
         nz = np.flatnonzero(den)[-1]  # roots at s = 0 do not set the scale
         w0 = abs(den[nz] / den[0]) ** (1.0 / nz) if nz > 0 else 1.0
         powers = w0 ** np.arange(n, -1, -1.0)
-        # (a shorter numerator is padded by tf2ss itself; padding here would trip scipy's
-        # leading-zero warning)
-        # scipy.signal is imported where it is used: importing it costs about 0.8 s, which an FMU
-        # would otherwise pay while being instantiated
-        from scipy import signal
-        A, B, C, D = signal.tf2ss(num * powers[-num.size:] / den[0] / powers[0], den * powers / den[0] / powers[0])
-        Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A * w0, B * w0, C, D), dt, method=method)
+        # (a shorter numerator is padded by tf2ss itself)
+        A, B, C, D = tf2ss(num * powers[-num.size:] / den[0] / powers[0], den * powers / den[0] / powers[0])
+        Ad, Bd, Cd, Dd = cont2discrete(A * w0, B * w0, C, D, dt, method=method)
         self.A = np.asarray(Ad)
         self.B = np.asarray(Bd).ravel()
         self.C = np.asarray(Cd).ravel()
@@ -197,11 +337,10 @@ class BiquadBank:
             if matched:
                 bd, ad = _matched(num, den, dt, name)
             else:
-                from scipy import signal  # (see DiscreteLTI)
-                bd, ad = signal.bilinear(num if num.size else [0.0], den, fs=1.0 / dt)
+                bd, ad = bilinear(num if num.size else [0.0], den, fs=1.0 / dt)
             if np.max(np.abs(np.roots(ad)), initial=0.0) >= 1.0:
                 raise ConfigurationError(f"{name}: a channel is unstable")
-            # scipy returns b and a of equal length (order + 1): pad to b0 + b1 z^-1 + b2 z^-2
+            # the transform gives b and a of equal length (order + 1): pad to b0 + b1 z^-1 + b2 z^-2
             bd = np.concatenate([bd, np.zeros(3 - bd.size)])
             ad = np.concatenate([ad, np.zeros(3 - ad.size)])
             b.append(bd / ad[0])

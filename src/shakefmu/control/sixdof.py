@@ -45,7 +45,7 @@ from ..errors import ConfigurationError
 from ..models.checks import finite, nonnegative, positive
 from ..models.hydraulics import ActuatorParams
 from ..models.sixdof import Geometry, SixDofParams
-from .lti import BiquadBank
+from .lti import BiquadBank, cont2discrete
 from .valve import DeltaPCompensation, pressure_lead
 
 
@@ -108,11 +108,10 @@ class InputFilter:
         self.zeta0 = positive("input filter", "zeta0", zeta0)
         self.x = np.zeros((2, 6))
         if self.f0 > 0.0:
-            from scipy.signal import cont2discrete
             w = 2.0 * math.pi * self.f0
             self.w, self.c = w, 2.0 * self.zeta0 * w
             Ac = np.array([[0.0, 1.0], [-w * w, -self.c]])
-            Ad, Bd, *_ = cont2discrete((Ac, np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1))), dt)
+            Ad, Bd, *_ = cont2discrete(Ac, np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1)), dt)
             self.Ad, self.Bd = np.asarray(Ad), np.asarray(Bd).ravel()
 
     def step(self, a, v, d):
