@@ -164,6 +164,24 @@ def test_bundle_is_versioned_and_names_no_installed_module(fmu_dir):
     assert slave.endswith(bundle_name().rsplit("_", 1)[1])
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_every_bundled_module_carries_bytecode_this_python_accepts(fmu_dir, name):
+    """Each resources/ source has its .pyc for this Python, checked by the source's hash (PEP 552):
+    an unpacked FMU has new file times, and without it every instantiation compiled its modules."""
+    import importlib.util
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        names = set(z.namelist())
+        sources = [n for n in names if n.startswith("resources/") and n.endswith(".py")]
+        assert len(sources) > 20
+        for src in sources:
+            folder, stem = src.rsplit("/", 1)
+            pyc = f"{folder}/__pycache__/{stem[:-3]}.{sys.implementation.cache_tag}.pyc"
+            assert pyc in names, pyc
+            head = z.read(pyc)[:16]
+            assert head == (importlib.util.MAGIC_NUMBER + (3).to_bytes(4, "little")
+                            + importlib.util.source_hash(z.read(src))), src
+
+
 def _instance(path, name="x"):
     from shakefmu.cosim.fmu import FMUInstance
     return FMUInstance(name, path)

@@ -190,7 +190,25 @@ def _rewrite_zip(path, md_bytes, model_name, launcher=None):
                 zout.writestr("resources/launcher.txt", launcher[1])
                 continue
             zout.writestr(item.filename, data)
+            if item.filename.startswith("resources/") and item.filename.endswith(".py"):
+                pyc, code = _hash_pyc(item.filename, data)
+                zout.writestr(pyc, code)
     os.replace(tmp, path)
+
+
+def _hash_pyc(name, source):
+    """(archive path, bytes) of the bytecode of the archive's source ``name`` for this Python, checked
+    against the source's hash (PEP 552), not its time: an importer unpacks an FMU with new file times,
+    so a time-checked .pyc would never match and each instantiation compiled every bundled module again
+    (40-50 ms of a 6-DOF FMU's 80-110 ms). Another Python ignores it and compiles the source as before."""
+    import importlib.util
+    import marshal
+    folder, stem = name.rsplit("/", 1)
+    code = compile(source, name, "exec", dont_inherit=True)
+    flags = 0b11  # hash-based, checked
+    data = (importlib.util.MAGIC_NUMBER + flags.to_bytes(4, "little") + importlib.util.source_hash(source)
+            + marshal.dumps(code))
+    return f"{folder}/__pycache__/{stem[:-3]}.{sys.implementation.cache_tag}.pyc", data
 
 
 _launcher_cache = {}
