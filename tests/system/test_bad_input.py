@@ -232,16 +232,24 @@ def _partial(out):
 
 
 def test_end_stop_hit_stops_the_run_and_keeps_a_partial_result(spec, tmp_path):
-    out = tmp_path / "stop.csv"
-    # a reference three times the stroke: the table must run into its stops
-    r = cli(["run", spec(), "--record", KOBE, "--param", "ground.stroke_limit=0.3", "--param", "ground.scale=1",
-             "--out", out], tmp_path)
-    assert r.returncode == 3, r.stderr
-    assert "platform" in r.stderr and "end stop hit at t=" in r.stderr and "Traceback" not in r.stderr
-    meta, d = _partial(out)
-    assert "end stop" in meta["reason"]
-    assert d["time"][-1] == pytest.approx(meta["t_end"], abs=1e-9)
-    assert np.max(np.abs(d["platform.xa"])) > 0.075
+    """Through FMI and in-process (where a row's set, step and get are one call) alike: the same
+    message, the same time, the same partial rows."""
+    got = []
+    for path in ([], ["--in-process"]):
+        out = tmp_path / f"stop{len(path)}.csv"
+        # a reference three times the stroke: the table must run into its stops
+        r = cli(["run", spec(), "--record", KOBE, "--param", "ground.stroke_limit=0.3", "--param", "ground.scale=1",
+                 "--out", out] + path, tmp_path)
+        assert r.returncode == 3, r.stderr
+        assert "platform" in r.stderr and "end stop hit at t=" in r.stderr and "Traceback" not in r.stderr
+        meta, d = _partial(out)
+        assert "end stop" in meta["reason"]
+        assert d["time"][-1] == pytest.approx(meta["t_end"], abs=1e-9)
+        assert np.max(np.abs(d["platform.xa"])) > 0.075
+        got.append((r.stderr.strip().splitlines()[-1], meta["reason"], meta["t_end"], d))
+    (msg_f, why_f, t_f, d_f), (msg_i, why_i, t_i, d_i) = got
+    assert (msg_f, why_f, t_f) == (msg_i, why_i, t_i)
+    assert d_f.dtype.names == d_i.dtype.names and all(np.array_equal(d_f[n], d_i[n]) for n in d_f.dtype.names)
 
 
 def test_state_turning_non_finite_is_named(spec, tmp_path):

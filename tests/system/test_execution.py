@@ -107,7 +107,8 @@ def test_outputs_read_together_are_the_outputs_read_one_by_one(tmp_path, fmu_dir
 
 @pytest.mark.parametrize("system", ["uniaxial_attc", "sixdof_adc"])
 def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, fmu_dir, system):
-    """The bench's FMI-call ceiling rests on its count of calls per step: count them instead."""
+    """The bench's FMI-call ceiling rests on its count of calls per step: count them instead, through
+    FMI (in-process, a row's three calls are one, InProcessInstance.row_tick)."""
     from shakefmu.bench import _calls_per_step
     spec = spec_copy(tmp_path, fmu_dir, system)
     calls = [0]
@@ -117,8 +118,9 @@ def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, 
             calls[0] += 1
             return f(*a)
         return call
-    with Execution(read_ssd(spec), in_process=True) as ex:
+    with Execution(read_ssd(spec)) as ex:
         for r in ex._rows:
+            assert r.tick is None
             r.set_real, r.get_real, r.do_step = counted(r.set_real), counted(r.get_real), counted(r.do_step)
         ex._ft = [(counted(row[0]), counted(row[1])) + tuple(row[2:]) for row in ex._ft]
         ex.step(40)  # a whole number of every component's decimation

@@ -9,6 +9,7 @@ master loop, models, controllers, parameters and results, minus the cost of FMI.
 Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
 """
 import copy
+import operator
 
 from fmpy.fmi1 import FMICallException
 
@@ -150,6 +151,77 @@ class InProcessInstance(FMUInstance):
                 return e.status
             return 0
         return set_real, get_real, do_step
+
+    def row_tick(self, in_vr, src, out_vr, o0, vals):
+        """The Gauss-Seidel master's three moves on this component as one call: inputs from ``vals``
+        at the slots ``src``, fmi2SetReal, fmi2DoStep, fmi2GetReal into ``vals[o0:o0 + len(out_vr)]``.
+        The adapter answers the same calls as through :meth:`raw_calls`, with the value references
+        looked up once and fewer Python frames on the way.
+
+        Parameters
+        ----------
+        in_vr, out_vr : list of int
+            Input and output value references.
+        src : list of int
+            The slot in ``vals`` of each input.
+        o0 : int
+            The slot of the first output (the outputs are contiguous).
+        vals : list of float
+            The master's values, updated in place.
+
+        Returns
+        -------
+        callable
+            ``tick(t, h)``: None, or (fmi2 function, status) when a call failed.
+        """
+        slave, calls = self.fmu.slave, self.fmu
+        do_step = slave.do_step
+        set_in = slave.real_setter(list(in_vr)) if in_vr else None
+        get_out = slave.real_getter(list(out_vr)) if out_vr else None
+        o1 = o0 + len(out_vr)
+        if len(src) > 1:
+            gather = operator.itemgetter(*src)
+        elif src:
+            s0 = src[0]
+            gather = lambda v: (v[s0],)  # noqa: E731
+        else:
+            gather = None
+
+        def tick(t, h):
+            if gather is not None:
+                set_in(gather(vals))
+            ok = do_step(t, h)
+            if ok is False or slave.log_queue:
+                try:
+                    calls._check("fmi2DoStep", ok)
+                except FMICallException as e:
+                    return "fmi2DoStep", e.status
+            if get_out is not None:
+                vals[o0:o1] = get_out()
+            return None
+        return tick
+
+    def refresh_tick(self, in_vr, src, ft_vr, ft_slots, vals, name):
+        """The master's feedthrough refresh of this component as one call: its inputs from ``vals`` at
+        ``src``, then the fed-through outputs ``ft_vr`` read back into ``vals`` at ``ft_slots``.
+
+        Returns
+        -------
+        callable
+            ``refresh()``: None, or (fmi2 function, status, ``name``) when a call failed.
+        """
+        slave = self.fmu.slave
+        set_in = slave.real_setter(in_vr)
+        get_ft = slave.real_getter(ft_vr)
+        gather = operator.itemgetter(*src) if len(src) > 1 else (lambda v, s0=src[0]: (v[s0],))
+        scatter = list(ft_slots)
+
+        def refresh():
+            set_in(gather(vals))
+            for sl, x in zip(scatter, get_ft()):
+                vals[sl] = x
+            return None
+        return refresh
 
     def real_io(self, names):
         """Buffers for repeated get and set of some variables, as plain lists: the adapter takes

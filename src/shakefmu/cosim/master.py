@@ -37,7 +37,7 @@ class _Row:
     and output buffers with their places in the value list."""
 
     __slots__ = ("d", "c", "set_real", "get_real", "do_step", "n_in", "in_vr", "in_buf", "src1", "gather",
-                 "n_out", "out_vr", "out_buf", "o0", "o1", "name")
+                 "n_out", "out_vr", "out_buf", "o0", "o1", "name", "tick")
 
     def __init__(self, **kw):
         for k, v in kw.items():
@@ -73,7 +73,13 @@ def _read_outputs(r, vals):
 
 def _refresh(ft_rows, vals):
     """Set the fed-through components' inputs from ``vals`` and read those outputs back into it."""
-    for (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name) in ft_rows:
+    for row in ft_rows:
+        if callable(row):  # a shakefmu FMU in-process (InProcessInstance.refresh_tick)
+            failed = row()
+            if failed is not None:
+                raise _CallFailed(*failed)
+            continue
+        (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name) = row
         for j, sl in enumerate(src):
             in_buf[j] = vals[sl]
         st = set_real(c, in_vr, n_in, in_buf)
@@ -745,7 +751,11 @@ class Execution:
                              src1=p["src"][0] if p["n_in"] == 1 else -1,
                              gather=operator.itemgetter(*p["src"]) if p["n_in"] > 1 else None,
                              n_out=p["n_out"], out_vr=p["out_vr"], out_buf=p["out_buf"], o0=o0, o1=o0 + p["n_out"],
-                             name=p["name"]))
+                             name=p["name"], tick=None))
+            # a shakefmu FMU in-process: Gauss-Seidel's three moves on it in one call
+            row_tick = getattr(inst, "row_tick", None)
+            if row_tick is not None and self.system.algorithm == "gauss-seidel":
+                rows[-1].tick = row_tick(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]), o0, self.values)
         return rows
 
     def _read_all(self):
@@ -764,9 +774,15 @@ class Execution:
             raise _CallFailed(fname, status, name)
 
     def _ft_rows(self, plan):
-        """Per component with direct feedthrough, the tuple :func:`_refresh` unpacks."""
+        """Per component with direct feedthrough, the tuple :func:`_refresh` unpacks (a call of its own
+        for a shakefmu FMU in-process)."""
         rows = []
         for p in plan:
+            refresh_tick = getattr(p["fmu"], "refresh_tick", None)
+            if refresh_tick is not None:
+                rows.append(refresh_tick(list(p["in_vr"]), list(p["src"]), list(p["ft_vr"]), list(p["ft_slots"]),
+                                         self.values, p["name"]))
+                continue
             set_real, get_real, _ = p["fmu"].raw_calls()
             rows.append((set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"], p["src"],
                          p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"]))
@@ -809,9 +825,14 @@ class Execution:
                 if gs:
                     for r in rows:
                         if n % r.d == 0:
-                            _take_inputs(r, vals)
-                            _advance(r, t, h)
-                            _read_outputs(r, vals)
+                            if r.tick is not None:
+                                failed = r.tick(t, r.d * h)
+                                if failed is not None:
+                                    raise _CallFailed(failed[0], failed[1], r.name)
+                            else:
+                                _take_inputs(r, vals)
+                                _advance(r, t, h)
+                                _read_outputs(r, vals)
                 else:  # every input from the values at the start of the tick; a component's
                     # outputs are passed on when its step ends, at the time they belong to (as libcosim)
                     due = [r for r in rows if n % r.d == 0]

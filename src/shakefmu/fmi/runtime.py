@@ -267,6 +267,56 @@ class ShakeSlave(Fmi2Slave):
         except KeyError:
             super().set_real(vrs, values)
 
+    def real_setter(self, vrs):
+        """``set_real(vrs, values)`` with these value references looked up once: the in-process
+        master's row (:meth:`shakefmu.cosim.inprocess.InProcessInstance.row_tick`) sets the same
+        inputs every tick.
+
+        Parameters
+        ----------
+        vrs : list of int
+
+        Returns
+        -------
+        callable
+            ``set(values)``.
+        """
+        try:
+            setters = [self._rset[vr] for vr in vrs]
+        except KeyError:  # not all Real: the general call
+            return functools.partial(self.set_real, list(vrs))
+
+        def set_(values):
+            self._xend = None
+            if self._in_init:
+                self._note_set()
+            for s, x in zip(setters, values):
+                s(x)
+        return set_
+
+    def real_getter(self, vrs):
+        """``get_real(vrs)`` with its read plan looked up once it exists (see :meth:`real_setter`).
+
+        Parameters
+        ----------
+        vrs : list of int
+
+        Returns
+        -------
+        callable
+            ``get()`` -> list of float.
+        """
+        vrs = list(vrs)
+        key, plans = tuple(vrs), self._plans
+
+        def get():
+            if self._ready and self._xend is None:
+                read = plans.get(key)
+                if read is not None:
+                    return read(self)
+            return self.get_real(vrs)
+        return get
+
     # -- to be provided by the adapters ----------------------------------------------------------
     def setup(self):
         """Build the model from the parameters (called when initialization mode is left)."""
