@@ -15,7 +15,8 @@ along. The cases:
 ``common_c``              the same SSP archive under libcosimpy (``CosimExecution.from_ssp_file``)
 ``common_d``              ``common_a`` in-process
 ``sixdof_a``/``_d``       the shipped 6-DOF ADC system, with and without FMI
-``instantiate``           each shipped FMU instantiated alone in a fresh process
+``instantiate``           each shipped FMU instantiated alone in a fresh process (``repeat`` times, in
+                          turn; the fastest kept)
 ``call_floor``            a pythonfmu FMU that does nothing (one Real in, one out), built here: the
                           cost of one fmi2SetReal / fmi2DoStep / fmi2GetReal call through
                           pythonfmu's C-to-Python boundary, the way the master calls it -- times the
@@ -325,8 +326,10 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=
                     cases[case]["runs"] = k + 1
         fmus = sorted({c.path for s in (uni, six) for c in read_ssd(s).components})
         inst = {}
-        for f in fmus:
-            inst[f.stem] = 1e3 * _spawn("instantiate", f, 0.0, timeout)["wall_s"]
+        for _ in range(int(repeat)):  # in turn, as the cases; the fastest kept, as theirs
+            for f in fmus:
+                ms = 1e3 * _spawn("instantiate", f, 0.0, timeout)["wall_s"]
+                inst[f.stem] = min(ms, inst.get(f.stem, ms))
         say("instantiation [ms]: " + ", ".join(f"{k} {v:.0f}" for k, v in inst.items()))
         floor = min((_spawn("call_floor", "-", 0.0, timeout) for _ in range(int(repeat))),
                     key=lambda r: r["us_per_call"])
