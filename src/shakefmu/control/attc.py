@@ -1,6 +1,6 @@
 r"""ATTC: acceleration trajectory tracking control (Nakata 2010, section 3.2), sampled.
 
-Blocks (continuous designs, discretized here at the control rate, :mod:`shakefmu.control.lti`):
+Blocks (continuous designs, discretized here at the control rate):
 
 * feed-forward, eq. (15): :math:`u_{ff} = G_{lf}\,\bar H_{a_t u}^{-1}\,\tilde a_t`. The table
   acceleration model has a zero at :math:`s = 0` (eq. 13), so :math:`\bar H_{a_t u}^{-1}` holds an

@@ -205,6 +205,17 @@ class InProcessInstance(FMUInstance):
         """The master's feedthrough refresh of this component as one call: its inputs from ``vals`` at
         ``src``, then the fed-through outputs ``ft_vr`` read back into ``vals`` at ``ft_slots``.
 
+        Parameters
+        ----------
+        in_vr, ft_vr : list of int
+            Input and fed-through output value references.
+        src, ft_slots : list of int
+            The slot in ``vals`` of each input and of each of those outputs.
+        vals : list of float
+            The master's values, updated in place.
+        name : str
+            The component, for the master's messages.
+
         Returns
         -------
         callable
