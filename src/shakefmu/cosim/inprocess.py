@@ -103,6 +103,16 @@ class _SlaveCalls:
         return self.slave.get_string(list(vr))
 
 
+def _gather(src):
+    """``values -> tuple`` of the values at the slots ``src`` (None for no slot)."""
+    if len(src) > 1:
+        return operator.itemgetter(*src)
+    if src:
+        s0 = src[0]
+        return lambda v: (v[s0],)
+    return None
+
+
 class InProcessInstance(FMUInstance):
     """A shipped FMU's adapter class instantiated in this process (see the module docstring).
 
@@ -179,13 +189,7 @@ class InProcessInstance(FMUInstance):
         set_in = slave.real_setter(list(in_vr)) if in_vr else None
         get_out = slave.real_getter(list(out_vr)) if out_vr else None
         o1 = o0 + len(out_vr)
-        if len(src) > 1:
-            gather = operator.itemgetter(*src)
-        elif src:
-            s0 = src[0]
-            gather = lambda v: (v[s0],)  # noqa: E731
-        else:
-            gather = None
+        gather = _gather(src)
 
         def tick(t, h):
             if gather is not None:
@@ -201,7 +205,7 @@ class InProcessInstance(FMUInstance):
             return None
         return tick
 
-    def refresh_tick(self, in_vr, src, ft_vr, ft_slots, vals, name):
+    def refresh_tick(self, in_vr, src, ft_vr, ft_slots, vals):
         """The master's feedthrough refresh of this component as one call: its inputs from ``vals`` at
         ``src``, then the fed-through outputs ``ft_vr`` read back into ``vals`` at ``ft_slots``.
 
@@ -213,25 +217,24 @@ class InProcessInstance(FMUInstance):
             The slot in ``vals`` of each input and of each of those outputs.
         vals : list of float
             The master's values, updated in place.
-        name : str
-            The component, for the master's messages.
 
         Returns
         -------
         callable
-            ``refresh()``: None, or (fmi2 function, status, ``name``) when a call failed.
+            ``refresh()``. It returns nothing: an adapter's set and get have no status to give, as
+            those of :meth:`raw_calls` always return OK.
         """
         slave = self.fmu.slave
         set_in = slave.real_setter(in_vr)
         get_ft = slave.real_getter(ft_vr)
-        gather = operator.itemgetter(*src) if len(src) > 1 else (lambda v, s0=src[0]: (v[s0],))
+        gather = _gather(src)
         scatter = list(ft_slots)
 
         def refresh():
-            set_in(gather(vals))
+            if gather is not None:
+                set_in(gather(vals))
             for sl, x in zip(scatter, get_ft()):
                 vals[sl] = x
-            return None
         return refresh
 
     def real_io(self, names):

@@ -74,10 +74,8 @@ def _read_outputs(r, vals):
 def _refresh(ft_rows, vals):
     """Set the fed-through components' inputs from ``vals`` and read those outputs back into it."""
     for row in ft_rows:
-        if callable(row):  # a shakefmu FMU in-process (InProcessInstance.refresh_tick)
-            failed = row()
-            if failed is not None:
-                raise _CallFailed(*failed)
+        if callable(row):  # a shakefmu FMU in-process (InProcessInstance.refresh_tick): no status
+            row()
             continue
         (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name) = row
         for j, sl in enumerate(src):
@@ -781,7 +779,7 @@ class Execution:
             refresh_tick = getattr(p["fmu"], "refresh_tick", None)
             if refresh_tick is not None:
                 rows.append(refresh_tick(list(p["in_vr"]), list(p["src"]), list(p["ft_vr"]), list(p["ft_slots"]),
-                                         self.values, p["name"]))
+                                         self.values))
                 continue
             set_real, get_real, _ = p["fmu"].raw_calls()
             rows.append((set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"], p["src"],
