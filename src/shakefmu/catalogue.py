@@ -212,7 +212,7 @@ def uniaxial_dfcs(fmu_dir="../fmus", payload=False, model=None, plant=None, desi
     s = _uniaxial("uniaxial_dfcs" + _suffix(payload), "DFCS", fmu_dir, payload,
                   "Uniaxial shake table (JHU-like) under displacement feedback with command shaping", plant)
     s.connections.append(Connection((GROUND, "d_pre"), (CTRL, "x_ref")))
-    design = design or design_dfcs(model.tfs()[0], td=model.td)
+    design = design if design is not None else design_dfcs(model.tfs()[0], td=model.td)
     # no pressure lead: DFCS's loop puts the displacement sensor's noise into the load pressure, and the
     # lead's high-frequency gain would feed it into the command (El Centro: NRMS 3.93 % -> 4.43 %, PSD
     # metric 3.1e-8 -> 4.3e-8 g2/Hz with the lead; docs/studies.md)
@@ -232,7 +232,7 @@ def uniaxial_attc(fmu_dir="../fmus", payload=False, model=None, plant=None, desi
                   "Uniaxial shake table (JHU-like) under acceleration trajectory tracking control", plant)
     s.connections += [Connection((GROUND, "v_pre"), (CTRL, "v_ref")),
                       Connection((GROUND, "d_pre"), (CTRL, "d_ref"))]
-    design = design or design_attc(model, dt=STEP * CONTROL_DECIMATION)
+    design = design if design is not None else design_attc(model, dt=STEP * CONTROL_DECIMATION)
     _delta_p(s, "ATTC", lead=True)
     s.parameters += (_params(CTRL, "ATTC", design.parameters())
                      + _params(GROUND, "GroundMotion", {"record": DEFAULT_RECORD, "preview": design.preview}))
