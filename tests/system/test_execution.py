@@ -106,10 +106,11 @@ def test_outputs_read_together_are_the_outputs_read_one_by_one(tmp_path, fmu_dir
 
 
 @pytest.mark.parametrize("system", ["uniaxial_attc", "sixdof_adc"])
-def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, fmu_dir, system):
+def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, fmu_dir, system, monkeypatch):
     """The bench's FMI-call ceiling rests on its count of calls per step: count them instead, through
     FMI (in-process, a row's three calls are one, InProcessInstance.row_tick)."""
     from shakefmu.bench import _calls_per_step
+    from shakefmu.cosim.fmu import FMUInstance
     spec = spec_copy(tmp_path, fmu_dir, system)
     calls = [0]
 
@@ -118,11 +119,11 @@ def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, 
             calls[0] += 1
             return f(*a)
         return call
+    raw = FMUInstance.raw_calls
+    monkeypatch.setattr(FMUInstance, "raw_calls", lambda self: tuple(counted(f) for f in raw(self)))
     with Execution(read_ssd(spec)) as ex:
-        for r in ex._rows:
-            assert r.tick is None
-            r.set_real, r.get_real, r.do_step = counted(r.set_real), counted(r.get_real), counted(r.do_step)
-        ex._ft = [(counted(row[0]), counted(row[1])) + tuple(row[2:]) for row in ex._ft]
+        assert all(r.tick is None for r in ex._rows)
+        calls[0] = 0  # the ticks' calls, not initialization's
         ex.step(40)  # a whole number of every component's decimation
     assert calls[0] / 40 == _calls_per_step(ex)
     assert calls[0] > 40 * 3 * len(ex._rows) / 2  # at least set, step and get of each, every other tick

@@ -186,8 +186,8 @@ class InProcessInstance(FMUInstance):
         """
         slave, calls = self.fmu.slave, self.fmu
         do_step = slave.do_step
-        set_in = slave.real_setter(list(in_vr)) if in_vr else None
-        get_out = slave.real_getter(list(out_vr)) if out_vr else None
+        set_in = slave.real_setter(in_vr) if in_vr else None
+        get_out = slave.real_getter(out_vr) if out_vr else None
         o1 = o0 + len(out_vr)
         gather = _gather(src)
 

@@ -71,13 +71,10 @@ def _read_outputs(r, vals):
         vals[r.o0:r.o1] = r.out_buf
 
 
-def _refresh(ft_rows, vals):
-    """Set the fed-through components' inputs from ``vals`` and read those outputs back into it."""
-    for row in ft_rows:
-        if callable(row):  # a shakefmu FMU in-process (InProcessInstance.refresh_tick): no status
-            row()
-            continue
-        (set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name) = row
+def _fmi_refresh(set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name, vals):
+    """The feedthrough refresh of a component through its raw fmi2 calls: its inputs from ``vals``,
+    then its fed-through outputs back into ``vals`` (a failed call raises :class:`_CallFailed`)."""
+    def refresh():
         for j, sl in enumerate(src):
             in_buf[j] = vals[sl]
         st = set_real(c, in_vr, n_in, in_buf)
@@ -88,6 +85,7 @@ def _refresh(ft_rows, vals):
             raise _CallFailed("fmi2GetReal", st, name)
         for j, sl in enumerate(ft_slots):
             vals[sl] = ft_buf[j]
+    return refresh
 
 
 class _CallFailed(Exception):
@@ -772,8 +770,8 @@ class Execution:
             raise _CallFailed(fname, status, name)
 
     def _ft_rows(self, plan):
-        """Per component with direct feedthrough, the tuple :func:`_refresh` unpacks (a call of its own
-        for a shakefmu FMU in-process)."""
+        """Per component with direct feedthrough, the call that refreshes it: through its raw fmi2
+        calls, or for a shakefmu FMU in-process its own (:meth:`InProcessInstance.refresh_tick`)."""
         rows = []
         for p in plan:
             refresh_tick = getattr(p["fmu"], "refresh_tick", None)
@@ -782,14 +780,16 @@ class Execution:
                                          self.values))
                 continue
             set_real, get_real, _ = p["fmu"].raw_calls()
-            rows.append((set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"], p["src"],
-                         p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"]))
+            rows.append(_fmi_refresh(set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"],
+                                     p["src"], p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"],
+                                     self.values))
         return rows
 
     def _refresh_feedthrough(self):
         """Give the FMUs with direct feedthrough their current inputs and re-read those outputs, so
         every value in the list belongs to the same instant (at the start and at each tick end)."""
-        _refresh(self._ft_rows(self.ft_plan), self.values)
+        for refresh in self._ft_rows(self.ft_plan):
+            refresh()
 
     def _loop(self, n_from, n_to, info, progress):
         vals = self.values
@@ -841,8 +841,8 @@ class Execution:
                     for r in rows:
                         if (n + 1) % r.d == 0:
                             _read_outputs(r, vals)
-                if ft:
-                    _refresh(ft, vals)
+                for refresh in ft:
+                    refresh()
                 if not isfinite(sum(vals)):
                     bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
                     raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
