@@ -26,6 +26,7 @@ along. The cases:
 The real-time factor is simulated time over the wall time of the whole run (instantiation,
 initialization and stepping); the per-step and per-call figures use the stepping part alone.
 """
+import ctypes
 import json
 import logging
 import os
@@ -189,12 +190,12 @@ def _call_floor(n=20000):
         inst.__enter__()
         try:
             set_real, get_real, do_step = inst.raw_calls()
-            c = inst.fmu.component
+            c, one = inst.handle, ctypes.c_size_t(1)  # the arguments the master passes
             vin, bin_ = inst.real_io(["u"])
             vout, bout = inst.real_io(["y"])
             out = {}
-            for name, call in (("set", lambda k: set_real(c, vin, 1, bin_)),
-                               ("get", lambda k: get_real(c, vout, 1, bout)),
+            for name, call in (("set", lambda k: set_real(c, vin, one, bin_)),
+                               ("get", lambda k: get_real(c, vout, one, bout)),
                                ("do_step", lambda k: do_step(c, k * 1e-3, 1e-3, 1))):
                 t0 = time.perf_counter()
                 for k in range(n):

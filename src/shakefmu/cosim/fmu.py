@@ -75,6 +75,7 @@ class FMUInstance:
         self._unzip = None
         self._instantiated = False
         self._initialized = False
+        self._bare = None
         try:
             self.md = read_model_description(str(path))
         except Exception as e:
@@ -124,6 +125,7 @@ class FMUInstance:
                 log.warning("[%s] freeInstance failed: %s", self.name, e)
             self._instantiated = False
         # the extracted folder stays for the other instances of this FMU (see extracted())
+        self._bare = None
         self.fmu = None
         self._unzip = None
 
@@ -269,10 +271,24 @@ class FMUInstance:
 
     # -- fast path for the master --------------------------------------------------------------------
     def raw_calls(self):
-        """(fmi2SetReal, fmi2GetReal, fmi2DoStep) as the bare ctypes functions: each returns the fmi2
-        status and the caller checks it (fmpy's wrapper costs about a microsecond a call)."""
-        fns = self.fmu._functions
-        return fns["fmi2SetReal"], fns["fmi2GetReal"], fns["fmi2DoStep"]
+        """(fmi2SetReal, fmi2GetReal, fmi2DoStep) as bare ctypes functions: each returns the fmi2
+        status and the caller checks it (fmpy's wrapper costs about a microsecond a call).
+
+        The set and get take no ctypes argument checks (converting the arrays to fmpy's pointer
+        types was half of their cost): call them with :attr:`handle`, the arrays of
+        :meth:`real_io` and the count as :class:`ctypes.c_size_t`; a plain int handle would be
+        truncated. fmi2DoStep keeps fmpy's argument types (floats need them)."""
+        if self._bare is None:
+            fns = self.fmu._functions
+            bare = ctypes.CFUNCTYPE(ctypes.c_int)
+            self._bare = (bare(ctypes.cast(fns["fmi2SetReal"], ctypes.c_void_p).value),
+                          bare(ctypes.cast(fns["fmi2GetReal"], ctypes.c_void_p).value), fns["fmi2DoStep"])
+        return self._bare
+
+    @property
+    def handle(self):
+        """The fmi2Component, as the argument :meth:`raw_calls` take."""
+        return ctypes.c_void_p(self.fmu.component)
 
     def real_io(self, names):
         """Buffers for repeated fmi2GetReal and fmi2SetReal of some variables.

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+import ctypes
 import logging
 import math
 import operator
@@ -380,7 +381,7 @@ class Execution:
                 continue
             vrs, buf = f.real_io(names)
             _, get_real, _ = f.raw_calls()
-            if get_real(f.fmu.component, vrs, len(names), buf) <= 1:
+            if get_real(f.handle, vrs, ctypes.c_size_t(len(names)), buf) <= 1:
                 out.update({f"{name}.{n}": float(x) for n, x in zip(names, buf)})
         return out
 
@@ -742,11 +743,13 @@ class Execution:
             if p["n_out"] and not contiguous:
                 raise RuntimeError(f"internal error: outputs of {p['name']} are not contiguous")
             o0 = slots[0] if slots else 0
-            rows.append(_Row(d=p["d"], c=inst.fmu.component, set_real=set_real, get_real=get_real, do_step=do_step,
-                             n_in=p["n_in"], in_vr=p["in_vr"], in_buf=p["in_buf"],
+            # the counts as size_t, as raw_calls take them (a zero count is false, as the int was)
+            rows.append(_Row(d=p["d"], c=inst.handle, set_real=set_real, get_real=get_real, do_step=do_step,
+                             n_in=ctypes.c_size_t(p["n_in"]), in_vr=p["in_vr"], in_buf=p["in_buf"],
                              src1=p["src"][0] if p["n_in"] == 1 else -1,
                              gather=operator.itemgetter(*p["src"]) if p["n_in"] > 1 else None,
-                             n_out=p["n_out"], out_vr=p["out_vr"], out_buf=p["out_buf"], o0=o0, o1=o0 + p["n_out"],
+                             n_out=ctypes.c_size_t(p["n_out"]), out_vr=p["out_vr"], out_buf=p["out_buf"], o0=o0,
+                             o1=o0 + p["n_out"],
                              name=p["name"], tick=None))
             # a shakefmu FMU in-process: Gauss-Seidel's three moves on it in one call
             row_tick = getattr(inst, "row_tick", None)
@@ -759,7 +762,7 @@ class Execution:
         for p in self.plan:
             if p["n_out"]:
                 _, get_real, _ = p["fmu"].raw_calls()
-                self._ok(get_real(p["fmu"].fmu.component, p["out_vr"], p["n_out"], p["out_buf"]),
+                self._ok(get_real(p["fmu"].handle, p["out_vr"], ctypes.c_size_t(p["n_out"]), p["out_buf"]),
                          "fmi2GetReal", p["name"])
                 for j, sl in enumerate(p["out_slots"]):
                     vals[sl] = p["out_buf"][j]
@@ -780,8 +783,9 @@ class Execution:
                                          self.values))
                 continue
             set_real, get_real, _ = p["fmu"].raw_calls()
-            rows.append(_fmi_refresh(set_real, get_real, p["fmu"].fmu.component, p["in_vr"], p["n_in"], p["in_buf"],
-                                     p["src"], p["ft_vr"], p["n_ft"], p["ft_buf"], p["ft_slots"], p["name"],
+            rows.append(_fmi_refresh(set_real, get_real, p["fmu"].handle, p["in_vr"], ctypes.c_size_t(p["n_in"]),
+                                     p["in_buf"], p["src"], p["ft_vr"], ctypes.c_size_t(p["n_ft"]), p["ft_buf"],
+                                     p["ft_slots"], p["name"],
                                      self.values))
         return rows
 
