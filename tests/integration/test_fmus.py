@@ -441,3 +441,103 @@ def test_extrapolated_inputs_read_back_as_set_and_outputs_belong_to_the_step_end
         assert f.fmu.getReal([vr["at"]])[0] == at_end
         f.fmu.setReal([vr["Fa"]], [200.0])
         assert f.fmu.getReal([vr["at"]])[0] != at_end
+
+
+@pytest.fixture
+def one_call_steps(monkeypatch):
+    """Count, per adapter the FMU binaries take at instantiation, the steps they make in one call
+    (ShakeSlave.fast_step, launcher.c): a list with one count per instance that took the path."""
+    import shakefmu.fmi.runtime  # noqa: F401 -- creates the module the binaries (and bundles) share
+    mod = sys.modules["_shakefmu_fmi_calls"]
+    take, counts = mod.take, []
+
+    def counted_take():
+        slave = take()
+        if slave is not None:
+            step, k = slave.fast_step, len(counts)
+            counts.append(0)
+
+            def counted(*args):
+                counts[k] += 1
+                return step(*args)
+            slave.fast_step = counted  # the binary looks the method up on the instance after take()
+        return slave
+    monkeypatch.setattr(mod, "take", counted_take)
+    return counts
+
+
+def _calls_in_every_order(path, n=120):
+    """What a host may do between steps, on an initialized FMU: set some, all, none or the same
+    inputs twice, read inputs back before the step, read a subset of the outputs or the same outputs
+    twice, ask for the last successful time. Returns everything read, in order."""
+    md = read_model_description(str(path))
+    h = float(md.defaultExperiment.stepSize)
+    with _instance(path) as inst:
+        inst.initialize(0.0, [])
+        f = inst.fmu
+        ins = [(v.valueReference, _SCALE.get(v.unit or "", 0.1), float(v.start or 0.0))
+               for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        got = []
+        for k in range(n):
+            if ins and k % 7 != 3:
+                if k % 5 == 1:  # in two calls
+                    _drive(f, ins[: len(ins) // 2], k)
+                    _drive(f, ins[len(ins) // 2:], k + 1)
+                else:
+                    _drive(f, ins, k)
+                if k % 11 == 4:  # again: the last value set is the one stepped with
+                    _drive(f, ins, k + 2)
+                if k % 13 == 6:
+                    got.append(("in", tuple(f.getReal([v[0] for v in ins]))))
+            f.doStep(k * h, h)
+            if k % 9 == 2:
+                got.append(("first", tuple(f.getReal(outs[:1]))))
+            got.append(("out", tuple(f.getReal(outs))))
+            if k % 10 == 0:
+                got.append(("again", tuple(f.getReal(outs))))
+            if k % 17 == 5:
+                got.append(("time", f.getRealStatus(2)))  # fmi2LastSuccessfulTime
+    return got
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_one_call_step_is_the_three_calls(fmu_dir, name, one_call_steps, monkeypatch):
+    """The binary's one-call step (inputs held until fmi2DoStep, outputs read back with the step)
+    answers every read a host makes, in any order of sets, steps and gets, bit for bit as the wrapper
+    does when every call is forwarded to it (SHAKEFMU_FMI_FAST=0); and it is the path taken."""
+    path = fmu_dir / f"{name}.fmu"
+    fast = _calls_in_every_order(path)
+    assert one_call_steps == [120], "the binary did not step in one call"
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = _calls_in_every_order(path)
+    assert one_call_steps == [120], "SHAKEFMU_FMI_FAST=0 still took the one-call step"
+    assert fast == forwarded
+    assert len({v for kind, v in fast if kind == "out"}) > 10, "the outputs did not change"
+
+
+def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):
+    """An end stop hit in a one-call step: the same statuses, the same logged messages and the same
+    last successful time as with every call forwarded."""
+    from fmpy.fmi1 import FMICallException
+    path = fmu_dir / "UniaxialPlatform.fmu"
+
+    def run():
+        with _instance(path) as p:
+            p.initialize(0.0, [])
+            fa = p.vars["Fa"].valueReference
+            for k in range(4000):
+                p.fmu.setReal([fa], [2.0e4])
+                try:
+                    p.fmu.doStep(k * 2.5e-4, 2.5e-4)
+                except FMICallException as e:
+                    status = e.status
+                    break
+                p.fmu.getReal([p.vars["xt"].valueReference])
+            return k, status, p.fmu.getRealStatus(2), [m for m in p.messages if "end stop" in m[1]]
+    fast = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    assert one_call_steps and one_call_steps[0] == fast[0] + 1
+    assert fast == forwarded
+    assert 0 < fast[0] < 3999 and fast[1] == 3 and fast[3]

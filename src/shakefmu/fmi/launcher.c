@@ -31,6 +31,14 @@
  *
  * Each host thread that calls in without a Python thread state gets one kept for it, so the
  * wrapper's GIL handling is an uncontended lock, not a thread-state construction.
+ *
+ * Once initialized, a shakefmu adapter's step takes one call into Python instead of three:
+ * fmi2SetReal of inputs is held here until the next call, fmi2DoStep passes the held inputs, steps,
+ * and reads back the outputs the host read after the previous step (ShakeSlave.fast_step), and
+ * the host's fmi2GetReal of those outputs is answered from that copy. Any other call first passes
+ * the held inputs on and forgets the copy, so the adapter sees the same calls in the same order.
+ * pythonfmu's wrapper spends 2-4 us a call building lists, looking methods up by name and polling
+ * the log queue; SHAKEFMU_FMI_FAST=0 forwards every call to it instead.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -64,7 +72,9 @@ typedef int fmi2Status;
 typedef int fmi2Type;
 typedef int fmi2StatusKind;
 #define fmi2OK 0
+#define fmi2Discard 2
 #define fmi2Error 3
+#define fmi2LastSuccessfulTime 2
 
 typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
 typedef struct {
@@ -88,6 +98,32 @@ static int (*p_Py_IsInitialized)(void);
 static PyGILState_STATE (*p_PyGILState_Ensure)(void);
 static void *(*p_PyGILState_GetThisThreadState)(void);
 static void *(*p_PyEval_SaveThread)(void);
+
+/* ... and those of the one-call step (optional: without them every call goes to pythonfmu's wrapper) */
+typedef void PyObject;
+static void (*p_PyGILState_Release)(PyGILState_STATE);
+static PyObject *(*p_PyImport_ImportModule)(const char *);
+static PyObject *(*p_PyObject_GetAttrString)(PyObject *, const char *);
+static PyObject *(*p_PyObject_CallObject)(PyObject *, PyObject *);
+static PyObject *(*p_PyObject_Str)(PyObject *);
+static PyObject *(*p_PyTuple_New)(ptrdiff_t);
+static int (*p_PyTuple_SetItem)(PyObject *, ptrdiff_t, PyObject *);
+static PyObject *(*p_PyList_New)(ptrdiff_t);
+static int (*p_PyList_SetItem)(PyObject *, ptrdiff_t, PyObject *);
+static PyObject *(*p_PyList_GetItem)(PyObject *, ptrdiff_t);
+static ptrdiff_t (*p_PyList_Size)(PyObject *);
+static PyObject *(*p_PyFloat_FromDouble)(double);
+static double (*p_PyFloat_AsDouble)(PyObject *);
+static PyObject *(*p_PyLong_FromUnsignedLong)(unsigned long);
+static long (*p_PyLong_AsLong)(PyObject *);
+static const char *(*p_PyUnicode_AsUTF8)(PyObject *);
+static PyObject *(*p_PyErr_Occurred)(void);
+static void (*p_PyErr_Fetch)(PyObject **, PyObject **, PyObject **);
+static void (*p_PyErr_Clear)(void);
+static void (*p_Py_IncRef)(PyObject *);
+static void (*p_Py_DecRef)(PyObject *);
+static PyObject *p_None;
+static int fast_api = 0;
 
 static void say(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 static void say(const char *fmt, ...)
@@ -237,6 +273,18 @@ static int resolve_api(void)
     return p_Py_IsInitialized && p_PyEval_SaveThread && p_PyGILState_Ensure && p_PyGILState_GetThisThreadState;
 }
 
+static void resolve_fast_api(void)
+{
+#define SYM(name) (*(void **)&p_##name = dlsym(RTLD_DEFAULT, #name))
+    fast_api = SYM(PyGILState_Release) && SYM(PyImport_ImportModule) && SYM(PyObject_GetAttrString) &&
+               SYM(PyObject_CallObject) && SYM(PyObject_Str) && SYM(PyTuple_New) && SYM(PyTuple_SetItem) &&
+               SYM(PyList_New) && SYM(PyList_SetItem) && SYM(PyList_GetItem) && SYM(PyList_Size) &&
+               SYM(PyFloat_FromDouble) && SYM(PyFloat_AsDouble) && SYM(PyLong_FromUnsignedLong) &&
+               SYM(PyLong_AsLong) && SYM(PyUnicode_AsUTF8) && SYM(PyErr_Occurred) && SYM(PyErr_Fetch) &&
+               SYM(PyErr_Clear) && SYM(Py_IncRef) && SYM(Py_DecRef) && (p_None = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"));
+#undef SYM
+}
+
 /* A Python string literal of any text: its UTF-8 bytes in hex. */
 static void py_literal(char *out, size_t n, const char *s)
 {
@@ -368,16 +416,33 @@ typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions host, mine;
     fmi2Status worst; /* the worst status logged during the current call */
+    /* the one-call step (see the top of this file) */
+    PyObject *step, *queue;       /* the adapter's fast_step and its log queue; NULL: none */
+    unsigned char *is_input;      /* by value reference: a Real input, which may be held */
+    size_t n_is_input;
+    int running;                  /* initialized and not terminated: inputs may be held */
+    fmi2ValueReference *held_vr;  /* inputs set since the last call into Python */
+    fmi2Real *held_v;
+    size_t n_held, cap_held;
+    PyObject *held_list;          /* the held value references of the last step, as a list ... */
+    fmi2ValueReference *last_vr;  /* ... and as they were */
+    size_t n_last, cap_last;
+    fmi2ValueReference *plan_vr;  /* what the host read after the last step, read after the next */
+    size_t n_plan;
+    PyObject *plan_list;
+    fmi2Real *copy;               /* plan_vr's values after the last step ... */
+    int copy_ok;                  /* ... valid until any call but fmi2GetReal */
+    int learn;                    /* the next fmi2GetReal sets the plan */
+    int stepped;                  /* a step went through fast_step: last_time is the wrapper's */
+    fmi2Real last_time;
 } Instance;
 
 #define FMI_FUNCTIONS(X) \
     X(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (on, n, cat)) \
     X(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tol_on, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_on, fmi2Real t1), (tol_on, tol, t0, stop_on, t1)) \
-    X(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (vr, n, v)) \
     X(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (vr, n, v)) \
     X(fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (vr, n, v)) \
     X(fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (vr, n, v)) \
-    X(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (vr, n, v)) \
     X(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (vr, n, v)) \
     X(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (vr, n, v)) \
     X(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (vr, n, v)) \
@@ -390,18 +455,23 @@ typedef struct {
     X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]), (u, nu, z, nz, dv, dz)) \
     X(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (vr, n, o, v)) \
     X(fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (vr, n, o, v)) \
-    X(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior), (t, h, noprior)) \
     X(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status *v), (k, v)) \
-    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (k, v)) \
     X(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer *v), (k, v)) \
     X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v), (k, v)) \
     X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String *v), (k, v))
+/* the calls answered on the way (the one-call step): declared and resolved as the others */
+#define FMI_OWN(X) \
+    X(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (vr, n, v)) \
+    X(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (vr, n, v)) \
+    X(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior), (t, h, noprior)) \
+    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real *v), (k, v))
 #define FMI_FUNCTIONS0(X) \
     X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) X(fmi2CancelStep)
 
 #define DECLARE(name, params, args) static fmi2Status (*p_##name) params;
 #define DECLARE0(name) static fmi2Status (*p_##name)(fmi2Component);
 FMI_FUNCTIONS(DECLARE)
+FMI_OWN(DECLARE)
 FMI_FUNCTIONS0(DECLARE0)
 static const char *(*p_fmi2GetTypesPlatform)(void);
 static const char *(*p_fmi2GetVersion)(void);
@@ -434,6 +504,7 @@ static void load(void)
         if (!start_python(path)) { fprintf(stderr, "shakefmu launcher: %s\n", report); return; }
     }
     if (!resolve_api()) { say("; the Python C API is incomplete in this process"); return; }
+    resolve_fast_api();
 
     snprintf(path, sizeof path, "%s/%s_pythonfmu.so", dir, base);
     void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
@@ -449,6 +520,7 @@ static void load(void)
 #define RESOLVE0(name) \
     if (!(p_##name = (fmi2Status(*)(fmi2Component))dlsym(h, #name))) { say("; wrapper lacks %s", #name); return; }
     FMI_FUNCTIONS(RESOLVE)
+    FMI_OWN(RESOLVE)
     FMI_FUNCTIONS0(RESOLVE0)
     p_fmi2GetTypesPlatform = (const char *(*)(void))dlsym(h, "fmi2GetTypesPlatform");
     p_fmi2GetVersion = (const char *(*)(void))dlsym(h, "fmi2GetVersion");
@@ -503,14 +575,114 @@ static void note(fmi2ComponentEnvironment env, fmi2String name, fmi2Status statu
     log_to(&I->host, name, status, category, message);
 }
 
-#define WORSE(a, b) ((a) > (b) ? (a) : (b))
+static fmi2Status worse(fmi2Status a, fmi2Status b) { return a > b ? a : b; }
+#define WORSE(a, b) worse(a, b)
+
+/* -- the one-call step ------------------------------------------------------------------------ */
+
+static void release(PyObject *o) { if (o) p_Py_DecRef(o); }
+
+/* Forget the adapter's calls (the Python objects, under the GIL) and what is held for them. */
+static void fast_detach(Instance *I)
+{
+    if (I->step || I->queue || I->plan_list || I->held_list) {
+        PyGILState_STATE g = p_PyGILState_Ensure();
+        release(I->step);
+        release(I->queue);
+        release(I->plan_list);
+        release(I->held_list);
+        p_PyGILState_Release(g);
+    }
+    I->step = I->queue = I->plan_list = I->held_list = NULL;
+    I->n_last = 0;
+    free(I->is_input);
+    I->is_input = NULL;
+    I->n_is_input = 0;
+    I->running = I->copy_ok = I->learn = 0;
+    I->n_held = 0;
+    I->n_plan = 0;
+}
+
+/* Take the adapter the wrapper's fmi2Instantiate (or fmi2Reset) has just constructed on this thread,
+ * if it is a shakefmu adapter (shakefmu.fmi.runtime: _shakefmu_fmi_calls.take, fast_step). */
+static void fast_attach(Instance *I)
+{
+    fast_detach(I);
+    const char *off = getenv("SHAKEFMU_FMI_FAST");
+    if (!fast_api || (off && strcmp(off, "0") == 0)) return;
+    PyGILState_STATE g = p_PyGILState_Ensure();
+    PyObject *mod = p_PyImport_ImportModule("_shakefmu_fmi_calls"), *take = NULL, *slave = NULL, *inputs = NULL;
+    if (mod) take = p_PyObject_GetAttrString(mod, "take");
+    if (take) slave = p_PyObject_CallObject(take, NULL);
+    if (slave && slave != p_None) {
+        I->step = p_PyObject_GetAttrString(slave, "fast_step");
+        I->queue = p_PyObject_GetAttrString(slave, "log_queue");
+        inputs = p_PyObject_GetAttrString(slave, "fast_inputs");
+    }
+    ptrdiff_t n = inputs ? p_PyList_Size(inputs) : -1;
+    long top = -1;
+    for (ptrdiff_t k = 0; k < n; ++k) {
+        long vr = p_PyLong_AsLong(p_PyList_GetItem(inputs, k));
+        if (vr > top) top = vr;
+    }
+    int ok = I->step && I->queue && n >= 0 && p_PyList_Size(I->queue) >= 0 && !p_PyErr_Occurred();
+    if (ok && (I->is_input = calloc((size_t)top + 2, 1))) {
+        I->n_is_input = (size_t)top + 1;
+        for (ptrdiff_t k = 0; k < n; ++k) I->is_input[p_PyLong_AsLong(p_PyList_GetItem(inputs, k))] = 1;
+    } else {
+        release(I->step);
+        release(I->queue);
+        I->step = I->queue = NULL;
+    }
+    p_PyErr_Clear();
+    release(inputs);
+    release(slave);
+    release(take);
+    release(mod);
+    p_PyGILState_Release(g);
+}
+
+/* Pass the held inputs on (before any call but fmi2SetReal, fmi2DoStep and a copied fmi2GetReal). */
+static fmi2Status flush(Instance *I)
+{
+    if (!I->n_held) return fmi2OK;
+    size_t n = I->n_held;
+    I->n_held = 0;
+    return p_fmi2SetReal(I->inner, I->held_vr, n, I->held_v);
+}
+
+/* Before any other call: the held inputs passed on, the copy of the outputs forgotten. */
+static fmi2Status settle(Instance *I)
+{
+    I->copy_ok = I->learn = 0;
+    return flush(I);
+}
+
+/* Let pythonfmu's wrapper log (and clear) what the adapter queued during fast_step: an fmi2GetInteger of
+ * nothing reads no variable and passes the log queue to the importer as any call does. */
+static void drain_log(Instance *I)
+{
+    PyGILState_STATE g = p_PyGILState_Ensure();
+    ptrdiff_t n = p_PyList_Size(I->queue);
+    p_PyGILState_Release(g);
+    if (n > 0) p_fmi2GetInteger(I->inner, NULL, 0, NULL);
+}
+
+static PyObject *vr_list(const fmi2ValueReference *vr, size_t n)
+{
+    PyObject *l = p_PyList_New((ptrdiff_t)n);
+    for (size_t k = 0; l && k < n; ++k) p_PyList_SetItem(l, (ptrdiff_t)k, p_PyLong_FromUnsignedLong(vr[k]));
+    return l;
+}
+
 #define FORWARD(name, params, args) \
     EXPORT fmi2Status name params \
     { \
         Instance *I = c; \
         if (!I || !enter()) return fmi2Error; \
         I->worst = fmi2OK; \
-        fmi2Status st = p_##name(I->inner, UNPACK args); \
+        fmi2Status st = settle(I); \
+        st = WORSE(st, p_##name(I->inner, UNPACK args)); \
         return WORSE(st, I->worst); \
     }
 #define UNPACK(...) __VA_ARGS__
@@ -520,11 +692,177 @@ static void note(fmi2ComponentEnvironment env, fmi2String name, fmi2Status statu
         Instance *I = c; \
         if (!I || !enter()) return fmi2Error; \
         I->worst = fmi2OK; \
-        fmi2Status st = p_##name(I->inner); \
+        fmi2Status st = settle(I); \
+        st = WORSE(st, p_##name(I->inner)); \
+        after0(I, #name, st); \
         return WORSE(st, I->worst); \
     }
+
+/* What a lifecycle call changes for the one-call step. */
+static void after0(Instance *I, const char *name, fmi2Status st)
+{
+    if (strcmp(name, "fmi2ExitInitializationMode") == 0) I->running = I->step && st <= 1 && I->worst <= 1;
+    else if (strcmp(name, "fmi2Terminate") == 0) I->running = 0;
+    else if (strcmp(name, "fmi2Reset") == 0) { I->stepped = 0; fast_attach(I); } /* a new adapter */
+}
+
 FMI_FUNCTIONS(FORWARD)
 FMI_FUNCTIONS0(FORWARD0)
+
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+{
+    Instance *I = c;
+    if (!I || !enter()) return fmi2Error;
+    int hold = I->running;
+    for (size_t k = 0; hold && k < n; ++k) hold = vr[k] < I->n_is_input && I->is_input[vr[k]];
+    if (hold && I->n_held + n > I->cap_held) {
+        size_t cap = 2 * (I->n_held + n) + 16;
+        fmi2ValueReference *a = realloc(I->held_vr, cap * sizeof *a);
+        if (a) I->held_vr = a;
+        fmi2Real *b = a ? realloc(I->held_v, cap * sizeof *b) : NULL;
+        if (b) { I->held_v = b; I->cap_held = cap; } else hold = 0;
+    }
+    I->worst = fmi2OK;
+    if (!hold) {
+        fmi2Status st = settle(I);
+        st = WORSE(st, p_fmi2SetReal(I->inner, vr, n, v));
+        return WORSE(st, I->worst);
+    }
+    memcpy(I->held_vr + I->n_held, vr, n * sizeof *vr);
+    memcpy(I->held_v + I->n_held, v, n * sizeof *v);
+    I->n_held += n;
+    I->copy_ok = I->learn = 0;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    Instance *I = c;
+    if (!I || !enter()) return fmi2Error;
+    if (I->copy_ok && n == I->n_plan && memcmp(vr, I->plan_vr, n * sizeof *vr) == 0) {
+        memcpy(v, I->copy, n * sizeof *v);
+        return fmi2OK;
+    }
+    if (I->learn && n) { /* the first read after a step: read these after the next one */
+        I->copy_ok = 0;  /* the copy is of the old plan's variables */
+        fmi2ValueReference *a = realloc(I->plan_vr, n * sizeof *a);
+        fmi2Real *b = a ? realloc(I->copy, n * sizeof *b) : NULL;
+        if (a) I->plan_vr = a;
+        if (b) I->copy = b;
+        PyGILState_STATE g = p_PyGILState_Ensure();
+        release(I->plan_list);
+        I->plan_list = b ? vr_list(vr, n) : NULL;
+        p_PyErr_Clear();
+        p_PyGILState_Release(g);
+        if (I->plan_list) memcpy(I->plan_vr, vr, n * sizeof *vr);
+        I->n_plan = I->plan_list ? n : 0;
+    }
+    I->learn = 0;
+    I->worst = fmi2OK;
+    fmi2Status st = flush(I); /* a read changes nothing: the copy stays valid */
+    st = WORSE(st, p_fmi2GetReal(I->inner, vr, n, v));
+    return WORSE(st, I->worst);
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior)
+{
+    Instance *I = c;
+    if (!I || !enter()) return fmi2Error;
+    I->worst = fmi2OK;
+    if (!I->running) {
+        fmi2Status st = settle(I);
+        st = WORSE(st, p_fmi2DoStep(I->inner, t, h, noprior));
+        return WORSE(st, I->worst);
+    }
+    fmi2Status st = fmi2OK;
+    char why[512] = "";
+    PyGILState_STATE g = p_PyGILState_Ensure();
+    PyObject *args = p_PyTuple_New(5), *vals = NULL, *r = NULL;
+    if (args) {
+        p_PyTuple_SetItem(args, 0, p_PyFloat_FromDouble(t));
+        p_PyTuple_SetItem(args, 1, p_PyFloat_FromDouble(h));
+        PyObject *vrs = p_None;
+        if (I->n_held) {
+            /* the same list object while the same inputs are set (fast_step keeps its setter for it) */
+            size_t n = I->n_held;
+            if (!(I->held_list && n == I->n_last && memcmp(I->held_vr, I->last_vr, n * sizeof *I->last_vr) == 0)) {
+                release(I->held_list);
+                I->held_list = NULL;
+                I->n_last = 0;
+                if (n > I->cap_last) {
+                    fmi2ValueReference *a = realloc(I->last_vr, n * sizeof *a);
+                    if (a) { I->last_vr = a; I->cap_last = n; }
+                }
+                if (n <= I->cap_last && (I->held_list = vr_list(I->held_vr, n))) {
+                    memcpy(I->last_vr, I->held_vr, n * sizeof *I->last_vr);
+                    I->n_last = n;
+                }
+            }
+            vrs = I->held_list;
+            if (vrs) p_Py_IncRef(vrs);
+            vals = p_PyList_New((ptrdiff_t)I->n_held);
+            for (size_t k = 0; vals && k < I->n_held; ++k)
+                p_PyList_SetItem(vals, (ptrdiff_t)k, p_PyFloat_FromDouble(I->held_v[k]));
+        } else {
+            p_Py_IncRef(p_None);
+        }
+        p_PyTuple_SetItem(args, 2, vrs);
+        if (!vals) { vals = p_None; p_Py_IncRef(p_None); }
+        p_PyTuple_SetItem(args, 3, vals);
+        PyObject *out = I->n_plan ? I->plan_list : p_None;
+        p_Py_IncRef(out);
+        p_PyTuple_SetItem(args, 4, out);
+        if (!p_PyErr_Occurred()) r = p_PyObject_CallObject(I->step, args);
+    }
+    I->n_held = 0;
+    I->copy_ok = 0;
+    if (!r) { /* not expected (fast_step catches what a step raises): say what it was */
+        PyObject *type, *value, *tb, *text = NULL;
+        p_PyErr_Fetch(&type, &value, &tb);
+        if (value) text = p_PyObject_Str(value);
+        snprintf(why, sizeof why, "fmi2DoStep at t=%g s failed: %s", t,
+                 text && p_PyUnicode_AsUTF8(text) ? p_PyUnicode_AsUTF8(text) : "a Python error");
+        p_PyErr_Clear();
+        release(text);
+        release(type);
+        release(value);
+        release(tb);
+        st = fmi2Error;
+    } else if (r == p_None) {
+        st = fmi2Discard;
+        I->last_time = t;
+    } else {
+        ptrdiff_t n = p_PyList_Size(r);
+        if (n == (ptrdiff_t)I->n_plan) {
+            for (ptrdiff_t k = 0; k < n; ++k) I->copy[k] = p_PyFloat_AsDouble(p_PyList_GetItem(r, k));
+            I->copy_ok = n > 0 && !p_PyErr_Occurred();
+        }
+        p_PyErr_Clear();
+        I->last_time = t + h;
+    }
+    release(r);
+    release(args);
+    p_PyGILState_Release(g);
+    I->stepped = 1;
+    I->learn = 1;
+    drain_log(I);
+    if (why[0]) log_to(&I->mine, "", fmi2Error, "logStatusError", why);
+    return WORSE(st, I->worst);
+}
+
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
+{
+    Instance *I = c;
+    if (!I || !enter()) return fmi2Error;
+    if (I->stepped && k == fmi2LastSuccessfulTime && v) { /* the wrapper saw no step of fast_step's */
+        *v = I->last_time;
+        return fmi2OK;
+    }
+    I->worst = fmi2OK;
+    fmi2Status st = settle(I);
+    st = WORSE(st, p_fmi2GetRealStatus(I->inner, k, v));
+    return WORSE(st, I->worst);
+}
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return enter() ? p_fmi2GetTypesPlatform() : "default"; }
 EXPORT const char *fmi2GetVersion(void) { return enter() ? p_fmi2GetVersion() : "2.0"; }
@@ -545,6 +883,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     I->mine.componentEnvironment = I;
     I->inner = p_fmi2Instantiate(name, type, guid, resources, &I->mine, visible, logging);
     if (!I->inner) { free(I); return NULL; }
+    fast_attach(I);
     return I;
 }
 
@@ -552,6 +891,12 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
 {
     Instance *I = c;
     if (!I || !enter()) return;
+    fast_detach(I);
     p_fmi2FreeInstance(I->inner);
+    free(I->held_vr);
+    free(I->held_v);
+    free(I->plan_vr);
+    free(I->copy);
+    free(I->last_vr);
     free(I);
 }

@@ -18,6 +18,9 @@ import functools
 import math
 import operator
 import sys
+import threading
+import types
+import weakref
 
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
@@ -35,6 +38,28 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 
 #: one reference to an FMU module's dict per instance created (see shakefmu.fmi.build._STUB)
 MODULE_DICT_REFS = []
+
+
+def _calls_module():
+    """The module through which the FMU's binary (:file:`launcher.c`) finds the adapter an
+    ``fmi2Instantiate`` has just constructed: one per process, shared by every bundle (each FMU
+    carries its own copy of this runtime), with ``take()`` -> that adapter or None (once)."""
+    name = "_shakefmu_fmi_calls"
+    mod = sys.modules.get(name)
+    if mod is None:
+        mod = types.ModuleType(name, "the adapters constructed on this thread, for the FMU binaries")
+        mod.local = threading.local()
+
+        def take():
+            ref = getattr(mod.local, "slave", None)
+            mod.local.slave = None
+            return ref() if ref is not None else None
+        mod.take = take
+        sys.modules[name] = mod
+    return mod
+
+
+_CALLS = _calls_module()
 
 
 @dataclass(frozen=True)
@@ -175,6 +200,11 @@ class ShakeSlave(Fmi2Slave):
         self._extrapolates = bool(self._xio or self._lio)
         self._xprev = None  # (time, input values) at the previous communication point
         self._xend = None   # the inputs extrapolated to the end of the last step, until new ones are set
+        #: the Real inputs, which the binary may hold until the next step (see fast_step)
+        self.fast_inputs = [vr for vr, var in self.vars.items()
+                            if isinstance(var, Real) and var.causality == Fmi2Causality.input]
+        self._fast_set = self._fast_get = (None, None)
+        _CALLS.local.slave = weakref.ref(self)
 
     def _register(self, v):
         getter, setter = self._accessors(v)
@@ -425,6 +455,42 @@ class ShakeSlave(Fmi2Slave):
             self.error(f"state became non-finite at t={current_time + step_size:.6g} s")
             return False
         return True
+
+    def fast_step(self, t, h, vrs, values, out):
+        """fmi2SetReal, fmi2DoStep and fmi2GetReal as one call from the FMU's binary
+        (:file:`launcher.c`): the inputs it held since the last step, the step, and the outputs
+        the host read after the previous step, which the binary answers the next fmi2GetReal from.
+        The same methods run in the same order as for the three calls.
+
+        Parameters
+        ----------
+        t, h : float
+            Communication point and step size [s].
+        vrs : list of int or None
+            Inputs set since the last call (None: none), in the order they were set.
+        values : list of float or None
+            Their values.
+        out : list of int or None
+            The Real variables to read after the step.
+
+        Returns
+        -------
+        list of float or None
+            The values of ``out`` (empty for None), or None when the step was refused (its reason
+            logged: fmi2Discard).
+        """
+        # the binary passes the same list objects while the host sets and reads the same variables
+        if vrs is not None:
+            if vrs is not self._fast_set[0]:
+                self._fast_set = (vrs, self.real_setter(vrs))
+            self._fast_set[1](values)
+        if not self.do_step(t, h):
+            return None
+        if out is None:
+            return []
+        if out is not self._fast_get[0]:
+            self._fast_get = (out, self.real_getter(out))
+        return self._fast_get[1]()
 
     def noise_draws(self, t_end):
         """How many new sensor-noise samples a step that ends at ``t_end`` [s] draws: one per step, or
