@@ -108,7 +108,7 @@ def test_outputs_read_together_are_the_outputs_read_one_by_one(tmp_path, fmu_dir
 @pytest.mark.parametrize("system", ["uniaxial_attc", "sixdof_adc"])
 def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, fmu_dir, system, monkeypatch):
     """The bench's FMI-call ceiling rests on its count of calls per step: count them instead, through
-    FMI (in-process, a row's three calls are one, InProcessInstance.row_tick)."""
+    FMI (each row's tick makes the calls FMUInstance.raw_calls gives it)."""
     from shakefmu.bench import _calls_per_step
     from shakefmu.cosim.fmu import FMUInstance
     spec = spec_copy(tmp_path, fmu_dir, system)
@@ -122,7 +122,6 @@ def test_the_benchs_fmi_calls_per_step_are_the_calls_the_master_makes(tmp_path, 
     raw = FMUInstance.raw_calls
     monkeypatch.setattr(FMUInstance, "raw_calls", lambda self: tuple(counted(f) for f in raw(self)))
     with Execution(read_ssd(spec)) as ex:
-        assert all(r.tick is None for r in ex._rows)
         calls[0] = 0  # the ticks' calls, not initialization's
         ex.step(40)  # a whole number of every component's decimation
     assert calls[0] / 40 == _calls_per_step(ex)

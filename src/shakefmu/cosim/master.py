@@ -72,6 +72,37 @@ def _read_outputs(r, vals):
         vals[r.o0:r.o1] = r.out_buf
 
 
+def _fmi_tick(r, vals):
+    """Gauss-Seidel's three moves on a row through its raw fmi2 calls as one call, as
+    :meth:`~shakefmu.cosim.inprocess.InProcessInstance.row_tick` gives in-process: ``tick(t, h)`` ->
+    None, or (fmi2 function, status) when a call failed. The same calls as :func:`_take_inputs`,
+    :func:`_advance` and :func:`_read_outputs`, without their frames and attribute lookups."""
+    c, set_real, get_real, do_step = r.c, r.set_real, r.get_real, r.do_step
+    n_in, in_vr, in_buf, src1, gather = r.n_in, r.in_vr, r.in_buf, r.src1, r.gather
+    n_out, out_vr, out_buf, o0, o1 = r.n_out, r.out_vr, r.out_buf, r.o0, r.o1
+    has_in, has_out = bool(n_in.value), bool(n_out.value)
+
+    def tick(t, h):
+        if has_in:
+            if src1 >= 0:
+                in_buf[0] = vals[src1]
+            else:
+                in_buf[:] = gather(vals)
+            st = set_real(c, in_vr, n_in, in_buf)
+            if st > 1:
+                return "fmi2SetReal", st
+        st = do_step(c, t, h, 1)
+        if st > 1:
+            return "fmi2DoStep", st
+        if has_out:
+            st = get_real(c, out_vr, n_out, out_buf)
+            if st > 1:
+                return "fmi2GetReal", st
+            vals[o0:o1] = out_buf
+        return None
+    return tick
+
+
 def _fmi_refresh(set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, ft_buf, ft_slots, name, vals):
     """The feedthrough refresh of a component through its raw fmi2 calls: its inputs from ``vals``,
     then its fed-through outputs back into ``vals`` (a failed call raises :class:`_CallFailed`)."""
@@ -751,10 +782,12 @@ class Execution:
                              n_out=ctypes.c_size_t(p["n_out"]), out_vr=p["out_vr"], out_buf=p["out_buf"], o0=o0,
                              o1=o0 + p["n_out"],
                              name=p["name"], tick=None))
-            # a shakefmu FMU in-process: Gauss-Seidel's three moves on it in one call
-            row_tick = getattr(inst, "row_tick", None)
-            if row_tick is not None and self.system.algorithm == "gauss-seidel":
-                rows[-1].tick = row_tick(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]), o0, self.values)
+            # Gauss-Seidel's three moves on a component in one call: a shakefmu FMU in-process gives
+            # its own, an FMU its raw fmi2 calls in one closure
+            if self.system.algorithm == "gauss-seidel":
+                row_tick = getattr(inst, "row_tick", None)
+                rows[-1].tick = (row_tick(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]), o0, self.values)
+                                 if row_tick is not None else _fmi_tick(rows[-1], self.values))
         return rows
 
     def _read_all(self):
