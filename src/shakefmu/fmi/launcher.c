@@ -658,16 +658,6 @@ static fmi2Status settle(Instance *I)
     return flush(I);
 }
 
-/* Let pythonfmu's wrapper log (and clear) what the adapter queued during fast_step: an fmi2GetInteger of
- * nothing reads no variable and passes the log queue to the importer as any call does. */
-static void drain_log(Instance *I)
-{
-    PyGILState_STATE g = p_PyGILState_Ensure();
-    ptrdiff_t n = p_PyList_Size(I->queue);
-    p_PyGILState_Release(g);
-    if (n > 0) p_fmi2GetInteger(I->inner, NULL, 0, NULL);
-}
-
 static PyObject *vr_list(const fmi2ValueReference *vr, size_t n)
 {
     PyObject *l = p_PyList_New((ptrdiff_t)n);
@@ -842,10 +832,14 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     }
     release(r);
     release(args);
+    ptrdiff_t queued = p_PyList_Size(I->queue); /* what the adapter logged during the step */
+    p_PyErr_Clear();
     p_PyGILState_Release(g);
     I->stepped = 1;
     I->learn = 1;
-    drain_log(I);
+    /* pythonfmu's wrapper passes the log queue to the importer (and clears it) after any call: an
+     * fmi2GetInteger of nothing reads no variable and does just that */
+    if (queued > 0) p_fmi2GetInteger(I->inner, NULL, 0, NULL);
     if (why[0]) log_to(&I->mine, "", fmi2Error, "logStatusError", why);
     return WORSE(st, I->worst);
 }
