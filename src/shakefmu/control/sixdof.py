@@ -140,6 +140,11 @@ def _vec(name, values, n):
     return vals
 
 
+def _clip(x, limit):
+    """``np.clip(x, -limit, limit)`` (the same values, NaN included) at a fifth of its cost on 8 values."""
+    return np.minimum(np.maximum(x, -limit), limit)
+
+
 class _SixDofController:
     """Common part: forward kinematics, reference, delta-p compensation, saturation and outputs."""
 
@@ -198,9 +203,9 @@ class _SixDofController:
                 for b in self.p_lead:
                     b.prime(pL)
                 self._p_primed = True
-            r = np.clip(self.p_lead[1].step(self.p_lead[0].step(pL)) / self.dp.dp, -self.dp.r_max, self.dp.r_max)
+            r = _clip(self.p_lead[1].step(self.p_lead[0].step(pL)) / self.dp.dp, self.dp.r_max)
             u = u / np.sqrt(1.0 - np.where(u >= 0.0, r, -r))
-        self.u = np.clip(u, -self.u_max, self.u_max)
+        self.u = _clip(u, self.u_max)
         return self.u
 
     def _state(self):

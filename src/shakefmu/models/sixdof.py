@@ -601,7 +601,7 @@ class SixDofPlatform:
         self._cache_key = self._raw_key = None
 
     def is_finite(self):
-        return bool(np.all(np.isfinite(self.x)))
+        return math.isfinite(sum(self.x.tolist()))  # (see HydraulicActuator.is_finite)
 
     # -- dynamics -------------------------------------------------------------------------------
     def step(self, h, F):
@@ -657,7 +657,9 @@ class SixDofPlatform:
             o = self._out
             self._outputs(self.x, np.array(key, float), self._k, self._w, o)
             self._raw_key = key
-            self.stop_force = float(np.max(np.abs(o[30:38])))
+            # Python's max of 8 floats costs a tenth of numpy's; numpy's where one is not finite (a NaN)
+            f = o[30:38].tolist()
+            self.stop_force = max(map(abs, f)) if math.isfinite(sum(f)) else float(np.max(np.abs(o[30:38])))
         return self._out
 
     def static_forces(self):

@@ -83,7 +83,7 @@ class ShearBuilding:
         self.x = np.asarray(s, float).copy()
 
     def is_finite(self):
-        return bool(np.all(np.isfinite(self.x)))
+        return math.isfinite(sum(self.x.tolist()))  # (see HydraulicActuator.is_finite)
 
     @property
     def base_shear(self):
