@@ -1,6 +1,7 @@
 """Bad input and faults through the CLI: one clear message naming the culprit, a non-zero exit, no
 traceback, and nothing passed off as complete."""
 import json
+import os
 import re
 import signal
 import subprocess
@@ -264,16 +265,20 @@ def test_state_turning_non_finite_is_named(spec, tmp_path):
     assert meta["t_end"] < 1.0 and "non-finite" in meta["reason"]
 
 
-def _interrupted_run(spec, out, sig, cwd):
-    """Run Kobe to ``out`` and send ``sig`` once some rows are written: (exit code, stderr, partial file)."""
+def _interrupted_run(spec, out, sig, cwd, group=False):
+    """Run Kobe to ``out`` and send ``sig`` once some rows are written, to the run's process or (as a
+    terminal's Ctrl-C does) to its whole process group: (exit code, stderr, partial file)."""
     p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(spec), "--record", str(KOBE),
                           "--out", str(out), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=cwd)
+                         cwd=cwd, start_new_session=group)
     part = out.with_name(out.stem + ".partial.csv")
     t0 = time.time()
     while not (part.is_file() and part.stat().st_size > 100_000) and time.time() - t0 < 120:
         time.sleep(0.2)
-    p.send_signal(sig)
+    if group:
+        os.killpg(p.pid, sig)
+    else:
+        p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     exited_by_signal_after_finishing(subprocess.CompletedProcess(p.args, p.returncode, "", err),
                                      "interrupted" in err and out.with_suffix(".json").is_file())
@@ -281,12 +286,15 @@ def _interrupted_run(spec, out, sig, cwd):
 
 
 def test_ctrl_c_leaves_a_partial_result(spec, tmp_path):
+    """Ctrl-C reaches the CSV's writer process too (shakefmu.cosim.csv_writer): every row the run
+    recorded is in the partial file, as many as the sidecar says."""
     out = tmp_path / "int.csv"
-    rc, err, _ = _interrupted_run(spec(), out, signal.SIGINT, tmp_path)
+    rc, err, _ = _interrupted_run(spec(), out, signal.SIGINT, tmp_path, group=True)
     assert rc == 130, err
     assert "interrupted" in err and "Traceback" not in err
     meta, d = _partial(out)
     assert 0 < meta["t_end"] < 150 and d.size > 100
+    assert d.size == meta["rows"] and d["time"][-1] == pytest.approx(meta["t_end"])
 
 
 def test_same_run_twice_is_byte_identical(spec, tmp_path):

@@ -6,13 +6,19 @@ running and renames it to ``<name>.csv`` only when the run completes. A sidecar 
 states whether the run is complete, where it ended and why.
 """
 import json
+import logging
 import operator
 import os
 from pathlib import Path
+import pickle
+import subprocess
+import sys
 
 import numpy as np
 
-from ..errors import SpecError
+from ..errors import SimulationError, SpecError
+
+log = logging.getLogger(__name__)
 
 
 def _indices(want, columns):
@@ -88,13 +94,19 @@ class CSVRecorder(Observer):
         Subset of ``component.variable`` names to write.
     buffer_rows : int
         Rows collected before each write.
+    background : bool
+        Format and write the rows in another process (:mod:`shakefmu.cosim.csv_writer`), started
+        when the first buffer is full, so a run shorter than one buffer starts none; the same bytes
+        as formatting them here (False), which is also what happens if it cannot be started.
     """
 
-    def __init__(self, path, columns=None, buffer_rows=2000):
+    def __init__(self, path, columns=None, buffer_rows=2000, background=True):
         self.path = Path(path)
         self.want = columns
         self.buffer_rows = buffer_rows
+        self.background = background
         self.info = None
+        self._writer = None
 
     def start(self, columns, t0):
         self.idx = _indices(self.want, columns)
@@ -110,27 +122,74 @@ class CSVRecorder(Observer):
         # rows as tuples, formatted in one pass per flush: about 12 us a row where numpy.savetxt
         # and a per-value copy into an array took 20 (same "%.17g" text, byte for byte)
         n = len(self.idx)
-        self._pick = (operator.itemgetter(*self.idx) if n > 1 else
+        self._pick = (tuple if self.idx == list(range(len(columns))) else  # every column: a copy
+                      operator.itemgetter(*self.idx) if n > 1 else
                       (lambda v, i=self.idx[0]: (v[i],)) if n == 1 else (lambda v: ()))
         self._fmt = ",".join(["%.17g"] * (n + 1))
         self._rows = []
         self.rows = 0
+        self._writer = None
+        self._spawn = self.background
 
     def record(self, t, values):
         self._rows.append((t,) + self._pick(values))
         if len(self._rows) == self.buffer_rows:
             self._flush()
 
+    def _start_writer(self):
+        """The writer process, appending to the file from here on (None: it could not be started)."""
+        self._spawn = False
+        self.f.flush()
+        script = Path(__file__).with_name("csv_writer.py")
+        try:
+            # in a session of its own, so a terminal's Ctrl-C reaches only the run, which then sends
+            # it the rest of the rows and closes its input
+            return subprocess.Popen([sys.executable, "-I", "-S", str(script), str(self.tmp), str(len(self.idx) + 1)],
+                                    stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+        except OSError as e:
+            log.info("CSV rows formatted in this process: the writer process did not start (%s)", e)
+            return None
+
     def _flush(self):
-        if self._rows:
+        if not self._rows:
+            return
+        if self._spawn:
+            self._writer = self._start_writer()
+        if self._writer is not None:
+            try:
+                pickle.dump(self._rows, self._writer.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                self._writer.stdin.flush()
+            except OSError as e:  # it ended: say why (its own message, when it failed)
+                self._end_writer()
+                raise SimulationError(f"writing {self.tmp} failed: the writer process stopped reading ({e})") from None
+        else:
             fmt = self._fmt
             self.f.write("\n".join([fmt % r for r in self._rows]) + "\n")
-            self.rows += len(self._rows)
-            self._rows = []
             self.f.flush()
+        self.rows += len(self._rows)
+        self._rows = []
+
+    def _end_writer(self):
+        """Close the writer's input and wait until it has written everything it was sent."""
+        w, self._writer = self._writer, None
+        if w is None:
+            return
+        try:
+            w.stdin.close()
+        except OSError:
+            pass
+        err = w.stderr.read().decode(errors="replace").strip()
+        w.stderr.close()
+        if w.wait() != 0:
+            why = err.splitlines()[-1] if err else f"the writer process exited with status {w.returncode}"
+            raise SimulationError(f"writing {self.tmp} failed: {why}")
 
     def finish(self, info):
-        self._flush()
+        self._spawn = False  # the last rows, of a run shorter than a buffer too, need no writer started
+        try:
+            self._flush()
+        finally:
+            self._end_writer()
         self.f.close()
         self.info = info
         final = self.path if info.complete else self.tmp
