@@ -189,8 +189,10 @@ class CSVRecorder(Observer):
         try:
             self._flush()
         finally:
-            self._end_writer()
-        self.f.close()
+            try:
+                self._end_writer()
+            finally:
+                self.f.close()
         self.info = info
         final = self.path if info.complete else self.tmp
         if info.complete:
