@@ -45,7 +45,7 @@ class _Row:
             setattr(self, k, v)
 
 
-# The loop's three moves on one component row.
+# The Jacobi loop's three moves on one component row (Gauss-Seidel makes them in one call: _fmi_tick).
 def _take_inputs(r, vals):
     if r.n_in:
         if r.src1 >= 0:  # one input: no gather
@@ -783,7 +783,7 @@ class Execution:
                              o1=o0 + p["n_out"],
                              name=p["name"], tick=None))
             # Gauss-Seidel's three moves on a component in one call: a shakefmu FMU in-process gives
-            # its own, an FMU its raw fmi2 calls in one closure
+            # its own, an FMU its raw fmi2 calls in one closure (Jacobi separates the moves)
             if self.system.algorithm == "gauss-seidel":
                 row_tick = getattr(inst, "row_tick", None)
                 rows[-1].tick = (row_tick(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]), o0, self.values)
@@ -857,17 +857,12 @@ class Execution:
                     raise KeyboardInterrupt
                 for m in manip:
                     m(n, t, self)
-                if gs:
+                if gs:  # every row has its tick (_fast)
                     for r in rows:
                         if n % r.d == 0:
-                            if r.tick is not None:
-                                failed = r.tick(t, r.d * h)
-                                if failed is not None:
-                                    raise _CallFailed(failed[0], failed[1], r.name)
-                            else:
-                                _take_inputs(r, vals)
-                                _advance(r, t, h)
-                                _read_outputs(r, vals)
+                            failed = r.tick(t, r.d * h)
+                            if failed is not None:
+                                raise _CallFailed(failed[0], failed[1], r.name)
                 else:  # every input from the values at the start of the tick; a component's
                     # outputs are passed on when its step ends, at the time they belong to (as libcosim)
                     due = [r for r in rows if n % r.d == 0]
