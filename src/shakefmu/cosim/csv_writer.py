@@ -14,6 +14,20 @@ import signal
 import sys
 
 
+def row_format(ncols):
+    """The %-format of one CSV row of ``ncols`` values, the recorder's and this script's alike.
+
+    Parameters
+    ----------
+    ncols : int
+
+    Returns
+    -------
+    str
+    """
+    return ",".join(["%.17g"] * ncols)
+
+
 def main(argv):
     """Append the rows pickled on standard input to a file until the input ends.
 
@@ -30,7 +44,7 @@ def main(argv):
     path, ncols = argv[0], int(argv[1])
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    fmt = ",".join(["%.17g"] * ncols)
+    fmt = row_format(ncols)
     inp = sys.stdin.buffer
     with open(path, "a") as f:
         while True:

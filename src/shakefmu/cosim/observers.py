@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from ..errors import SimulationError, SpecError
+from .csv_writer import row_format
 
 log = logging.getLogger(__name__)
 
@@ -125,7 +126,7 @@ class CSVRecorder(Observer):
         self._pick = (tuple if self.idx == list(range(len(columns))) else  # every column: a copy
                       operator.itemgetter(*self.idx) if n > 1 else
                       (lambda v, i=self.idx[0]: (v[i],)) if n == 1 else (lambda v: ()))
-        self._fmt = ",".join(["%.17g"] * (n + 1))
+        self._fmt = row_format(n + 1)
         self._rows = []
         self.rows = 0
         self._writer = None
