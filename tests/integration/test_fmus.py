@@ -446,7 +446,9 @@ def test_extrapolated_inputs_read_back_as_set_and_outputs_belong_to_the_step_end
 @pytest.fixture
 def one_call_steps(monkeypatch):
     """Count, per adapter the FMU binaries take at instantiation, the steps they make in one call
-    (ShakeSlave.fast_step, launcher.c): a list with one count per instance that took the path."""
+    (ShakeSlave.fast_step, launcher.c) and the steps Python takes at all (``do_step``, by either
+    path): a list with one [one-call, Python] pair per instance whose binary took the adapter
+    (none with SHAKEFMU_FMI_FAST=0)."""
     import shakefmu.fmi.runtime  # noqa: F401 -- creates the module the binaries (and bundles) share
     mod = sys.modules["_shakefmu_fmi_calls"]
     take, counts = mod.take, []
@@ -454,16 +456,25 @@ def one_call_steps(monkeypatch):
     def counted_take():
         slave = take()
         if slave is not None:
-            step, k = slave.fast_step, len(counts)
-            counts.append(0)
+            k = len(counts)
+            counts.append([0, 0])
 
-            def counted(*args):
-                counts[k] += 1
-                return step(*args)
-            slave.fast_step = counted  # the binary looks the method up on the instance after take()
+            def counter(f, j):
+                def counted(*args):
+                    counts[k][j] += 1
+                    return f(*args)
+                return counted
+            # the binary and the wrapper look the methods up on the instance after take()
+            slave.fast_step = counter(slave.fast_step, 0)
+            slave.do_step = counter(slave.do_step, 1)
         return slave
     monkeypatch.setattr(mod, "take", counted_take)
     return counts
+
+
+def _has_compiled_step(name):
+    from shakefmu.fmi.build import adapter_class
+    return adapter_class(name).C_STEP is not None
 
 
 def _calls_in_every_order(path, n=120):
@@ -505,15 +516,77 @@ def _calls_in_every_order(path, n=120):
 def test_the_one_call_step_is_the_three_calls(fmu_dir, name, one_call_steps, monkeypatch):
     """The binary's one-call step (inputs held until fmi2DoStep, outputs read back with the step)
     answers every read a host makes, in any order of sets, steps and gets, bit for bit as the wrapper
-    does when every call is forwarded to it (SHAKEFMU_FMI_FAST=0); and it is the path taken."""
+    does when every call is forwarded to it (SHAKEFMU_FMI_FAST=0); and it is the path taken. An
+    adapter with a compiled step is stepped by its kernel with no Python step at all, bit for bit as
+    its one-call Python step (SHAKEFMU_FMI_COMPILED=0)."""
     path = fmu_dir / f"{name}.fmu"
-    fast = _calls_in_every_order(path)
-    assert one_call_steps == [120], "the binary did not step in one call"
-    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
-    forwarded = _calls_in_every_order(path)
-    assert one_call_steps == [120], "SHAKEFMU_FMI_FAST=0 still took the one-call step"
-    assert fast == forwarded
-    assert len({v for kind, v in fast if kind == "out"}) > 10, "the outputs did not change"
+    compiled = _has_compiled_step(name)
+    runs = {}
+    for label, env in [("default", {}), ("python", {"SHAKEFMU_FMI_COMPILED": "0"}),
+                       ("forwarded", {"SHAKEFMU_FMI_FAST": "0"})]:
+        for k, v in env.items():
+            monkeypatch.setenv(k, v)
+        one_call_steps.clear()
+        runs[label] = _calls_in_every_order(path)
+        for k in env:
+            monkeypatch.delenv(k)
+        if label == "default":
+            assert one_call_steps == ([[0, 0]] if compiled else [[120, 120]]), \
+                "the binary did not take the compiled step" if compiled else "the binary did not step in one call"
+        elif label == "python":
+            assert one_call_steps == [[120, 120]], "the binary did not step in one call"
+        else:
+            assert one_call_steps == [], "SHAKEFMU_FMI_FAST=0 still took the binary's own step"
+    assert runs["default"] == runs["python"] == runs["forwarded"]
+    assert len({v for kind, v in runs["default"] if kind == "out"}) > 10, "the outputs did not change"
+
+
+def test_the_compiled_step_reports_as_the_python_step_does(fmu_dir, one_call_steps, monkeypatch):
+    """The actuator's compiled step, driven past its stroke end into cavitation, then to a non-finite
+    state, and its linear model (whose matrices Python makes at the first step): the same outputs,
+    statuses, logged messages and last successful time as its Python step and as every call
+    forwarded, with no step taken by Python."""
+    from fmpy.fmi1 import FMICallException
+    path = fmu_dir / "HydraulicActuator.fmu"
+
+    def run(linear):
+        with _instance(path) as a:
+            a.initialize(0.0, [("linear", True, "test")] if linear else [])
+            f, vr = a.fmu, [a.vars[n].valueReference for n in ("u", "xa", "va")]
+            outs = [a.vars[n].valueReference for n in ("Fa", "pL", "p1", "p2", "xv")]
+            got, status = [], 0
+            for k in range(400):
+                # full opening against a piston beyond the stroke end moving fast: the chamber empties
+                u, xa, va = (10.0, 0.08, 2.0) if k < 300 else (float("nan"), 0.0, 0.0)
+                f.setReal(vr, [u, xa, va])
+                try:
+                    f.doStep(k * 2.5e-4, 2.5e-4)
+                except FMICallException as e:
+                    status = e.status
+                    break
+                got.append(tuple(f.getReal(outs)))
+            msgs = [m[1] for m in a.messages if "cavitation" in m[1] or "stroke" in m[1] or "finite" in m[1]]
+            return got, k, status, f.getRealStatus(2), msgs
+
+    for linear in (False, True):
+        one_call_steps.clear()
+        compiled = run(linear)
+        steps_compiled = list(one_call_steps)
+        one_call_steps.clear()
+        monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+        python = run(linear)
+        steps_python = list(one_call_steps)
+        monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+        forwarded = run(linear)
+        monkeypatch.delenv("SHAKEFMU_FMI_COMPILED")
+        monkeypatch.delenv("SHAKEFMU_FMI_FAST")
+        assert compiled == python == forwarded
+        got, k, status, last, msgs = compiled
+        assert k == 300 and status == 3 and last == 300 * 2.5e-4
+        kinds = ["stroke", "cavitation"] if not linear else ["stroke"]
+        assert [next(x for x in kinds if x in m) for m in msgs[:-1]] == kinds and "non-finite" in msgs[-1]
+        # no step of Python's (the flags, and the linear model's matrices, are reported to it apart)
+        assert steps_compiled == [[0, 0]] and steps_python == [[301, 301]]
 
 
 def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):
@@ -538,6 +611,6 @@ def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_s
     fast = run()
     monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
     forwarded = run()
-    assert one_call_steps and one_call_steps[0] == fast[0] + 1
+    assert one_call_steps and one_call_steps[0][0] == fast[0] + 1
     assert fast == forwarded
     assert 0 < fast[0] < 3999 and fast[1] == 3 and fast[3]

@@ -81,15 +81,18 @@ def fed_through(spec):
                                        ("sixdof_tvc", 0.25)])
 def test_in_process_run_is_the_fmi_run_bit_for_bit(tmp_path, fmu_dir, name, stop, monkeypatch):
     """The no-FMI floor of the bench, and the FRF runs, run the same adapter code: every recorded value
-    identical; and so is the FMI run with the binary forwarding every call to pythonfmu's wrapper
-    instead of stepping in one call (SHAKEFMU_FMI_FAST=0, launcher.c)."""
+    identical; and so are the runs with the compiled steps taken by Python (SHAKEFMU_FMI_COMPILED=0,
+    in-process and through FMI) and the FMI run with the binary forwarding every call to pythonfmu's
+    wrapper instead of stepping in one call (SHAKEFMU_FMI_FAST=0, launcher.c)."""
     spec = spec_copy(tmp_path, fmu_dir, name)
     a, b = run(spec, stop), run(spec, stop, in_process=True)
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    d, e = run(spec, stop), run(spec, stop, in_process=True)
     monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
     c = run(spec, stop)
     assert a.columns == b.columns == c.columns and a.data.shape == b.data.shape and a.data.shape[0] > 10
-    assert np.array_equal(a.data, b.data)
-    assert np.array_equal(a.data, c.data)
+    for other in (b, c, d, e):
+        assert np.array_equal(a.data, other.data)
     assert np.max(np.abs(a.data)) > 0  # something moved
 
 

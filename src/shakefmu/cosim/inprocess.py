@@ -9,6 +9,7 @@ master loop, models, controllers, parameters and results, minus the cost of FMI.
 Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
 """
 import copy
+import ctypes
 import operator
 
 from fmpy.fmi1 import FMICallException
@@ -16,6 +17,9 @@ from fmpy.fmi1 import FMICallException
 from ..errors import FMUError
 from ..fmi.build import ADAPTERS, adapter_class
 from .fmu import FMUInstance, extracted
+
+#: the C entry of an adapter's compiled step (shakefmu.models.jit.c_entry)
+_C_STEP = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_double, ctypes.c_double, ctypes.c_void_p, ctypes.c_int64)
 
 
 class _SlaveCalls:
@@ -185,6 +189,9 @@ class InProcessInstance(FMUInstance):
             ``tick(t, h)``: None, or (fmi2 function, status) when a call failed.
         """
         slave, calls = self.fmu.slave, self.fmu
+        fast = self._compiled_tick(in_vr, src, out_vr, o0, vals)
+        if fast is not None:
+            return fast
         do_step = slave.do_step
         set_in = slave.real_setter(in_vr) if in_vr else None
         get_out = slave.real_getter(out_vr) if out_vr else None
@@ -202,6 +209,48 @@ class InProcessInstance(FMUInstance):
                     return "fmi2DoStep", e.status
             if get_out is not None:
                 vals[o0:o1] = get_out()
+            return None
+        return tick
+
+    def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
+        """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C
+        entry on the same array; see ShakeSlave.compiled_step), or None when it has none or the row
+        reads or sets a variable outside its array."""
+        slave, calls = self.fmu.slave, self.fmu
+        plan = slave.compiled_step()
+        if plan is None:
+            return None
+        addr, ptr, n = plan[:3]
+        slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(3, len(plan), 3)}
+        if not all(slot.get(vr, (0, 0))[1] for vr in in_vr) or not all(vr in slot for vr in out_vr):
+            return None
+        entry = _C_STEP(addr)
+        io = slave._io
+        ins = [(slot[vr][0], s) for vr, s in zip(in_vr, src)]
+        outs = [slot[vr][0] for vr in out_vr]
+        o1 = o0 + len(outs)
+        if outs and outs == list(range(outs[0], outs[0] + len(outs))):
+            a, b = outs[0], outs[0] + len(outs)
+            take = lambda: io[a:b].tolist()  # noqa: E731
+        elif outs:
+            pick = operator.itemgetter(*outs) if len(outs) > 1 else (lambda v: (v[outs[0]],))
+            take = lambda: pick(io.tolist())  # noqa: E731
+        else:
+            take = None
+        event = slave.compiled_event
+
+        def tick(t, h):
+            for k, s in ins:
+                io[k] = vals[s]
+            flags = entry(round(t * 1e9) / 1e9, round(h * 1e9) / 1e9 or h, ptr, n)
+            if flags:
+                ok = event(flags, t, h)
+                try:
+                    calls._check("fmi2DoStep", ok is not None)
+                except FMICallException as e:
+                    return "fmi2DoStep", e.status
+            if take is not None:
+                vals[o0:o1] = take()
             return None
         return tick
 

@@ -239,7 +239,7 @@ def launcher():
             so = Path(td) / "launcher.so"
             try:
                 r = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-Wno-format-truncation", "-fvisibility=hidden", str(LAUNCHER_C),
-                                    "-o", str(so), "-ldl", "-lpthread"], capture_output=True, text=True, timeout=120)
+                                    "-o", str(so), "-ldl", "-lpthread", "-lm"], capture_output=True, text=True, timeout=120)
                 err = r.stderr.strip()[-400:] if r.returncode else ""
             except (OSError, subprocess.SubprocessError) as e:
                 err = str(e)

@@ -39,11 +39,19 @@
  * the held inputs on and forgets the copy, so the adapter sees the same calls in the same order.
  * pythonfmu's wrapper spends 2-4 us a call building lists, looking methods up by name and polling
  * the log queue; SHAKEFMU_FMI_FAST=0 forwards every call to it instead.
+ *
+ * An adapter whose step is a compiled kernel (ShakeSlave.compiled_step) takes none: its inputs,
+ * outputs and state live in one array of doubles, fmi2SetReal and fmi2GetReal of those variables
+ * write and read it, and fmi2DoStep calls the kernel's C entry on it without the GIL. A step whose
+ * kernel returns flags (a warning to log, a refused step) is handed to the adapter
+ * (ShakeSlave.compiled_event), which says what its Python step would have said.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <errno.h>
 #include <limits.h>
+#include <math.h>
+#include <stdint.h>
 #include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
@@ -115,6 +123,7 @@ static ptrdiff_t (*p_PyList_Size)(PyObject *);
 static PyObject *(*p_PyFloat_FromDouble)(double);
 static double (*p_PyFloat_AsDouble)(PyObject *);
 static PyObject *(*p_PyLong_FromUnsignedLong)(unsigned long);
+static void *(*p_PyLong_AsVoidPtr)(PyObject *);
 static long (*p_PyLong_AsLong)(PyObject *);
 static const char *(*p_PyUnicode_AsUTF8)(PyObject *);
 static PyObject *(*p_PyErr_Occurred)(void);
@@ -279,7 +288,7 @@ static void resolve_fast_api(void)
     fast_api = SYM(PyGILState_Release) && SYM(PyImport_ImportModule) && SYM(PyObject_GetAttrString) &&
                SYM(PyObject_CallObject) && SYM(PyObject_Str) && SYM(PyTuple_New) && SYM(PyTuple_SetItem) &&
                SYM(PyList_New) && SYM(PyList_SetItem) && SYM(PyList_GetItem) && SYM(PyList_Size) &&
-               SYM(PyFloat_FromDouble) && SYM(PyFloat_AsDouble) && SYM(PyLong_FromUnsignedLong) &&
+               SYM(PyFloat_FromDouble) && SYM(PyFloat_AsDouble) && SYM(PyLong_FromUnsignedLong) && SYM(PyLong_AsVoidPtr) &&
                SYM(PyLong_AsLong) && SYM(PyUnicode_AsUTF8) && SYM(PyErr_Occurred) && SYM(PyErr_Fetch) &&
                SYM(PyErr_Clear) && SYM(Py_IncRef) && SYM(Py_DecRef) && (p_None = dlsym(RTLD_DEFAULT, "_Py_NoneStruct"));
 #undef SYM
@@ -435,6 +444,14 @@ typedef struct {
     int learn;                    /* the next fmi2GetReal sets the plan */
     int stepped;                  /* a step went through fast_step: last_time is the wrapper's */
     fmi2Real last_time;
+    /* the compiled step (see the top of this file); kfn NULL: none */
+    PyObject *kquery, *kevent;    /* the adapter's compiled_step and compiled_event */
+    int32_t (*kfn)(double, double, double *, int64_t);
+    double *kio;                  /* the adapter's array (kept alive by the adapter) */
+    int64_t kn;
+    int64_t *kslot;               /* by value reference: its slot in kio, or -1 */
+    unsigned char *kinput;        /* by value reference: a Real input (settable) */
+    size_t n_kslot;
 } Instance;
 
 #define FMI_FUNCTIONS(X) \
@@ -582,18 +599,77 @@ static fmi2Status worse(fmi2Status a, fmi2Status b) { return a > b ? a : b; }
 
 static void release(PyObject *o) { if (o) p_Py_DecRef(o); }
 
+/* No compiled step (until the next fmi2ExitInitializationMode asks the adapter again). */
+static void compiled_off(Instance *I)
+{
+    I->kfn = NULL;
+    I->kio = NULL;
+    I->kn = 0;
+    free(I->kslot);
+    free(I->kinput);
+    I->kslot = NULL;
+    I->kinput = NULL;
+    I->n_kslot = 0;
+}
+
+/* Ask the adapter for its compiled step, once it is initialized: None, or the list
+ * [entry address, array address, length, (value reference, slot, is input) for each variable]. */
+static void compiled_on(Instance *I)
+{
+    compiled_off(I);
+    if (!I->kquery) return;
+    PyGILState_STATE g = p_PyGILState_Ensure();
+    PyObject *r = p_PyObject_CallObject(I->kquery, NULL);
+    ptrdiff_t n = r && r != p_None ? p_PyList_Size(r) : -1;
+    if (n >= 3 && (n - 3) % 3 == 0) {
+        void *fn = p_PyLong_AsVoidPtr(p_PyList_GetItem(r, 0));
+        double *io = p_PyLong_AsVoidPtr(p_PyList_GetItem(r, 1));
+        long len = p_PyLong_AsLong(p_PyList_GetItem(r, 2)), top = -1;
+        for (ptrdiff_t k = 3; k < n; k += 3) {
+            long vr = p_PyLong_AsLong(p_PyList_GetItem(r, k));
+            if (vr > top) top = vr;
+        }
+        if (fn && io && len > 0 && top >= 0 && !p_PyErr_Occurred() && (I->kslot = malloc((top + 1) * sizeof *I->kslot)) &&
+            (I->kinput = calloc(top + 1, 1))) {
+            I->n_kslot = (size_t)top + 1;
+            for (long v = 0; v <= top; ++v) I->kslot[v] = -1;
+            int ok = 1;
+            for (ptrdiff_t k = 3; k < n; k += 3) {
+                long vr = p_PyLong_AsLong(p_PyList_GetItem(r, k)), slot = p_PyLong_AsLong(p_PyList_GetItem(r, k + 1));
+                if (vr < 0 || slot < 0 || slot >= len) ok = 0;
+                else {
+                    I->kslot[vr] = slot;
+                    I->kinput[vr] = (unsigned char)(p_PyLong_AsLong(p_PyList_GetItem(r, k + 2)) != 0);
+                }
+            }
+            if (ok && !p_PyErr_Occurred()) {
+                *(void **)&I->kfn = fn;
+                I->kio = io;
+                I->kn = len;
+            }
+        }
+    }
+    if (!I->kfn) compiled_off(I);
+    p_PyErr_Clear();
+    release(r);
+    p_PyGILState_Release(g);
+}
+
 /* Forget the adapter's calls (the Python objects, under the GIL) and what is held for them. */
 static void fast_detach(Instance *I)
 {
-    if (I->step || I->queue || I->plan_list || I->held_list) {
+    if (I->step || I->queue || I->plan_list || I->held_list || I->kquery || I->kevent) {
         PyGILState_STATE g = p_PyGILState_Ensure();
         release(I->step);
         release(I->queue);
         release(I->plan_list);
         release(I->held_list);
+        release(I->kquery);
+        release(I->kevent);
         p_PyGILState_Release(g);
     }
-    I->step = I->queue = I->plan_list = I->held_list = NULL;
+    I->step = I->queue = I->plan_list = I->held_list = I->kquery = I->kevent = NULL;
+    compiled_off(I);
     I->n_last = 0;
     free(I->is_input);
     I->is_input = NULL;
@@ -618,6 +694,9 @@ static void fast_attach(Instance *I)
         I->step = p_PyObject_GetAttrString(slave, "fast_step");
         I->queue = p_PyObject_GetAttrString(slave, "log_queue");
         inputs = p_PyObject_GetAttrString(slave, "fast_inputs");
+        I->kquery = p_PyObject_GetAttrString(slave, "compiled_step");
+        I->kevent = I->kquery ? p_PyObject_GetAttrString(slave, "compiled_event") : NULL;
+        if (!I->kevent) { release(I->kquery); I->kquery = NULL; }
     }
     ptrdiff_t n = inputs ? p_PyList_Size(inputs) : -1;
     long top = -1;
@@ -632,7 +711,9 @@ static void fast_attach(Instance *I)
     } else {
         release(I->step);
         release(I->queue);
-        I->step = I->queue = NULL;
+        release(I->kquery);
+        release(I->kevent);
+        I->step = I->queue = I->kquery = I->kevent = NULL;
     }
     p_PyErr_Clear();
     release(inputs);
@@ -691,18 +772,32 @@ static PyObject *vr_list(const fmi2ValueReference *vr, size_t n)
 /* What a lifecycle call changes for the one-call step. */
 static void after0(Instance *I, const char *name, fmi2Status st)
 {
-    if (strcmp(name, "fmi2ExitInitializationMode") == 0) I->running = I->step && st <= 1 && I->worst <= 1;
-    else if (strcmp(name, "fmi2Terminate") == 0) I->running = 0;
+    if (strcmp(name, "fmi2ExitInitializationMode") == 0) {
+        I->running = I->step && st <= 1 && I->worst <= 1;
+        if (I->running) compiled_on(I);
+    } else if (strcmp(name, "fmi2Terminate") == 0) I->running = 0;
     else if (strcmp(name, "fmi2Reset") == 0) { I->stepped = 0; fast_attach(I); } /* a new adapter */
 }
 
 FMI_FUNCTIONS(FORWARD)
 FMI_FUNCTIONS0(FORWARD0)
 
+/* All of vr[0..n) in the compiled step's array (and inputs, if asked). */
+static int in_array(const Instance *I, const fmi2ValueReference vr[], size_t n, int inputs)
+{
+    for (size_t k = 0; k < n; ++k)
+        if (vr[k] >= I->n_kslot || I->kslot[vr[k]] < 0 || (inputs && !I->kinput[vr[k]])) return 0;
+    return 1;
+}
+
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
 {
     Instance *I = c;
     if (!I || !enter()) return fmi2Error;
+    if (I->kfn && I->running && !I->n_held && in_array(I, vr, n, 1)) {
+        for (size_t k = 0; k < n; ++k) I->kio[I->kslot[vr[k]]] = v[k];
+        return fmi2OK;
+    }
     int hold = I->running;
     for (size_t k = 0; hold && k < n; ++k) hold = vr[k] < I->n_is_input && I->is_input[vr[k]];
     if (hold && I->n_held + n > I->cap_held) {
@@ -729,6 +824,10 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
 {
     Instance *I = c;
     if (!I || !enter()) return fmi2Error;
+    if (I->kfn && I->running && !I->n_held && in_array(I, vr, n, 0)) {
+        for (size_t k = 0; k < n; ++k) v[k] = I->kio[I->kslot[vr[k]]];
+        return fmi2OK;
+    }
     if (I->copy_ok && n == I->n_plan && memcmp(vr, I->plan_vr, n * sizeof *vr) == 0) {
         memcpy(v, I->copy, n * sizeof *v);
         return fmi2OK;
@@ -754,6 +853,45 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
     return WORSE(st, I->worst);
 }
 
+/* A step by the compiled kernel: time and step to the nanosecond as ShakeSlave.do_step rounds them
+ * (nearbyint rounds half to even, as Python's round), then the adapter told of any flags. */
+static fmi2Status compiled_step(Instance *I, fmi2Real t, fmi2Real h)
+{
+    double tr = nearbyint(t * 1e9) / 1e9, hr = nearbyint(h * 1e9) / 1e9;
+    int32_t flags = I->kfn(tr, hr ? hr : h, I->kio, I->kn);
+    I->stepped = 1;
+    I->learn = I->copy_ok = 0;
+    if (!flags) {
+        I->last_time = t + h;
+        return fmi2OK;
+    }
+    fmi2Status st = fmi2Error;
+    char why[512] = "";
+    PyGILState_STATE g = p_PyGILState_Ensure();
+    PyObject *args = p_PyTuple_New(3), *r = NULL;
+    if (args) {
+        p_PyTuple_SetItem(args, 0, p_PyLong_FromUnsignedLong((unsigned long)flags));
+        p_PyTuple_SetItem(args, 1, p_PyFloat_FromDouble(t));
+        p_PyTuple_SetItem(args, 2, p_PyFloat_FromDouble(h));
+        if (!p_PyErr_Occurred()) r = p_PyObject_CallObject(I->kevent, args);
+    }
+    if (r) {
+        st = r == p_None ? fmi2Discard : fmi2OK;
+        I->last_time = r == p_None ? t : t + h;
+    } else {
+        snprintf(why, sizeof why, "fmi2DoStep at t=%g s failed in reporting the compiled step's flags %d", t, (int)flags);
+    }
+    p_PyErr_Clear();
+    release(r);
+    release(args);
+    ptrdiff_t queued = p_PyList_Size(I->queue);
+    p_PyErr_Clear();
+    p_PyGILState_Release(g);
+    if (queued > 0) p_fmi2GetInteger(I->inner, NULL, 0, NULL);
+    if (why[0]) log_to(&I->mine, "", fmi2Error, "logStatusError", why);
+    return WORSE(st, I->worst);
+}
+
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noprior)
 {
     Instance *I = c;
@@ -764,6 +902,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
         st = WORSE(st, p_fmi2DoStep(I->inner, t, h, noprior));
         return WORSE(st, I->worst);
     }
+    if (I->kfn && !I->n_held && h > 0.0 && h < INFINITY) return compiled_step(I, t, h);
     fmi2Status st = fmi2OK;
     char why[512] = "";
     PyGILState_STATE g = p_PyGILState_Ensure();

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import functools
 import math
 import operator
+import os
 import sys
 import threading
 import types
@@ -158,7 +159,24 @@ class ShakeSlave(Fmi2Slave):
     #: over the two steps it has when applied at once (Gauss-Seidel, controller first).
     LATE = ()
 
+    #: an adapter whose model keeps its inputs in an array (``IO_SIZE`` floats; its compiled step's,
+    #: see :meth:`compiled_step`): input name -> slot. Each is a property over ``self._io``.
+    IO_INPUTS = {}
+    IO_SIZE = 0
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name, k in cls.__dict__.get("IO_INPUTS", {}).items():
+            setattr(cls, name, property(lambda self, k=k: float(self._io[k]),
+                                        lambda self, x, k=k: self._io.__setitem__(k, float(x))))
+
     def __init__(self, **kwargs):
+        if self.IO_INPUTS:
+            self._io = [0.0] * self.IO_SIZE
+            self._io_made = False
+            starts = {v.name: v.start for v in self.VARIABLES}
+            for name, k in self.IO_INPUTS.items():
+                self._io[k] = float(starts[name] or 0.0)
         super().__init__(**kwargs)
         # pythonfmu 0.7 puts the resources folder at the head of sys.path on every instantiation;
         # keep one entry, or sys.path (and every later import's search) grows with each instance
@@ -491,6 +509,95 @@ class ShakeSlave(Fmi2Slave):
         if out is not self._fast_get[0]:
             self._fast_get = (out, self.real_getter(out))
         return self._fast_get[1]()
+
+    # -- the compiled step (launcher.c calls it with no Python in between) ------------------------
+    #: the C entry of the adapter's step kernel (a function marked shakefmu.models.jit.c_entry), or None
+    C_STEP = None
+
+    def model_array(self):
+        """The adapter's array for its model to keep its inputs, outputs and state in: made at the
+        first :meth:`setup` of the kind the models' path wants (:func:`shakefmu.models.jit.state_array`),
+        holding the inputs set so far, and kept for the adapter's life (the binary keeps its address)."""
+        if not self._io_made:
+            io = _jit.state_array(self.IO_SIZE)
+            io[:] = self._io
+            self._io, self._io_made = io, True
+        return self._io
+
+    def compiled_io(self):
+        """The array the compiled step works on, and the Real variables in it.
+
+        Returns
+        -------
+        io : numpy.ndarray
+            Float64, kept by the adapter for its life (the binary keeps its address).
+        slots : dict
+            Variable name -> index in ``io``: the step's inputs, which the binary writes there, and
+            the outputs and inputs it answers reads of from there.
+        """
+        raise NotImplementedError
+
+    def compiled_flags(self, flags, t, h):
+        """Report the ``flags`` the step kernel returned for the step from ``t`` of ``h`` [s] (times
+        rounded as :meth:`do_step` rounds them) as the Python step does; raise
+        :class:`~shakefmu.errors.ShakefmuError` to refuse the step. A non-finite state is
+        :meth:`do_step`'s to report."""
+        raise NotImplementedError
+
+    def compiled_step(self):
+        """What the FMU's binary needs to step this adapter with no Python in between, or None: with
+        no C entry, with the models uncompiled (``SHAKEFMU_JIT=0``), with ``SHAKEFMU_FMI_COMPILED=0``,
+        before initialization, or with the inputs extrapolated (a Jacobi master's step is Python's).
+
+        Returns
+        -------
+        list of int or None
+            [entry address, array address, array length, then (value reference, slot, is input) for
+            each variable in the array].
+        """
+        entry = type(self).C_STEP  # (a plain function: not bound to the adapter)
+        if entry is None or not self._ready or self._failed or self._extrapolating():
+            return None
+        if os.environ.get("SHAKEFMU_FMI_COMPILED", "1").strip() == "0":
+            return None
+        addr = _jit.c_address(entry)
+        if addr is None:
+            return None
+        io, slots = self.compiled_io()
+        by_name = {var.name: (vr, var.causality == Fmi2Causality.input) for vr, var in self.vars.items()}
+        out = [addr, io.ctypes.data, io.size]
+        for name, slot in slots.items():
+            vr, is_input = by_name[name]
+            out += [vr, slot, int(is_input)]
+        return out
+
+    def _extrapolating(self):
+        return self._extrapolates and self.extrapolate_inputs
+
+    def compiled_event(self, flags, t, h):
+        """The binary's compiled step from ``t`` of ``h`` [s] returned ``flags``: what the Python step
+        would have logged is logged, and the step stands or is refused as it would have been.
+
+        Returns
+        -------
+        True or None
+            None when the step was refused (fmi2Discard), its reason logged.
+        """
+        current_time = round(t * 1e9) / 1e9
+        step_size = round(h * 1e9) / 1e9 or h
+        try:
+            self.compiled_flags(flags, current_time, step_size)
+            finite = self.is_finite()
+        except ShakefmuError as e:
+            self.error(f"t={current_time:.6g} s: {e}")
+            return None
+        except Exception as e:  # as do_step: nothing may cross into the binary
+            self.error(f"t={current_time:.6g} s: step failed: {type(e).__name__}: {e}")
+            return None
+        if not finite:
+            self.error(f"state became non-finite at t={current_time + step_size:.6g} s")
+            return None
+        return True
 
     def noise_draws(self, t_end):
         """How many new sensor-noise samples a step that ends at ``t_end`` [s] draws: one per step, or

@@ -4,6 +4,7 @@ from dataclasses import fields
 from pythonfmu import DefaultExperiment
 
 from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, grouped_outputs
+from shakefmu.models import hydraulics as H
 from shakefmu.models.hydraulics import ActuatorParams, HydraulicActuator as Model
 
 _D = ActuatorParams()
@@ -34,6 +35,11 @@ class HydraulicActuator(ShakeSlave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
     EXTRAPOLATED = ("xa", "va")  # the platform's side of the joint
     LATE = ("u",)  # the valve command of a sampled controller
+    # the model keeps its inputs, outputs and state in one array, which the FMU's binary steps with
+    # the compiled kernel (ShakeSlave.compiled_step)
+    IO_INPUTS = {"u": H.U, "xa": H.XA, "va": H.VA}
+    IO_SIZE = H.IO_SIZE
+    C_STEP = H.actuator_step_c
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
@@ -55,7 +61,8 @@ class HydraulicActuator(ShakeSlave):
         vals = {f.name: getattr(self, f.name) for f in fields(ActuatorParams)}
         vals["valve_order"] = int(vals["valve_order"])
         vals["linear"] = bool(vals["linear"])
-        self.model = Model(ActuatorParams(**vals))
+        self.model = Model(ActuatorParams(**vals), io=self.model_array())
+        self._quiet()
 
     # outputs read the model state, so they are valid right after initialization
     def _outputs(self):
@@ -67,14 +74,33 @@ class HydraulicActuator(ShakeSlave):
         return ActuatorParams(**{f.name: getattr(self, f.name) for f in fields(ActuatorParams)}).kv
 
     def step(self, t, h):
+        self.compiled_flags(self.model.step_held(h), t, h)
+
+    def compiled_io(self):
+        slots = dict(self.IO_INPUTS, Fa=H.FA, pL=H.PL_OUT, p1=H.P1_OUT, p2=H.P2_OUT, xv=H.XV_OUT)
+        return self._io, slots
+
+    def compiled_flags(self, flags, t, h):
         m = self.model
-        if abs(self.xa) > 0.5 * m.p.stroke:
+        if flags == H.NEW_ZOH:  # (from the binary: nothing was done) the linear model's new step size
+            flags = m.step_held(h)
+        if flags & H.BEYOND_STROKE:
             self.warn_once("stroke", f"t={t:.4f} s: actuator displacement {self.xa:.4f} m is beyond the "
                                      f"stroke end (+-{0.5 * m.p.stroke:.4f} m)")
-        m.step(h, self.u, self.xa, self.va)
-        if m.cavitation:
+        if flags & H.CAVITATION:
             self.warn_once("cavitation", f"t={t:.4f} s: chamber pressure reached zero (cavitation); "
                                          "pressure clamped")
+        if flags & (H.BEYOND_STROKE | H.CAVITATION):
+            self._quiet()
+
+    def _quiet(self):
+        """The kernel's flags that were reported once: it returns them no more."""
+        w = self._warned
+        self._io[H.QUIET] = float((H.BEYOND_STROKE if "stroke" in w else 0) | (H.CAVITATION if "cavitation" in w else 0))
+
+    def set_model_state(self, s):
+        self.model.set_state(s)
+        self._quiet()
 
 
 grouped_outputs(HydraulicActuator, HydraulicActuator._outputs, ["Fa_out", "pL_out", "p1_out", "p2_out", "xv_out"])

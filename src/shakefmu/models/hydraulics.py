@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from .checks import check_all, positive
-from .jit import compiled, constants, kernel
+from .jit import c_entry, compiled, constants, kernel, state_array
 from ..errors import ConfigurationError
 
 
@@ -226,15 +226,108 @@ def actuator_rk4(h, n, u, xa, va, xv, xvd, p1, p2, k):
     return xv, xvd, p1, p2, cav
 
 
+#: The actuator's array (:attr:`HydraulicActuator.io`), which its compiled step reads and writes:
+#: the inputs held over a step, the outputs, the state, and the constants. An FMU's binary steps an
+#: actuator by handing :func:`actuator_step` this array, with no Python in between.
+U, XA, VA = 0, 1, 2                                 # valve command [V], piston motion [m, m/s]
+FA, PL_OUT, P1_OUT, P2_OUT, XV_OUT = 3, 4, 5, 6, 7  # the outputs [N, Pa, Pa, Pa, V]
+XV, XVD, P1, P2, PL, CAV = 8, 9, 10, 11, 12, 13     # the state (CAV: 1.0 once a pressure was clamped)
+QUIET = 14                                          # step flags already reported (see actuator_step)
+LINEAR, UMAX, HMAX, HALF, AREA, ZOH_H = 15, 16, 17, 18, 19, 20  # ZOH_H: the step of the matrices below
+AD, BD = 21, 30                                     # the linear model's ZOH matrices (3 x 3, 3 x 2), row-major
+K0 = 36                                             # the constants of actuator_rk4 (12)
+IO_SIZE = K0 + 12
+
+#: flags :func:`actuator_step` returns
+BEYOND_STROKE = 1  #: the piston displacement input is beyond an end stop
+CAVITATION = 2     #: a chamber pressure reached zero and was clamped
+NON_FINITE = 4     #: the state is no longer finite
+NEW_ZOH = 8        #: the linear model needs its matrices for this step size; nothing was done
+_REPORTED_ONCE = BEYOND_STROKE | CAVITATION
+
+
+@kernel()
+def actuator_outputs(io):
+    """The outputs of the actuator's array ``io`` from its state."""
+    pl = io[PL] if io[LINEAR] != 0.0 else io[P1] - io[P2]
+    io[FA] = io[AREA] * pl
+    io[PL_OUT] = pl
+    io[P1_OUT] = io[P1]
+    io[P2_OUT] = io[P2]
+    io[XV_OUT] = io[XV]
+
+
+def _step_example():
+    return 2.5e-4, HydraulicActuator().io
+
+
+@kernel(example=_step_example)
+def actuator_step(h, io):
+    """One step of ``h`` [s] of the actuator whose array is ``io``, its inputs held over the step.
+
+    Returns
+    -------
+    int
+        The flags of what happened that the caller reports (BEYOND_STROKE, CAVITATION, NON_FINITE),
+        less those already reported (``io[QUIET]``); or NEW_ZOH alone, with nothing done.
+    """
+    flags = 0
+    if io[LINEAR] != 0.0 and io[ZOH_H] != h:
+        return NEW_ZOH
+    umax = io[UMAX]
+    u = io[U]
+    u = umax if u > umax else (-umax if u < -umax else u)
+    xa = io[XA]
+    va = io[VA]
+    if abs(xa) > io[HALF]:
+        flags |= BEYOND_STROKE
+    if io[LINEAR] != 0.0:
+        # the exact zero-order hold of the linear model: x = [xv, pL] or [xv, xvd, pL]
+        if io[K0] == 1.0:
+            x0, x1 = io[XV], io[PL]
+            io[XV] = io[AD] * x0 + io[AD + 1] * x1 + io[BD] * u + io[BD + 1] * va
+            io[PL] = io[AD + 2] * x0 + io[AD + 3] * x1 + io[BD + 2] * u + io[BD + 3] * va
+        else:
+            x0, x1, x2 = io[XV], io[XVD], io[PL]
+            n0 = io[AD] * x0 + io[AD + 1] * x1 + io[AD + 2] * x2 + io[BD] * u + io[BD + 1] * va
+            n1 = io[AD + 3] * x0 + io[AD + 4] * x1 + io[AD + 5] * x2 + io[BD + 2] * u + io[BD + 3] * va
+            n2 = io[AD + 6] * x0 + io[AD + 7] * x1 + io[AD + 8] * x2 + io[BD + 4] * u + io[BD + 5] * va
+            io[XV], io[XVD], io[PL] = n0, n1, n2
+    else:
+        n = max(1, int(math.ceil(h / io[HMAX] - 1e-9)))
+        xv, xvd, p1, p2, cav = actuator_rk4(h, n, u, xa, va, io[XV], io[XVD], io[P1], io[P2], io[K0:IO_SIZE])
+        io[XV], io[XVD], io[P1], io[P2] = xv, xvd, p1, p2
+        if cav:
+            io[CAV] = 1.0
+    if io[CAV] != 0.0:
+        flags |= CAVITATION
+    actuator_outputs(io)
+    if not math.isfinite(io[XV] + io[XVD] + io[P1] + io[P2] + io[PL]):
+        flags |= NON_FINITE
+    return flags & ~int(io[QUIET])
+
+
+carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry
+def actuator_step_c(t, h, io, n):
+    """:func:`actuator_step` as a C function of the array's address and length (for an FMU's binary)."""
+    return actuator_step(h, carray(io, n))
+
+
 class HydraulicActuator:
     """Servo valve + double-acting actuator, integrated with inputs held over each step.
 
     Parameters
     ----------
     params : ActuatorParams
+    io : numpy.ndarray or list or None
+        The array to keep the inputs, outputs and state in (see ``IO_SIZE``; an FMU adapter's, which
+        its binary steps); None: one of its own.
     """
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, io=None):
         self.p = (params or ActuatorParams()).validate()
         p = self.p
         self.order = int(p.valve_order)
@@ -243,10 +336,14 @@ class HydraulicActuator:
         self._Kq = p.Q_rated / (p.u_max * math.sqrt(p.dp_rated / 2.0))
         self._V0 = p.A * (0.5 * p.stroke + p.dead_length)
         self._Vmin = 0.05 * p.A * p.dead_length
-        self._zoh_h = None
         self._k = self.kernel_constants()
-        self._rk4 = compiled(actuator_rk4)
-        self.cavitation = False
+        self.io = io if io is not None else state_array(IO_SIZE)
+        io = self.io
+        io[LINEAR], io[UMAX], io[HMAX], io[HALF], io[AREA] = float(self.linear), p.u_max, p.h_max, 0.5 * p.stroke, p.A
+        io[ZOH_H] = 0.0
+        io[K0:IO_SIZE] = list(self._k)
+        self._step = compiled(actuator_step)
+        self._outputs = compiled(actuator_outputs)
         self.reset()
 
     def kernel_constants(self):
@@ -261,12 +358,12 @@ class HydraulicActuator:
     def reset(self):
         """Rest at the centre: chambers at (Ps + Pr) / 2 -+ pL0 / 2 (pL = pL0), the spool at
         :attr:`rest_opening`, where its flow makes up the leakage at pL0 (closed when pL0 = 0)."""
-        self.xv = self.rest_opening
-        self.xvd = 0.0
+        io = self.io
         pm = 0.5 * (self.p.Ps + self.p.Pr)
-        self.p1 = pm + 0.5 * self.p.pL0
-        self.p2 = pm - 0.5 * self.p.pL0
-        self.pL = self.p.pL0
+        io[XV], io[XVD] = self.rest_opening, 0.0
+        io[P1], io[P2] = pm + 0.5 * self.p.pL0, pm - 0.5 * self.p.pL0
+        io[PL], io[CAV] = self.p.pL0, 0.0
+        self._outputs(io)
 
     @property
     def rest_opening(self):
@@ -281,42 +378,65 @@ class HydraulicActuator:
             return p.Cl * p.pL0 / p.kv
         return p.Cl * p.pL0 / (self._Kq * math.sqrt(0.5 * (p.Ps - p.Pr - abs(p.pL0))))
 
+    def _state(k, doc):
+        def put(self, x):
+            self.io[k] = float(x)
+            self._outputs(self.io)
+        return property(lambda self: float(self.io[k]), put, doc=doc)
+    xv = _state(XV, "spool position [V]")
+    xvd = _state(XVD, "spool velocity [V/s] (second-order valve)")
+    p1 = _state(P1, "chamber 1 pressure [Pa]")
+    p2 = _state(P2, "chamber 2 pressure [Pa]")
+    pL = _state(PL, "load pressure of the linear model [Pa]")
+    del _state
+    cavitation = property(lambda self: self.io[CAV] != 0.0, doc="a chamber pressure was clamped at zero")
+
     def get_state(self):
         """Internal state as a list of floats (exact round trip with :meth:`set_state`)."""
-        return [self.xv, self.xvd, self.p1, self.p2, self.pL, float(self.cavitation)]
+        return [float(x) for x in self.io[XV:CAV + 1]]
 
     def set_state(self, s):
-        self.xv, self.xvd, self.p1, self.p2, self.pL = (float(v) for v in s[:5])
-        self.cavitation = bool(s[5])
+        io = self.io
+        io[XV], io[XVD], io[P1], io[P2], io[PL] = (float(v) for v in s[:5])
+        io[CAV] = 1.0 if s[5] else 0.0
+        self._outputs(io)
 
     @property
     def load_pressure(self):
         """p1 - p2 (nonlinear) or pL (linear) [Pa]."""
-        return self.pL if self.linear else self.p1 - self.p2
+        return float(self.io[PL_OUT])
 
     @property
     def force(self):
         """Hydraulic force on the rod [N]."""
-        return self.p.A * self.load_pressure
+        return float(self.io[FA])
 
     def is_finite(self):
         # one test for all: a sum of finite values is finite, and a NaN or an infinity carries through
-        return math.isfinite(self.xv + self.xvd + self.p1 + self.p2 + self.pL)
+        io = self.io
+        return math.isfinite(io[XV] + io[XVD] + io[P1] + io[P2] + io[PL])
 
     # -- stepping --------------------------------------------------------------------------------
     def step(self, h, u, xa, va):
         """Advance by ``h`` [s] with valve command ``u`` [V] and piston motion ``xa`` [m],
-        ``va`` [m/s] held over the step."""
-        umax = self.p.u_max
-        u = umax if u > umax else (-umax if u < -umax else u)
-        if self.linear:
-            self._step_linear(h, u, va)
-        else:
-            n = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-            self.xv, self.xvd, self.p1, self.p2, cav = self._rk4(h, n, float(u), float(xa), float(va), self.xv,
-                                                                 self.xvd, self.p1, self.p2, self._k)
-            if cav:
-                self.cavitation = True
+        ``va`` [m/s] held over the step.
+
+        Returns
+        -------
+        int
+            The flags of :func:`actuator_step` (what the caller may want to report).
+        """
+        io = self.io
+        io[U], io[XA], io[VA] = u, xa, va
+        return self.step_held(h)
+
+    def step_held(self, h):
+        """:meth:`step` with the inputs already in :attr:`io` (as an FMU adapter keeps them)."""
+        flags = self._step(h, self.io)
+        if flags == NEW_ZOH:
+            self.zoh_matrices(h)
+            flags = self._step(h, self.io)
+        return flags
 
     def _linear_matrices(self):
         """Continuous linear model x' = Ac x + Bc [u, va], x = [xv, (xvd,) pL]."""
@@ -331,34 +451,26 @@ class HydraulicActuator:
             Bc = np.array([[0.0, 0.0], [w * w, 0.0], [0.0, -c * p.A]])
         return Ac, Bc
 
+    def zoh_matrices(self, h):
+        """Put the exact zero-order-hold discretization of the linear model for the step ``h`` [s]
+        into :attr:`io` (computed when the step size changes)."""
+        Ac, Bc = self._linear_matrices()
+        n, m = Bc.shape
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = Ac
+        M[:n, n:] = Bc
+        from scipy.linalg import expm  # only the linear model needs it: keep scipy out of start-up
+        E = expm(M * h)
+        io = self.io
+        io[AD:AD + n * n] = E[:n, :n].ravel().tolist()
+        io[BD:BD + n * m] = E[:n, n:].ravel().tolist()
+        io[ZOH_H] = h
+
     def derivative(self, xv, xvd, p1, p2, u, xa, va):
         """Time derivatives of (xv, xvd, p1, p2) of the nonlinear model for command ``u`` [V] and piston
         motion ``xa`` [m], ``va`` [m/s] (for linearizations and checks)."""
         return compiled(_deriv)(float(xv), float(xvd), float(p1), float(p2), float(u), float(xa), float(va),
                                 self._k)
-
-    def _step_linear(self, h, u, va):
-        # exact zero-order-hold discretization, cached per step size
-        if self._zoh_h != h:
-            Ac, Bc = self._linear_matrices()
-            n, m = Bc.shape
-            M = np.zeros((n + m, n + m))
-            M[:n, :n] = Ac
-            M[:n, n:] = Bc
-            from scipy.linalg import expm  # only the linear model needs it: keep scipy out of start-up
-            E = expm(M * h)
-            self._Ad = E[:n, :n].tolist()
-            self._Bd = E[:n, n:].tolist()
-            self._zoh_h = h
-        Ad, Bd = self._Ad, self._Bd
-        if self.order == 1:
-            x = (self.xv, self.pL)
-            self.xv = Ad[0][0] * x[0] + Ad[0][1] * x[1] + Bd[0][0] * u + Bd[0][1] * va
-            self.pL = Ad[1][0] * x[0] + Ad[1][1] * x[1] + Bd[1][0] * u + Bd[1][1] * va
-        else:
-            x = (self.xv, self.xvd, self.pL)
-            new = [sum(Ad[i][j] * x[j] for j in range(3)) + Bd[i][0] * u + Bd[i][1] * va for i in range(3)]
-            self.xv, self.xvd, self.pL = new
 
 
 def params_from_dict(cls, values, owner):

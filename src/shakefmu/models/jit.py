@@ -34,6 +34,10 @@ log = logging.getLogger(__name__)
 _KERNELS = {}
 #: module name -> {function name: compiled dispatcher}
 _COMPILED = {}
+#: module name -> {function name: function}: the C entries of step kernels (:func:`c_entry`)
+_C_ENTRIES = {}
+#: function -> numba cfunc object (kept alive: its address is handed to C)
+_CFUNCS = {}
 _STATE = {"numba": None, "why": None, "locator": False}
 
 
@@ -55,6 +59,21 @@ def kernel(example=None):
         _KERNELS.setdefault(f.__module__, {})[f.__name__] = (f, example)
         return f
     return mark
+
+
+def c_entry(f):
+    """Mark a module-level function as the C entry of a step kernel, for an FMU's binary to call
+    with no Python in between: ``int32 f(double t, double h, double *io, int64 n)``, ``io`` the
+    model's array of ``n`` floats. Its body wraps the pointer with the module's ``carray`` (numba's,
+    bound when it is compiled) and calls the kernel.
+
+    Returns
+    -------
+    callable
+        ``f`` unchanged.
+    """
+    _C_ENTRIES.setdefault(f.__module__, {})[f.__name__] = f
+    return f
 
 
 def _cache_root():
@@ -95,6 +114,8 @@ def _install_locator(numba):
         ours = caching._shakefmu_kernels = set()
     for funcs in _KERNELS.values():
         ours.update(fn for fn, _ in funcs.values())
+    for funcs in _C_ENTRIES.values():
+        ours.update(funcs.values())
     _STATE["locator"] = True
     if any(getattr(c, "_shakefmu", False) for c in impl._locator_classes):
         return
@@ -162,6 +183,44 @@ def constants(values):
     import numpy as np
     k = np.asarray(values, float).ravel()
     return np.ascontiguousarray(k) if enabled() else tuple(k.tolist())
+
+
+def state_array(n):
+    """A model's array of ``n`` zeros as the path it takes wants it: float64 array for numba (which
+    its compiled step reads and writes in place), list of floats uncompiled."""
+    if enabled():
+        import numpy as np
+        return np.zeros(int(n))
+    return [0.0] * int(n)
+
+
+def c_address(f):
+    """The address of the compiled C entry ``f`` (marked :func:`c_entry`), or None when the models
+    run uncompiled.
+
+    Parameters
+    ----------
+    f : callable
+        The entry's Python function.
+
+    Returns
+    -------
+    int or None
+    """
+    nb = _numba()
+    if nb is None:
+        return None
+    cf = _CFUNCS.get(f)
+    if cf is None:
+        mod = f.__module__
+        g = sys.modules[mod].__dict__
+        compiled(next(iter(_KERNELS[mod].values()))[0])  # the module's kernels bound compiled
+        g["carray"] = nb.carray
+        _install_locator(nb)
+        t = nb.types
+        sig = t.int32(t.float64, t.float64, t.CPointer(t.float64), t.int64)
+        cf = _CFUNCS[f] = nb.cfunc(sig, cache=True, nogil=True)(f)
+    return cf.address
 
 
 def status():
@@ -238,6 +297,9 @@ def warm(progress=None):
                 if progress:
                     progress("compiling the model kernels (once for this version and Python) ...")
             disp(*example())
+    for funcs in list(_C_ENTRIES.values()):
+        for fn in funcs.values():
+            c_address(fn)
     if not cold:
         return 0.0
     dt = time.perf_counter() - t0
@@ -255,4 +317,4 @@ def _cached(disp):
         return True
 
 
-__all__ = ["kernel", "compiled", "constants", "enabled", "status", "warm"]
+__all__ = ["kernel", "c_entry", "c_address", "compiled", "constants", "enabled", "state_array", "status", "warm"]
