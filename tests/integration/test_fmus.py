@@ -589,9 +589,45 @@ def test_the_compiled_step_reports_as_the_python_step_does(fmu_dir, one_call_ste
         assert steps_compiled == [[0, 0]] and steps_python == [[301, 301]]
 
 
+@pytest.mark.parametrize("noise_dt", [0.0, 2.5e-4 / 3])
+def test_the_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir, one_call_steps, monkeypatch, noise_dt):
+    """The uniaxial platform's compiled step with quantized sensors, one noise sample a step or three
+    (a block runs out within a step, and Python draws the rest), its state taken and restored midway,
+    and the fed-through accelerations read after new forces: every value as its Python step and as
+    every call forwarded."""
+    path = fmu_dir / "UniaxialPlatform.fmu"
+
+    def run():
+        with _instance(path) as p:
+            p.initialize(0.0, [("noise_dt", noise_dt, "test"), ("res_xa", 1e-6, "test"), ("res_at", 1e-3, "test")])
+            f, fa = p.fmu, p.vars["Fa"].valueReference
+            outs = [p.vars[n].valueReference for n in ("xt", "xa_m", "at", "at_m", "F_stop")]
+            got, saved = [], None
+            for k in range(1300):
+                f.setReal([fa], [800.0 * np.sin(0.02 * k)])
+                got.append(tuple(f.getReal(outs)))  # the accelerations fed through from the new force
+                f.doStep(k * 2.5e-4, 2.5e-4)
+                got.append(tuple(f.getReal(outs)))
+                if k == 500:
+                    saved = f.getFMUstate()
+                if k == 900:  # back to step 501, and on from there
+                    f.setFMUstate(saved)
+                    got.append(tuple(f.getReal(outs)))
+            return got
+    compiled = run()
+    assert one_call_steps == [[0, 0]]
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    python = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    assert compiled == python == forwarded
+    xa_m = [g[1] for g in compiled]
+    assert len(set(xa_m)) > 100 and all(abs(x / 1e-6 - round(x / 1e-6)) < 1e-6 for x in xa_m)  # noisy, quantized
+
+
 def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):
-    """An end stop hit in a one-call step: the same statuses, the same logged messages and the same
-    last successful time as with every call forwarded."""
+    """An end stop hit in a compiled step and in a one-call step: the same statuses, the same logged
+    messages and the same last successful time as with every call forwarded."""
     from fmpy.fmi1 import FMICallException
     path = fmu_dir / "UniaxialPlatform.fmu"
 
@@ -608,9 +644,13 @@ def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_s
                     break
                 p.fmu.getReal([p.vars["xt"].valueReference])
             return k, status, p.fmu.getRealStatus(2), [m for m in p.messages if "end stop" in m[1]]
+    compiled = run()
+    assert one_call_steps == [[0, 0]], "the platform's binary did not take its compiled step"
+    one_call_steps.clear()
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
     fast = run()
+    assert one_call_steps == [[fast[0] + 1] * 2], "the binary did not step in one call"
     monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
     forwarded = run()
-    assert one_call_steps and one_call_steps[0][0] == fast[0] + 1
-    assert fast == forwarded
+    assert compiled == fast == forwarded
     assert 0 < fast[0] < 3999 and fast[1] == 3 and fast[3]

@@ -221,7 +221,7 @@ class InProcessInstance(FMUInstance):
         if plan is None:
             return None
         addr, ptr, n = plan[:3]
-        slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(3, len(plan), 3)}
+        slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(4, len(plan), 3)}
         if not all(slot.get(vr, (0, 0))[1] for vr in in_vr) or not all(vr in slot for vr in out_vr):
             return None
         entry = _C_STEP(addr)

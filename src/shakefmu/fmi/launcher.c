@@ -447,6 +447,8 @@ typedef struct {
     /* the compiled step (see the top of this file); kfn NULL: none */
     PyObject *kquery, *kevent;    /* the adapter's compiled_step and compiled_event */
     int32_t (*kfn)(double, double, double *, int64_t);
+    int32_t (*kout)(double, double, double *, int64_t); /* the fed-through outputs after new inputs */
+    int kdirty;                   /* inputs written since the outputs were last brought up to date */
     double *kio;                  /* the adapter's array (kept alive by the adapter) */
     int64_t kn;
     int64_t *kslot;               /* by value reference: its slot in kio, or -1 */
@@ -603,6 +605,8 @@ static void release(PyObject *o) { if (o) p_Py_DecRef(o); }
 static void compiled_off(Instance *I)
 {
     I->kfn = NULL;
+    I->kout = NULL;
+    I->kdirty = 0;
     I->kio = NULL;
     I->kn = 0;
     free(I->kslot);
@@ -612,8 +616,9 @@ static void compiled_off(Instance *I)
     I->n_kslot = 0;
 }
 
-/* Ask the adapter for its compiled step, once it is initialized: None, or the list
- * [entry address, array address, length, (value reference, slot, is input) for each variable]. */
+/* Ask the adapter for its compiled step, once it is initialized: None, or the list [entry address,
+ * array address, length, outputs entry address or 0, (value reference, slot, is input) for each
+ * variable]. */
 static void compiled_on(Instance *I)
 {
     compiled_off(I);
@@ -621,11 +626,13 @@ static void compiled_on(Instance *I)
     PyGILState_STATE g = p_PyGILState_Ensure();
     PyObject *r = p_PyObject_CallObject(I->kquery, NULL);
     ptrdiff_t n = r && r != p_None ? p_PyList_Size(r) : -1;
-    if (n >= 3 && (n - 3) % 3 == 0) {
+    if (n >= 4 && (n - 4) % 3 == 0) {
         void *fn = p_PyLong_AsVoidPtr(p_PyList_GetItem(r, 0));
         double *io = p_PyLong_AsVoidPtr(p_PyList_GetItem(r, 1));
         long len = p_PyLong_AsLong(p_PyList_GetItem(r, 2)), top = -1;
-        for (ptrdiff_t k = 3; k < n; k += 3) {
+        PyObject *o = p_PyList_GetItem(r, 3);
+        void *fout = o && p_PyLong_AsLong(o) ? p_PyLong_AsVoidPtr(o) : NULL;
+        for (ptrdiff_t k = 4; k < n; k += 3) {
             long vr = p_PyLong_AsLong(p_PyList_GetItem(r, k));
             if (vr > top) top = vr;
         }
@@ -634,7 +641,7 @@ static void compiled_on(Instance *I)
             I->n_kslot = (size_t)top + 1;
             for (long v = 0; v <= top; ++v) I->kslot[v] = -1;
             int ok = 1;
-            for (ptrdiff_t k = 3; k < n; k += 3) {
+            for (ptrdiff_t k = 4; k < n; k += 3) {
                 long vr = p_PyLong_AsLong(p_PyList_GetItem(r, k)), slot = p_PyLong_AsLong(p_PyList_GetItem(r, k + 1));
                 if (vr < 0 || slot < 0 || slot >= len) ok = 0;
                 else {
@@ -644,6 +651,7 @@ static void compiled_on(Instance *I)
             }
             if (ok && !p_PyErr_Occurred()) {
                 *(void **)&I->kfn = fn;
+                *(void **)&I->kout = fout;
                 I->kio = io;
                 I->kn = len;
             }
@@ -796,6 +804,7 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
     if (!I || !enter()) return fmi2Error;
     if (I->kfn && I->running && !I->n_held && in_array(I, vr, n, 1)) {
         for (size_t k = 0; k < n; ++k) I->kio[I->kslot[vr[k]]] = v[k];
+        I->kdirty = 1;
         return fmi2OK;
     }
     int hold = I->running;
@@ -825,6 +834,8 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
     Instance *I = c;
     if (!I || !enter()) return fmi2Error;
     if (I->kfn && I->running && !I->n_held && in_array(I, vr, n, 0)) {
+        if (I->kdirty && I->kout) I->kout(0.0, 0.0, I->kio, I->kn);
+        I->kdirty = 0;
         for (size_t k = 0; k < n; ++k) v[k] = I->kio[I->kslot[vr[k]]];
         return fmi2OK;
     }
@@ -859,6 +870,7 @@ static fmi2Status compiled_step(Instance *I, fmi2Real t, fmi2Real h)
 {
     double tr = nearbyint(t * 1e9) / 1e9, hr = nearbyint(h * 1e9) / 1e9;
     int32_t flags = I->kfn(tr, hr ? hr : h, I->kio, I->kn);
+    I->kdirty = 0; /* the step's outputs are of the inputs it held */
     I->stepped = 1;
     I->learn = I->copy_ok = 0;
     if (!flags) {

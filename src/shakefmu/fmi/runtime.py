@@ -513,6 +513,9 @@ class ShakeSlave(Fmi2Slave):
     # -- the compiled step (launcher.c calls it with no Python in between) ------------------------
     #: the C entry of the adapter's step kernel (a function marked shakefmu.models.jit.c_entry), or None
     C_STEP = None
+    #: the C entry that brings the outputs fed through from the inputs up to date after new inputs
+    #: (the same signature; None: no output depends on an input within a step)
+    C_OUTPUTS = None
 
     def model_array(self):
         """The adapter's array for its model to keep its inputs, outputs and state in: made at the
@@ -552,8 +555,8 @@ class ShakeSlave(Fmi2Slave):
         Returns
         -------
         list of int or None
-            [entry address, array address, array length, then (value reference, slot, is input) for
-            each variable in the array].
+            [entry address, array address, array length, outputs entry address (0: none), then
+            (value reference, slot, is input) for each variable in the array].
         """
         entry = type(self).C_STEP  # (a plain function: not bound to the adapter)
         if entry is None or not self._ready or self._failed or self._extrapolating():
@@ -563,9 +566,10 @@ class ShakeSlave(Fmi2Slave):
         addr = _jit.c_address(entry)
         if addr is None:
             return None
+        outputs = type(self).C_OUTPUTS
         io, slots = self.compiled_io()
         by_name = {var.name: (vr, var.causality == Fmi2Causality.input) for vr, var in self.vars.items()}
-        out = [addr, io.ctypes.data, io.size]
+        out = [addr, io.ctypes.data, io.size, 0 if outputs is None else _jit.c_address(outputs)]
         for name, slot in slots.items():
             vr, is_input = by_name[name]
             out += [vr, slot, int(is_input)]

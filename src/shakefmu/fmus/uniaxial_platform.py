@@ -5,6 +5,7 @@ from pythonfmu import DefaultExperiment
 
 from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, grouped_outputs, noise_period_row
+from shakefmu.models import uniaxial as U
 from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
 
@@ -31,6 +32,12 @@ class UniaxialPlatform(ShakeSlave):
     description = "Uniaxial table + base support; actuator force in, motion and measurements out"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-4)
     EXTRAPOLATED = ("Fa", "Fs")
+    # the model keeps its forces, outputs, state and sensor noise in one array, which the FMU's
+    # binary steps with the compiled kernel (ShakeSlave.compiled_step)
+    IO_INPUTS = {"Fa": U.FA, "Fs": U.FS}
+    IO_SIZE = U.IO_SIZE
+    C_STEP = U.platform_step_c
+    C_OUTPUTS = U.platform_outputs_c
 
     VARIABLES = (
         [Var(n, "parameter", u, d, getattr(_D, n)) for n, u, d in _PARAMS]
@@ -60,40 +67,60 @@ class UniaxialPlatform(ShakeSlave):
 
     def setup(self):
         vals = {f.name: getattr(self, f.name) for f in fields(UniaxialParams)}
-        self.model = Model(UniaxialParams(**vals))
-        self.s_xa = Sensor(self.noise_xa, self.res_xa, self.seed, "UniaxialPlatform displacement sensor")
-        self.s_at = Sensor(self.noise_at, self.res_at, int(self.seed) + 7919, "UniaxialPlatform accelerometer")
+        io = self.model_array()
+        self.model = Model(UniaxialParams(**vals), io=io)
+        self.s_xa = Sensor(self.noise_xa, self.res_xa, self.seed, "UniaxialPlatform displacement sensor",
+                           store=(io, U.NX, U.KX, U.BX))
+        self.s_at = Sensor(self.noise_at, self.res_at, int(self.seed) + 7919, "UniaxialPlatform accelerometer",
+                           store=(io, U.NA, U.KA, U.BA))
+        io[U.NOISE_DT], io[U.RMS_X], io[U.RMS_A] = self.noise_dt, self.s_xa.noise_rms, self.s_at.noise_rms
+        io[U.RES_X], io[U.RES_A], io[U.HALT] = self.s_xa.resolution, self.s_at.resolution, float(bool(self.halt_on_end_stop))
+        io[U.PENDING] = 0.0
         self.s_xa.sample()
         self.s_at.sample()
         self.noise_index = 0
+        self._out = self.model._outputs
+        self._out(io)
 
-    # Outputs in two groups, each evaluated once per get_real however many of its values are read:
-    # the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)
+    noise_index = property(lambda self: int(self._io[U.NOISE_I]),
+                           lambda self, n: self._io.__setitem__(U.NOISE_I, float(n)),
+                           doc="noise samples drawn so far (ShakeSlave.noise_draws)")
+
+    # Outputs in two groups, each read from the array once per get_real however many of its values
+    # are read: the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)
     def _state_outputs(self):
-        m = self.model
-        xa, va = m.xa, m.va
-        return m.xt, m.vt, m.xb, m.vb, xa, va, self.s_xa.read(xa), m.stop.force(xa, va)
+        return self._io[U.XT_O:U.FST_O + 1]
 
     def _acc_outputs(self):
-        at = self.model.accelerations(self.Fa, self.Fs)[0]
-        return at, self.s_at.read(at)
+        io = self._io
+        self._out(io)
+        return io[U.AT_O], io[U.ATM_O]
 
     def step(self, t, h):
+        self.compiled_flags(self.model.step_held(t, h), t, h)
+
+    def compiled_io(self):
+        names = ["xt", "vt", "xb", "vb", "xa", "va", "xa_m", "F_stop", "at", "at_m"]
+        return self._io, dict(self.IO_INPUTS, **{n: U.XT_O + k for k, n in enumerate(names)})
+
+    def compiled_flags(self, flags, t, h):
         m = self.model
-        hits = m.stop_hits
-        m.step(h, self.Fa, self.Fs)
-        if m.stop_hits > hits and self.halt_on_end_stop:
+        if flags & U.END_STOP and self.halt_on_end_stop:
             # a table on its stops is a failed test, not a result: say where and stop the run
             raise LimitError(f"end stop hit at t={t + h:.4f} s (actuator displacement {m.xa:.4f} m, stroke "
                              f"+-{m.stop.half_stroke:.4f} m, contact force {m.stop_force:.4g} N); set "
                              "halt_on_end_stop=false to run on")
-        if m.stop_hits > hits:
+        if flags & U.END_STOP:
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many",
                            f"t={t + h:.4f} s: end stop hit (actuator displacement {m.xa:.4f} m, "
                            f"stroke +-{m.stop.half_stroke:.4f} m)")
-        for _ in range(self.noise_draws(t + h)):
-            self.s_xa.sample()
-            self.s_at.sample()
+        if flags & U.NOISE_DUE:  # a block ran out: the rest drawn here, as the compiled step would
+            io = self._io
+            while io[U.PENDING] > 0.0:
+                self.s_xa.sample()
+                self.s_at.sample()
+                io[U.PENDING] -= 1.0
+            self._out(io)
 
     def get_model_state(self):
         return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "at": self.s_at.get_state(),
@@ -104,6 +131,7 @@ class UniaxialPlatform(ShakeSlave):
         self.s_xa.set_state(s["xa"])
         self.s_at.set_state(s["at"])
         self.noise_index = int(s["noise_index"])
+        self._out(self._io)
 
     def is_finite(self):
         return self.model.is_finite()

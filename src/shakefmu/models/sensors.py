@@ -1,7 +1,10 @@
 """Sensor realism: seeded white measurement noise and optional quantization."""
+import math
+
 import numpy as np
 
 from .checks import nonnegative
+from .jit import kernel
 
 #: sensor noise of the shipped tables (RMS, white at the plant rate): displacement [m], acceleration [m/s2]
 NOISE_X, NOISE_A = 2.0e-6, 0.01
@@ -11,25 +14,63 @@ NOISE_X, NOISE_A = 2.0e-6, 0.01
 BLOCK = 1024
 
 
+@kernel()
+def quantize(y, r):
+    """``y`` rounded to the nearest multiple of ``r`` > 0, ties to even (Python's ``r * round(y / r)``)."""
+    q = y / r
+    f = math.floor(q)
+    d = q - f
+    if d > 0.5 or (d == 0.5 and f % 2.0 != 0.0):
+        f += 1.0
+    return r * f
+
+
 class _Noise:
     """Seeded white noise drawn :data:`BLOCK` samples at a time; the state is the generator's at the
-    start of the current block and the number of samples taken from it."""
+    start of the current block and the number of samples taken from it.
 
-    def __init__(self, rms, seed, shape=()):
+    With ``store`` = (array, slot, offset) the block is kept in ``array[offset:offset + BLOCK]`` and
+    the number taken in ``array[slot]``, where a compiled step takes its samples (see
+    :func:`shakefmu.models.uniaxial.draw_noise`)."""
+
+    def __init__(self, rms, seed, shape=(), store=None):
         self.rms = rms
         self.shape = shape
         self.rng = np.random.Generator(np.random.PCG64(int(seed)))
         self._start = None  # the generator's state when the current block was drawn
+        self._store = store
         self._block = ()
         self._k = 0
+        if store is not None:
+            store[0][store[1]] = float(BLOCK)  # none drawn
 
     def _draw(self):
         self._start = self.rng.bit_generator.state
         b = self.rms * self.rng.standard_normal((BLOCK,) + self.shape)
+        if self._store is not None:
+            io, slot, off = self._store
+            io[off:off + BLOCK] = b.tolist()
+            io[slot] = 0.0
+            return
         self._block = b.tolist() if not self.shape else b
         self._k = 0
 
+    @property
+    def used(self):
+        """Samples taken from the current block."""
+        if self._store is not None:
+            return int(self._store[0][self._store[1]])
+        return self._k
+
     def next(self):
+        st = self._store
+        if st is not None:
+            io, slot, off = st
+            if io[slot] >= BLOCK:
+                self._draw()
+            k = int(io[slot])
+            io[slot] = k + 1.0
+            return float(io[off + k])
         if self._k >= len(self._block):
             self._draw()
         x = self._block[self._k]
@@ -39,15 +80,20 @@ class _Noise:
     def get_state(self):
         if self._start is None:
             return {"rng": self.rng.bit_generator.state, "used": 0}
-        return {"rng": self._start, "used": self._k}
+        return {"rng": self._start, "used": self.used}
 
     def set_state(self, s):
         self.rng.bit_generator.state = s["rng"]
         self._start, self._block, self._k = None, (), 0
+        if self._store is not None:
+            self._store[0][self._store[1]] = float(BLOCK)
         used = int(s.get("used", 0))
         if used:
             self._draw()
-            self._k = used
+            if self._store is not None:
+                self._store[0][self._store[1]] = float(used)
+            else:
+                self._k = used
 
 
 class Sensor:
@@ -63,13 +109,31 @@ class Sensor:
         Seed of the noise generator (PCG64), so runs are repeatable.
     name : str
         For messages.
+    store : tuple or None
+        (array, noise slot, block-count slot, block offset): keep the current sample, the block and
+        how far it is used in a model's array (its compiled step reads them there).
     """
 
-    def __init__(self, noise_rms=0.0, resolution=0.0, seed=0, name="sensor"):
+    def __init__(self, noise_rms=0.0, resolution=0.0, seed=0, name="sensor", store=None):
         self.noise_rms = nonnegative(name, "noise_rms", noise_rms)
         self.resolution = nonnegative(name, "resolution", resolution)
-        self._noise = _Noise(self.noise_rms, seed)
+        self._noise = _Noise(self.noise_rms, seed, store=None if store is None else (store[0], store[2], store[3]))
+        self._cell = None if store is None else (store[0], store[1])
         self.noise = 0.0
+
+    @property
+    def noise(self):
+        """The current noise sample."""
+        c = self._cell
+        return self._noise_value if c is None else float(c[0][c[1]])
+
+    @noise.setter
+    def noise(self, x):
+        c = self._cell
+        if c is None:
+            self._noise_value = x
+        else:
+            c[0][c[1]] = float(x)
 
     def sample(self):
         """Draw the noise of the next sample (call once per sampling instant)."""
@@ -81,9 +145,7 @@ class Sensor:
         """Measured value for the true ``value`` with the current noise sample."""
         y = value + self.noise
         r = self.resolution
-        if r > 0.0:
-            y = r * round(y / r)
-        return y
+        return quantize(y, r) if r > 0.0 else y
 
     def get_state(self):
         return {"noise": self.noise, **self._noise.get_state()}

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import math
 
 from .checks import check_all
-from .jit import compiled, constants, kernel
+from .jit import c_entry, compiled, constants, kernel, state_array
 from .hydraulics import EndStop, end_stop_force
+from .sensors import BLOCK, quantize
 
 
 @dataclass
@@ -95,15 +96,139 @@ def uniaxial_rk4(h, n, xt, vt, xb, vb, Fa, Fs, k):
     return xt, vt, xb, vb
 
 
-class UniaxialPlatform:
-    """Table + base support integrated by RK4 with the forces held over each step."""
+#: The table's array (:attr:`UniaxialPlatform.io`), which its compiled step reads and writes: the
+#: forces held over a step, the outputs, the state, the sensors' noise, and the constants.
+FA, FS = 0, 1                                                  # inputs [N]
+XT_O, VT_O, XB_O, VB_O, XA_O, VA_O, XAM_O, FST_O, AT_O, ATM_O = range(2, 12)  # the outputs
+XT, VT, XB, VB, FA_H, FS_H, CONTACT, HITS = range(12, 20)      # the state (FA_H, FS_H: the last step's forces)
+NX, NA, KX, KA, NOISE_I, PENDING = range(20, 26)               # the sensors' noise samples, how far each block
+#                                                                is used, the samples drawn, and those to draw
+NOISE_DT, RMS_X, RMS_A, RES_X, RES_A, HMAX, HALT = range(26, 33)
+C0 = 33                                                        # the constants of uniaxial_rk4 (10)
+BX = C0 + 10                                                   # the sensors' noise blocks (sensors.BLOCK each)
+BA = BX + BLOCK
+IO_SIZE = BA + BLOCK
 
-    def __init__(self, params=None):
+#: flags :func:`platform_step` returns
+END_STOP = 1    #: the actuator reached an end stop in this step (with ``io[HALT]``: nothing drawn after it)
+NOISE_DUE = 2   #: a noise block ran out: ``io[PENDING]`` samples are still to draw (by Python)
+NON_FINITE = 4  #: the state is no longer finite
+
+
+@kernel()
+def platform_outputs(io):
+    """The outputs of the table's array ``io`` from its state, noise and current forces."""
+    xt, vt, xb, vb = io[XT], io[VT], io[XB], io[VB]
+    xa, va = xt - xb, vt - vb
+    k = io[C0:C0 + 10]
+    io[XT_O], io[VT_O], io[XB_O], io[VB_O], io[XA_O], io[VA_O] = xt, vt, xb, vb, xa, va
+    y = xa + io[NX]
+    io[XAM_O] = quantize(y, io[RES_X]) if io[RES_X] > 0.0 else y
+    io[FST_O] = end_stop_force(xa, va, k[7], k[8], k[9])
+    at = _acc(xt, vt, xb, vb, io[FA], io[FS], k)[0]
+    io[AT_O] = at
+    y = at + io[NA]
+    io[ATM_O] = quantize(y, io[RES_A]) if io[RES_A] > 0.0 else y
+
+
+@kernel()
+def draw_noise(io):
+    """Take the pending noise samples from the blocks, as far as they go (each sensor with noise
+    takes one sample per draw); returns the number still pending."""
+    while io[PENDING] > 0.0:
+        if (io[RMS_X] > 0.0 and io[KX] >= BLOCK) or (io[RMS_A] > 0.0 and io[KA] >= BLOCK):
+            break
+        if io[RMS_X] > 0.0:
+            io[NX] = io[BX + int(io[KX])]
+            io[KX] += 1.0
+        if io[RMS_A] > 0.0:
+            io[NA] = io[BA + int(io[KA])]
+            io[KA] += 1.0
+        io[PENDING] -= 1.0
+    return io[PENDING]
+
+
+def _step_example():
+    return 0.0, 2.5e-4, UniaxialPlatform().io
+
+
+@kernel(example=_step_example)
+def platform_step(t, h, io):
+    """One step from ``t`` of ``h`` [s] of the table whose array is ``io``, its forces held over the
+    step; the sensors' noise drawn at the step's end (one sample per step, or with ``io[NOISE_DT]``
+    > 0 one per grid point passed).
+
+    Returns
+    -------
+    int
+        END_STOP, NOISE_DUE and NON_FINITE, as they happened.
+    """
+    flags = 0
+    fa, fs = io[FA], io[FS]
+    io[FA_H], io[FS_H] = fa, fs
+    k = io[C0:C0 + 10]
+    n = max(1, int(math.ceil(h / io[HMAX] - 1e-9)))
+    xt, vt, xb, vb = uniaxial_rk4(h, n, io[XT], io[VT], io[XB], io[VB], fa, fs, k)
+    io[XT], io[VT], io[XB], io[VB] = xt, vt, xb, vb
+    contact = abs(xt - xb) > k[7]
+    if contact and io[CONTACT] == 0.0:
+        io[HITS] += 1.0
+        flags |= END_STOP
+    io[CONTACT] = 1.0 if contact else 0.0
+    if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
+        dt = io[NOISE_DT]
+        if dt <= 0.0:
+            draws = 1.0
+        else:
+            draws = max(0.0, math.floor((t + h) / dt + 1e-6) - io[NOISE_I])
+        io[NOISE_I] += draws
+        io[PENDING] += draws
+        if draw_noise(io) > 0.0:
+            flags |= NOISE_DUE
+    platform_outputs(io)
+    if not math.isfinite(xt + vt + xb + vb):
+        flags |= NON_FINITE
+    return flags
+
+
+carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry
+def platform_step_c(t, h, io, n):
+    """:func:`platform_step` as a C function of the array's address and length (for an FMU's binary)."""
+    return platform_step(t, h, carray(io, n))
+
+
+@c_entry
+def platform_outputs_c(t, h, io, n):
+    """:func:`platform_outputs` as a C function (the binary's reads after new forces)."""
+    platform_outputs(carray(io, n))
+    return 0
+
+
+class UniaxialPlatform:
+    """Table + base support integrated by RK4 with the forces held over each step.
+
+    Parameters
+    ----------
+    params : UniaxialParams
+    io : numpy.ndarray or list or None
+        The array to keep the forces, outputs, state and sensor noise in (see ``IO_SIZE``; an FMU
+        adapter's, which its binary steps); None: one of its own (no sensor noise).
+    """
+
+    def __init__(self, params=None, io=None):
         self.p = (params or UniaxialParams()).validate()
         self.stop = EndStop(0.5 * self.p.stroke, self.p.k_stop, self.p.c_stop)
         self._k = self.kernel_constants()
-        self._rk4 = compiled(uniaxial_rk4)
-        self.stop_hits = 0
+        self.io = io if io is not None else state_array(IO_SIZE)
+        io = self.io
+        io[C0:C0 + 10] = list(self._k)
+        io[HMAX] = self.p.h_max
+        io[KX] = io[KA] = float(BLOCK)  # no block drawn yet
+        self._step = compiled(platform_step)
+        self._outputs = compiled(platform_outputs)
         self.reset()
 
     def kernel_constants(self):
@@ -113,21 +238,41 @@ class UniaxialPlatform:
         return constants(k)
 
     def reset(self):
-        self.xt = self.vt = self.xb = self.vb = 0.0
-        self.Fa = self.Fs = 0.0
-        self.in_contact = False
+        io = self.io
+        io[XT] = io[VT] = io[XB] = io[VB] = 0.0
+        io[FA_H] = io[FS_H] = 0.0
+        io[CONTACT] = 0.0
+        self._outputs(io)
+
+    def _state(k, doc, kind=float):
+        def put(self, x):
+            self.io[k] = float(x)
+            self._outputs(self.io)
+        return property(lambda self: kind(self.io[k]), put, doc=doc)
+    xt = _state(XT, "table displacement [m]")
+    vt = _state(VT, "table velocity [m/s]")
+    xb = _state(XB, "base displacement [m]")
+    vb = _state(VB, "base velocity [m/s]")
+    Fa = _state(FA_H, "actuator force held over the last step [N]")
+    Fs = _state(FS_H, "specimen shear held over the last step [N]")
+    in_contact = _state(CONTACT, "the actuator is on an end stop", lambda x: x != 0.0)
+    stop_hits = _state(HITS, "end-stop hits so far", int)
+    del _state
 
     def get_state(self):
         return [self.xt, self.vt, self.xb, self.vb, self.Fa, self.Fs, float(self.in_contact),
                 float(self.stop_hits)]
 
     def set_state(self, s):
-        self.xt, self.vt, self.xb, self.vb, self.Fa, self.Fs = (float(v) for v in s[:6])
-        self.in_contact = bool(s[6])
-        self.stop_hits = int(s[7])
+        io = self.io
+        io[XT], io[VT], io[XB], io[VB], io[FA_H], io[FS_H] = (float(v) for v in s[:6])
+        io[CONTACT] = 1.0 if s[6] else 0.0
+        io[HITS] = float(int(s[7]))
+        self._outputs(io)
 
     def is_finite(self):
-        return math.isfinite(self.xt + self.vt + self.xb + self.vb)  # (see HydraulicActuator.is_finite)
+        io = self.io
+        return math.isfinite(io[XT] + io[VT] + io[XB] + io[VB])  # (see HydraulicActuator.is_finite)
 
     @property
     def xa(self):
@@ -147,16 +292,21 @@ class UniaxialPlatform:
         Fs = self.Fs if Fs is None else Fs
         return _acc(self.xt, self.vt, self.xb, self.vb, Fa, Fs, self._k)
 
-    def step(self, h, Fa, Fs=0.0):
-        """Advance by ``h`` [s] with actuator force ``Fa`` and specimen shear ``Fs`` [N] held."""
-        self.Fa, self.Fs = Fa, Fs
-        n = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-        self.xt, self.vt, self.xb, self.vb = self._rk4(h, n, self.xt, self.vt, self.xb, self.vb, float(Fa),
-                                                       float(Fs), self._k)
-        contact = abs(self.xt - self.xb) > self.stop.half_stroke
-        if contact and not self.in_contact:
-            self.stop_hits += 1
-        self.in_contact = contact
+    def step(self, h, Fa, Fs=0.0, t=0.0):
+        """Advance by ``h`` [s] with actuator force ``Fa`` and specimen shear ``Fs`` [N] held.
+
+        Returns
+        -------
+        int
+            The flags of :func:`platform_step`.
+        """
+        io = self.io
+        io[FA], io[FS] = Fa, Fs
+        return self._step(t, h, io)
+
+    def step_held(self, t, h):
+        """:meth:`step` from ``t`` [s] with the forces already in :attr:`io` (as an FMU adapter keeps them)."""
+        return self._step(t, h, self.io)
 
 
 def nakata_polynomials(act, plat):
