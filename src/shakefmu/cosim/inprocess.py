@@ -107,6 +107,16 @@ class _SlaveCalls:
         return self.slave.get_string(list(vr))
 
 
+def _step_status(calls, ok):
+    """After a step whose result is ``ok``, with its log passed on: None, or (fmi2 function, status)
+    when it was refused."""
+    try:
+        calls._check("fmi2DoStep", ok)
+    except FMICallException as e:
+        return "fmi2DoStep", e.status
+    return None
+
+
 def _gather(src):
     """``values -> tuple`` of the values at the slots ``src`` (None for no slot)."""
     if len(src) > 1:
@@ -203,10 +213,9 @@ class InProcessInstance(FMUInstance):
                 set_in(gather(vals))
             ok = do_step(t, h)
             if ok is False or slave.log_queue:
-                try:
-                    calls._check("fmi2DoStep", ok)
-                except FMICallException as e:
-                    return "fmi2DoStep", e.status
+                failed = _step_status(calls, ok)
+                if failed:
+                    return failed
             if get_out is not None:
                 vals[o0:o1] = get_out()
             return None
@@ -244,11 +253,9 @@ class InProcessInstance(FMUInstance):
                 io[k] = vals[s]
             flags = entry(round(t * 1e9) / 1e9, round(h * 1e9) / 1e9 or h, ptr, n)
             if flags:
-                ok = event(flags, t, h)
-                try:
-                    calls._check("fmi2DoStep", ok is not None)
-                except FMICallException as e:
-                    return "fmi2DoStep", e.status
+                failed = _step_status(calls, event(flags, t, h) is not None)
+                if failed:
+                    return failed
             if take is not None:
                 vals[o0:o1] = take()
             return None

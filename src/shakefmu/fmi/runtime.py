@@ -457,16 +457,19 @@ class ShakeSlave(Fmi2Slave):
         # models and grow in a lightly damped loop; this way every master gives them the same doubles
         current_time = round(current_time * 1e9) / 1e9
         step_size = round(step_size * 1e9) / 1e9 or step_size
+        step = self._extrapolated_step if self._extrapolates and self.extrapolate_inputs else self.step
+        return self._guarded(step, (current_time, step_size), current_time, step_size)
+
+    def _guarded(self, f, args, current_time, step_size):
+        """``f(*args)``, the step from ``current_time`` of ``step_size`` [s] or what reports it, then
+        the finiteness test: True, or False with the reason logged (a refused step)."""
         try:
-            if self._extrapolates and self.extrapolate_inputs:
-                self._extrapolated_step(current_time, step_size)
-            else:
-                self.step(current_time, step_size)
+            f(*args)
             finite = self.is_finite()
         except ShakefmuError as e:
             self.error(f"t={current_time:.6g} s: {e}")
             return False
-        except Exception as e:  # nothing may cross into pythonfmu (see the module docstring)
+        except Exception as e:  # nothing may cross into pythonfmu or the binary (see the module docstring)
             self.error(f"t={current_time:.6g} s: step failed: {type(e).__name__}: {e}")
             return False
         if not finite:
@@ -589,19 +592,7 @@ class ShakeSlave(Fmi2Slave):
         """
         current_time = round(t * 1e9) / 1e9
         step_size = round(h * 1e9) / 1e9 or h
-        try:
-            self.compiled_flags(flags, current_time, step_size)
-            finite = self.is_finite()
-        except ShakefmuError as e:
-            self.error(f"t={current_time:.6g} s: {e}")
-            return None
-        except Exception as e:  # as do_step: nothing may cross into the binary
-            self.error(f"t={current_time:.6g} s: step failed: {type(e).__name__}: {e}")
-            return None
-        if not finite:
-            self.error(f"state became non-finite at t={current_time + step_size:.6g} s")
-            return None
-        return True
+        return self._guarded(self.compiled_flags, (flags, current_time, step_size), current_time, step_size) or None
 
     def noise_draws(self, t_end):
         """How many new sensor-noise samples a step that ends at ``t_end`` [s] draws: one per step, or

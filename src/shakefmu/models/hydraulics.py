@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from .checks import check_all, positive
-from .jit import c_entry, compiled, constants, kernel, state_array
+from .jit import array_property, c_entry, compiled, constants, kernel, state_array
 from ..errors import ConfigurationError
 
 
@@ -378,17 +378,11 @@ class HydraulicActuator:
             return p.Cl * p.pL0 / p.kv
         return p.Cl * p.pL0 / (self._Kq * math.sqrt(0.5 * (p.Ps - p.Pr - abs(p.pL0))))
 
-    def _state(k, doc):
-        def put(self, x):
-            self.io[k] = float(x)
-            self._outputs(self.io)
-        return property(lambda self: float(self.io[k]), put, doc=doc)
-    xv = _state(XV, "spool position [V]")
-    xvd = _state(XVD, "spool velocity [V/s] (second-order valve)")
-    p1 = _state(P1, "chamber 1 pressure [Pa]")
-    p2 = _state(P2, "chamber 2 pressure [Pa]")
-    pL = _state(PL, "load pressure of the linear model [Pa]")
-    del _state
+    xv = array_property(XV, "spool position [V]")
+    xvd = array_property(XVD, "spool velocity [V/s] (second-order valve)")
+    p1 = array_property(P1, "chamber 1 pressure [Pa]")
+    p2 = array_property(P2, "chamber 2 pressure [Pa]")
+    pL = array_property(PL, "load pressure of the linear model [Pa]")
     cavitation = property(lambda self: self.io[CAV] != 0.0, doc="a chamber pressure was clamped at zero")
 
     def get_state(self):

@@ -194,6 +194,25 @@ def state_array(n):
     return [0.0] * int(n)
 
 
+def array_property(k, doc, kind=float):
+    """A model attribute that is slot ``k`` of its array ``self.io``, read as ``kind``; set, it
+    brings the model's outputs up to date (``self._outputs(self.io)``).
+
+    Parameters
+    ----------
+    k : int
+        The slot.
+    doc : str
+        The attribute's docstring.
+    kind : callable
+        Converts the stored float to what the attribute reads as.
+    """
+    def put(self, x):
+        self.io[k] = float(x)
+        self._outputs(self.io)
+    return property(lambda self: kind(self.io[k]), put, doc=doc)
+
+
 def c_address(f):
     """The address of the compiled C entry ``f`` (marked :func:`c_entry`), or None when the models
     run uncompiled.
@@ -317,4 +336,4 @@ def _cached(disp):
         return True
 
 
-__all__ = ["kernel", "c_entry", "c_address", "compiled", "constants", "enabled", "state_array", "status", "warm"]
+__all__ = ["kernel", "array_property", "c_entry", "c_address", "compiled", "constants", "enabled", "state_array", "status", "warm"]

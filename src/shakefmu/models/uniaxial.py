@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import math
 
 from .checks import check_all
-from .jit import c_entry, compiled, constants, kernel, state_array
+from .jit import array_property, c_entry, compiled, constants, kernel, state_array
 from .hydraulics import EndStop, end_stop_force
 from .sensors import BLOCK, quantize
 
@@ -244,20 +244,14 @@ class UniaxialPlatform:
         io[CONTACT] = 0.0
         self._outputs(io)
 
-    def _state(k, doc, kind=float):
-        def put(self, x):
-            self.io[k] = float(x)
-            self._outputs(self.io)
-        return property(lambda self: kind(self.io[k]), put, doc=doc)
-    xt = _state(XT, "table displacement [m]")
-    vt = _state(VT, "table velocity [m/s]")
-    xb = _state(XB, "base displacement [m]")
-    vb = _state(VB, "base velocity [m/s]")
-    Fa = _state(FA_H, "actuator force held over the last step [N]")
-    Fs = _state(FS_H, "specimen shear held over the last step [N]")
-    in_contact = _state(CONTACT, "the actuator is on an end stop", lambda x: x != 0.0)
-    stop_hits = _state(HITS, "end-stop hits so far", int)
-    del _state
+    xt = array_property(XT, "table displacement [m]")
+    vt = array_property(VT, "table velocity [m/s]")
+    xb = array_property(XB, "base displacement [m]")
+    vb = array_property(VB, "base velocity [m/s]")
+    Fa = array_property(FA_H, "actuator force held over the last step [N]")
+    Fs = array_property(FS_H, "specimen shear held over the last step [N]")
+    in_contact = array_property(CONTACT, "the actuator is on an end stop", lambda x: x != 0.0)
+    stop_hits = array_property(HITS, "end-stop hits so far", int)
 
     def get_state(self):
         return [self.xt, self.vt, self.xb, self.vb, self.Fa, self.Fs, float(self.in_contact),
