@@ -625,6 +625,72 @@ def test_the_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir, one
     assert len(set(xa_m)) > 100 and all(abs(x / 1e-6 - round(x / 1e-6)) < 1e-6 for x in xa_m)  # noisy, quantized
 
 
+@pytest.mark.parametrize("noise_dt", [0.0, 2.5e-4 / 3])
+def test_the_6dof_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir, one_call_steps, monkeypatch,
+                                                                         noise_dt):
+    """The 6-DOF platform's compiled step, one noise sample a step or three for each of its two sensor
+    banks (a block runs out within a step), its state taken and restored midway, its accelerations
+    read after new forces: every value as its Python step and as every call forwarded."""
+    from shakefmu.models.sixdof import SixDofParams, static_forces
+    path = fmu_dir / "SixDofPlatform.fmu"
+    f0 = static_forces(SixDofParams())
+
+    def run():
+        with _instance(path) as p:
+            p.initialize(0.0, [("noise_dt", noise_dt, "test")])
+            f, fv = p.fmu, [p.vars[f"F[{i + 1}]"].valueReference for i in range(8)]
+            outs = [p.vars[n].valueReference for n in ("q_x", "q_rz", "a_z", "xa[3]", "xa_m[1]", "aa_m[8]", "F_stop")]
+            got, saved = [], None
+            for k in range(1100):
+                f.setReal(fv, list(f0 + 300.0 * np.sin(0.02 * k + np.arange(8))))
+                got.append(tuple(f.getReal(outs)))
+                f.doStep(k * 2.5e-4, 2.5e-4)
+                got.append(tuple(f.getReal(outs)))
+                if k == 400:
+                    saved = f.getFMUstate()
+                if k == 700:
+                    f.setFMUstate(saved)
+                    got.append(tuple(f.getReal(outs)))
+            return got
+    compiled = run()
+    assert one_call_steps == [[0, 0]]
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    python = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    assert compiled == python == forwarded
+    assert len({g[4] for g in compiled}) > 100 and len({g[2] for g in compiled}) > 100  # noisy, moving
+
+
+def test_a_6dof_end_stop_hit_refuses_the_compiled_step_as_the_python_step(fmu_dir, one_call_steps, monkeypatch):
+    """Forces that drive the 6-DOF table onto an end stop: the compiled step is refused with the same
+    status, message and last successful time as the Python step and every call forwarded."""
+    from fmpy.fmi1 import FMICallException
+    from shakefmu.models.sixdof import SixDofParams, static_forces
+    path = fmu_dir / "SixDofPlatform.fmu"
+    f0 = static_forces(SixDofParams())
+
+    def run():
+        with _instance(path) as p:
+            p.initialize(0.0, [])
+            fv = [p.vars[f"F[{i + 1}]"].valueReference for i in range(8)]
+            for k in range(8000):
+                p.fmu.setReal(fv, list(f0 + 4.0e3))
+                try:
+                    p.fmu.doStep(k * 2.5e-4, 2.5e-4)
+                except FMICallException as e:
+                    return k, e.status, p.fmu.getRealStatus(2), [m for m in p.messages if "end stop" in m[1]]
+        return None
+    compiled = run()
+    assert one_call_steps == [[0, 0]]
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    python = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    assert compiled is not None and compiled == python == forwarded
+    assert compiled[1] == 3 and compiled[3]
+
+
 def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):
     """An end stop hit in a compiled step and in a one-call step: the same statuses, the same logged
     messages and the same last successful time as with every call forwarded."""

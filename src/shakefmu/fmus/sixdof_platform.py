@@ -5,6 +5,7 @@ from pythonfmu import DefaultExperiment
 from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, grouped_outputs, noise_period_row
 from shakefmu.fmus.sixdof_common import output_rows, platform_params, platform_rows, task_rows
+from shakefmu.models import sixdof as S
 from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
 from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model, static_forces
 
@@ -23,6 +24,11 @@ class SixDofPlatform(ShakeSlave):
                    "task-space motion and actuator kinematics out")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=2.5e-4)
     EXTRAPOLATED = _F
+    # the model keeps its forces, outputs, state and sensor noise in one array, which the FMU's
+    # binary steps with the compiled kernel (ShakeSlave.compiled_step)
+    IO_SIZE = S.IO_SIZE
+    C_STEP = S.platform6_step_c
+    C_OUTPUTS = S.platform6_outputs_c
 
     VARIABLES = (
         platform_rows(extra_scalars=[("k_stop", "N/m", "end-stop contact stiffness"),
@@ -51,38 +57,62 @@ class SixDofPlatform(ShakeSlave):
                attr="o_fstatic")]
     )
 
+    def __init__(self, **kwargs):
+        # the array from the start (a numpy array on both paths: the uncompiled kernels take views
+        # of it), the inputs F[1..8] a view of its first eight slots
+        self._io, self._io_made = np.zeros(S.IO_SIZE), True
+        self.F = self._io[S.F_IN:S.F_IN + 8]
+        super().__init__(**kwargs)
+
     def setup(self):
-        self.model = Model(platform_params(self))
-        self.s_xa = SensorBank(8, self.noise_xa, 0.0, self.seed, "SixDofPlatform displacement sensors")
-        self.s_aa = SensorBank(8, self.noise_aa, 0.0, int(self.seed) + 7919, "SixDofPlatform accelerometers")
+        io = self.model_array()
+        self.model = Model(platform_params(self), io=io)
+        self.s_xa = SensorBank(8, self.noise_xa, 0.0, self.seed, "SixDofPlatform displacement sensors",
+                               store=(io, S.NX, S.KX, S.BX))
+        self.s_aa = SensorBank(8, self.noise_aa, 0.0, int(self.seed) + 7919, "SixDofPlatform accelerometers",
+                               store=(io, S.NA, S.KA, S.BA))
+        io[S.NOISE_DT], io[S.RMS_X], io[S.RMS_A] = self.noise_dt, self.s_xa.noise_rms, self.s_aa.noise_rms
+        io[S.HALT], io[S.PENDING] = float(bool(self.halt_on_end_stop)), 0.0
         self.s_xa.sample()
         self.s_aa.sample()
         self.noise_index = 0
+        self.model.refresh()
+
+    noise_index = property(lambda self: int(self._io[S.NOISE_I]),
+                           lambda self, n: self._io.__setitem__(S.NOISE_I, float(n)),
+                           doc="noise samples drawn so far (ShakeSlave.noise_draws)")
 
     def _signals(self):
-        # every output as one list of floats: one get_real evaluates it once
-        m = self.model
-        o = m.output_array(self.F)
-        return (m.x[:12].tolist() + o[:30].tolist() + self.s_xa.read(o[6:14]).tolist()
-                + self.s_aa.read(o[22:30]).tolist() + [m.stop_force])
+        # every output, from the array: one get_real brings it up to date once
+        self.model.refresh()
+        return self._io[S.O_Q:S.O_Q + S.N_OUT]
 
     o_fstatic = property(lambda self: float(np.max(np.abs(self.model.static_forces()))) if self._ready else 0.0)
 
     def step(self, t, h):
-        m = self.model
-        hits = m.stop_hits
-        m.step(h, self.F)
-        if m.stop_hits > hits:
-            o = m.outputs(self.F)
-            i = int(np.argmax(np.abs(o["xa"])))
-            msg = (f"end stop hit at t={t + h:.4f} s (actuator {i + 1} displacement {o['xa'][i]:.4f} m, stroke "
+        self.compiled_flags(self.model.step_held(t, h), t, h)
+
+    def compiled_io(self):
+        slots = {f: S.F_IN + i for i, f in enumerate(_F)}
+        slots.update((n, S.O_Q + k) for k, n in enumerate(_SIGNAL_NAMES))
+        return self._io, slots
+
+    def compiled_flags(self, flags, t, h):
+        m, io = self.model, self._io
+        if flags & S.END_STOP:
+            xa = io[S.O_XA:S.O_XA + 8]
+            i = int(np.argmax(np.abs(xa)))
+            msg = (f"end stop hit at t={t + h:.4f} s (actuator {i + 1} displacement {xa[i]:.4f} m, stroke "
                    f"+-{m.stop.half_stroke:.4f} m)")
             if self.halt_on_end_stop:
                 raise LimitError(msg + "; set halt_on_end_stop=false to run on")
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many", msg)
-        for _ in range(self.noise_draws(t + h)):
-            self.s_xa.sample()
-            self.s_aa.sample()
+        if flags & S.NOISE_DUE:  # a block ran out: the rest drawn here, as the compiled step would
+            while io[S.PENDING] > 0.0:
+                self.s_xa.sample()
+                self.s_aa.sample()
+                io[S.PENDING] -= 1.0
+            m.refresh()
 
     def get_model_state(self):
         return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "aa": self.s_aa.get_state(),
@@ -93,10 +123,13 @@ class SixDofPlatform(ShakeSlave):
         self.s_xa.set_state(s["xa"])
         self.s_aa.set_state(s["aa"])
         self.noise_index = int(s["noise_index"])
+        self.model.refresh()
 
 
 #: the signal outputs, in the order of :meth:`SixDofPlatform._signals` (F_stop last)
 _SIGNALS = [("o_q", 6), ("o_v", 6), ("o_a", 6), ("o_xa", 8), ("o_va", 8), ("o_aa", 8), ("o_xam", 8), ("o_aam", 8)]
-grouped_outputs(SixDofPlatform, SixDofPlatform._signals,
-                [f"{a}{k}" for a, n in _SIGNALS for k in range(n)] + ["o_fstop"])
+_SIGNAL_ATTRS = [f"{a}{k}" for a, n in _SIGNALS for k in range(n)] + ["o_fstop"]
+grouped_outputs(SixDofPlatform, SixDofPlatform._signals, _SIGNAL_ATTRS)
+#: their variable names, in that order (the array's output slots, from io[O_Q] on)
+_SIGNAL_NAMES = [next(v.name for v in SixDofPlatform.VARIABLES if v.attr == a) for a in _SIGNAL_ATTRS]
 

@@ -383,7 +383,7 @@ class HydraulicActuator:
     p1 = array_property(P1, "chamber 1 pressure [Pa]")
     p2 = array_property(P2, "chamber 2 pressure [Pa]")
     pL = array_property(PL, "load pressure of the linear model [Pa]")
-    cavitation = property(lambda self: self.io[CAV] != 0.0, doc="a chamber pressure was clamped at zero")
+    cavitation = property(lambda self: bool(self.io[CAV] != 0.0), doc="a chamber pressure was clamped at zero")
 
     def get_state(self):
         """Internal state as a list of floats (exact round trip with :meth:`set_state`)."""

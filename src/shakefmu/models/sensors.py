@@ -47,9 +47,9 @@ class _Noise:
     def _draw(self):
         self._start = self.rng.bit_generator.state
         b = self.rms * self.rng.standard_normal((BLOCK,) + self.shape)
-        if self._store is not None:
+        if self._store is not None:  # a row after row (a bank's samples of one instant together)
             io, slot, off = self._store
-            io[off:off + BLOCK] = b.tolist()
+            io[off:off + b.size] = b.ravel().tolist()
             io[slot] = 0.0
             return
         self._block = b.tolist() if not self.shape else b
@@ -70,6 +70,9 @@ class _Noise:
                 self._draw()
             k = int(io[slot])
             io[slot] = k + 1.0
+            if self.shape:
+                n = self.shape[0]
+                return np.array(io[off + n * k:off + n * (k + 1)], float)
             return float(io[off + k])
         if self._k >= len(self._block):
             self._draw()
@@ -162,14 +165,23 @@ class SensorBank:
     ----------
     n : number of channels
     noise_rms, resolution, seed, name : as :class:`Sensor` (one value for all channels)
+    store : tuple or None
+        As :class:`Sensor`'s, the array a numpy array: the ``n`` current samples from the noise
+        slot on, the block's rows one after the other from the offset.
     """
 
-    def __init__(self, n, noise_rms=0.0, resolution=0.0, seed=0, name="sensors"):
+    def __init__(self, n, noise_rms=0.0, resolution=0.0, seed=0, name="sensors", store=None):
         self.n = int(n)
         self.noise_rms = nonnegative(name, "noise_rms", noise_rms)
         self.resolution = nonnegative(name, "resolution", resolution)
-        self._noise = _Noise(self.noise_rms, seed, (self.n,))
-        self.noise = np.zeros(self.n)
+        self._noise = _Noise(self.noise_rms, seed, (self.n,),
+                             store=None if store is None else (store[0], store[2], store[3]))
+        # the current samples: a view of the model's array (store, a numpy array) or an array of their own
+        self._cur = np.zeros(self.n) if store is None else store[0][store[1]:store[1] + self.n]
+        self._cur[:] = 0.0
+
+    noise = property(lambda self: self._cur, lambda self, x: self._cur.__setitem__(slice(None), x),
+                     doc="the current noise samples")
 
     def sample(self):
         """Draw the noise of the next sampling instant for every channel."""

@@ -42,8 +42,9 @@ import math
 import numpy as np
 
 from .checks import check_all, finite
-from .jit import compiled, constants, kernel
+from .jit import array_property, c_entry, compiled, constants, kernel
 from .hydraulics import ActuatorParams, EndStop, end_stop_force
+from .sensors import BLOCK
 from ..errors import ConfigurationError
 
 N_ACT = 8
@@ -541,6 +542,135 @@ def sixdof_outputs(x, F, k, w, out):
         out[30 + i] = w[105 + i]
 
 
+#: The platform's array (:attr:`SixDofPlatform.io`), which its compiled step reads and writes: the
+#: forces held over a step, the outputs (an FMU adapter's, in the order of its variables), the
+#: state, the sensors' noise, the kernels' work arrays and constants.
+F_IN = 0                                        # actuator forces (8) [N]
+O_Q, O_V, O_A, O_XA, O_VA, O_AA, O_XAM, O_AAM, O_FSTOP = 8, 14, 20, 26, 34, 42, 50, 58, 66  # the outputs
+N_OUT = 59
+X0 = 67                                         # the state (12): p, eta, v, omega
+HITS, CONTACT, STEPS = 79, 80, 81               # end-stop hits, in contact, steps taken (for the caches)
+NX, NA = 82, 90                                 # the current noise samples (8 each)
+KX, KA, NOISE_I, PENDING, NOISE_DT, RMS_X, RMS_A, HMAX, HALT = range(98, 107)
+OUT = 107                                       # sixdof_outputs' array (38)
+W = OUT + 38                                    # the kernels' work array (_W_SIZE)
+K = W + _W_SIZE                                 # the kernels' constants (N_K)
+N_K = 73
+BX = K + N_K                                    # the sensors' noise blocks (sensors.BLOCK rows of 8 each)
+BA = BX + 8 * BLOCK
+IO_SIZE = BA + 8 * BLOCK
+
+#: flags :func:`platform6_step` returns (as shakefmu.models.uniaxial's)
+END_STOP, NOISE_DUE, NON_FINITE = 1, 2, 4
+
+
+@kernel()
+def platform6_outputs(io, k):
+    """The outputs of the platform's array ``io`` from its state, noise and current forces (``k``:
+    the kernels' constants, ``io[K:K + N_K]``)."""
+    x, out = io[X0:X0 + 12], io[OUT:OUT + 38]
+    sixdof_outputs(x, io[F_IN:F_IN + 8], k, io[W:W + _W_SIZE], out)
+    for j in range(12):
+        io[O_Q + j] = x[j]
+    for j in range(30):
+        io[O_A + j] = out[j]
+    big = 0.0
+    nan = False
+    for i in range(8):
+        io[O_XAM + i] = out[6 + i] + io[NX + i]
+        io[O_AAM + i] = out[22 + i] + io[NA + i]
+        f = abs(out[30 + i])
+        if f != f:
+            nan = True
+        elif f > big:
+            big = f
+    io[O_FSTOP] = math.nan if nan else big
+
+
+@kernel()
+def draw_noise6(io):
+    """Take the pending noise samples from the blocks, as far as they go (eight a sensor bank and
+    draw); returns the number still pending."""
+    while io[PENDING] > 0.0:
+        if (io[RMS_X] > 0.0 and io[KX] >= BLOCK) or (io[RMS_A] > 0.0 and io[KA] >= BLOCK):
+            break
+        if io[RMS_X] > 0.0:
+            b = BX + 8 * int(io[KX])
+            for i in range(8):
+                io[NX + i] = io[b + i]
+            io[KX] += 1.0
+        if io[RMS_A] > 0.0:
+            b = BA + 8 * int(io[KA])
+            for i in range(8):
+                io[NA + i] = io[b + i]
+            io[KA] += 1.0
+        io[PENDING] -= 1.0
+    return io[PENDING]
+
+
+def _step6_example():
+    p = SixDofPlatform()
+    p.io[F_IN:F_IN + 8] = p.static_forces()
+    return 0.0, 2.5e-4, p.io, p._k
+
+
+@kernel(example=_step6_example)
+def platform6_step(t, h, io, k):
+    """One step from ``t`` of ``h`` [s] of the platform whose array is ``io``, its forces held over
+    the step; the sensors' noise drawn at the step's end (one sample per step, or with
+    ``io[NOISE_DT]`` > 0 one per grid point passed).
+
+    Returns
+    -------
+    int
+        END_STOP, NOISE_DUE and NON_FINITE, as they happened.
+    """
+    flags = 0
+    x = io[X0:X0 + 12]
+    nsub = max(1, int(math.ceil(h / io[HMAX] - 1e-9)))
+    nc = sixdof_step(h, nsub, x, io[F_IN:F_IN + 8], k, io[W:W + _W_SIZE])
+    io[STEPS] += 1.0
+    if nc and io[CONTACT] == 0.0:
+        io[HITS] += 1.0
+        flags |= END_STOP
+    io[CONTACT] = 1.0 if nc else 0.0
+    if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
+        dt = io[NOISE_DT]
+        if dt <= 0.0:
+            draws = 1.0
+        else:
+            draws = max(0.0, math.floor((t + h) / dt + 1e-6) - io[NOISE_I])
+        io[NOISE_I] += draws
+        io[PENDING] += draws
+        if draw_noise6(io) > 0.0:
+            flags |= NOISE_DUE
+    platform6_outputs(io, k)
+    total = 0.0
+    for j in range(12):
+        total += x[j]
+    if not math.isfinite(total):
+        flags |= NON_FINITE
+    return flags
+
+
+carray = None  # numba.carray, bound when the C entries below are compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry
+def platform6_step_c(t, h, io, n):
+    """:func:`platform6_step` as a C function of the array's address and length (for an FMU's binary)."""
+    a = carray(io, n)
+    return platform6_step(t, h, a, a[K:K + N_K])
+
+
+@c_entry
+def platform6_outputs_c(t, h, io, n):
+    """:func:`platform6_outputs` as a C function (the binary's reads after new forces)."""
+    a = carray(io, n)
+    platform6_outputs(a, a[K:K + N_K])
+    return 0
+
+
 def actuator_params(**overrides):
     """The 6-DOF table's actuators (ADC paper Table 1; the rest typical hardware, documented here).
 
@@ -567,9 +697,12 @@ class SixDofPlatform:
     Parameters
     ----------
     params : SixDofParams
+    io : numpy.ndarray or None
+        The array (``IO_SIZE`` floats) to keep the forces, outputs, state and sensor noise in (an FMU
+        adapter's, which its binary steps); None: one of its own (no sensor noise).
     """
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, io=None):
         self.p = (params or SixDofParams()).validate()
         p = self.p
         self.geo = Geometry(p)
@@ -577,41 +710,70 @@ class SixDofPlatform:
         self._k = geometry_constants(self.geo.U, self.geo.B, self.geo.l0,
                                      list(p.cog) + list(np.ravel(p.inertia_cog)) + [p.mass, p.g, self.stop.half_stroke,
                                                                                   self.stop.k, self.stop.c])
-        self._w = np.zeros(_W_SIZE)
-        self._out = np.zeros(38)
-        self._step = compiled(sixdof_step)
+        # a numpy array on both paths: the uncompiled kernels take views of it too
+        self.io = io if io is not None else np.zeros(IO_SIZE)
+        io = self.io
+        io[K:K + N_K] = self._k
+        io[HMAX] = p.h_max
+        io[KX] = io[KA] = float(BLOCK)  # no block drawn yet
+        self.x = io[X0:X0 + 12]  # p, eta, v, omega
+        self._w = io[W:W + _W_SIZE]
+        self._out = io[OUT:OUT + 38]
+        self._step = compiled(platform6_step)
+        self._signals = compiled(platform6_outputs)
         self._outputs = compiled(sixdof_outputs)
         self.reset()
 
     def reset(self):
         """At rest in the work-ready pose."""
-        self.x = np.zeros(12)  # p, eta, v, omega
-        self.stop_hits = 0
-        self._in_contact = False
-        self.stop_force = 0.0
+        io = self.io
+        self.x[:] = 0.0
+        io[HITS] = io[CONTACT] = 0.0
         self._cache_key = self._raw_key = None
+        self.refresh()
+
+    stop_hits = array_property(HITS, "end-stop hits so far", int)
+    _in_contact = array_property(CONTACT, "a leg is on an end stop", lambda v: bool(v != 0.0))
+    @property
+    def stop_force(self):
+        """The largest end-stop force now [N]."""
+        self.refresh()
+        return float(self.io[O_FSTOP])
+
+    def refresh(self):
+        """Bring the array's outputs up to date with its state and forces."""
+        self._signals(self.io, self._k)
 
     def get_state(self):
         return {"x": self.x.tolist(), "hits": self.stop_hits, "contact": self._in_contact}
 
     def set_state(self, s):
-        self.x = np.array(s["x"], float)
-        self.stop_hits = int(s["hits"])
-        self._in_contact = bool(s["contact"])
+        self.x[:] = np.array(s["x"], float)
+        io = self.io
+        io[HITS] = float(int(s["hits"]))
+        io[CONTACT] = 1.0 if s["contact"] else 0.0
+        io[STEPS] += 1.0
         self._cache_key = self._raw_key = None
+        self.refresh()
 
     def is_finite(self):
         return math.isfinite(sum(self.x.tolist()))  # (see HydraulicActuator.is_finite)
 
     # -- dynamics -------------------------------------------------------------------------------
-    def step(self, h, F):
-        """Advance by ``h`` [s] with the actuator forces ``F`` (8) [N] held."""
-        nsub = max(1, int(math.ceil(h / self.p.h_max - 1e-9)))
-        nc = self._step(float(h), nsub, self.x, np.ascontiguousarray(F, float), self._k, self._w)
-        if nc and not self._in_contact:
-            self.stop_hits += 1
-        self._in_contact = bool(nc)
-        self._cache_key = self._raw_key = None
+    def step(self, h, F, t=0.0):
+        """Advance by ``h`` [s] from ``t`` with the actuator forces ``F`` (8) [N] held.
+
+        Returns
+        -------
+        int
+            The flags of :func:`platform6_step`.
+        """
+        self.io[F_IN:F_IN + 8] = F
+        return self.step_held(t, h)
+
+    def step_held(self, t, h):
+        """:meth:`step` from ``t`` [s] with the forces already in :attr:`io` (as an FMU adapter keeps them)."""
+        return self._step(float(t), float(h), self.io, self._k)
 
     def derivative(self, x, F):
         """State derivative (12) at the state ``x`` for actuator forces ``F`` [N], and the actuator
@@ -639,7 +801,7 @@ class SixDofPlatform:
             qdd (6) [m/s2, rad/s2], xa, va, aa (8 each) actuator displacement [m], velocity [m/s],
             acceleration [m/s2], F_stop (8) end-stop forces [N].
         """
-        key = tuple(F)
+        key = (self.io[STEPS], tuple(F))
         if self._cache_key == key:
             return self._cache
         o = self.output_array(F).copy()
@@ -650,16 +812,11 @@ class SixDofPlatform:
 
     def output_array(self, F):
         """:meth:`outputs` as the one array :func:`sixdof_outputs` fills: qdd (6), xa, va, aa, F_stop
-        (8 each) at 0, 6, 14, 22, 30 (cached per state and F; the model overwrites it: copy to keep).
-        Also sets ``stop_force``, the largest end-stop force [N]."""
-        key = tuple(F)
+        (8 each) at 0, 6, 14, 22, 30 (cached per state and F; the model overwrites it: copy to keep)."""
+        key = (self.io[STEPS], tuple(F))
         if self._raw_key != key:
-            o = self._out
-            self._outputs(self.x, np.array(key, float), self._k, self._w, o)
+            self._outputs(self.x, np.array(key[1], float), self._k, self._w, self._out)
             self._raw_key = key
-            # Python's max of 8 floats costs a tenth of numpy's; numpy's where one is not finite (a NaN)
-            f = o[30:38].tolist()
-            self.stop_force = max(map(abs, f)) if math.isfinite(sum(f)) else float(np.max(np.abs(o[30:38])))
         return self._out
 
     def static_forces(self):

@@ -250,7 +250,7 @@ class UniaxialPlatform:
     vb = array_property(VB, "base velocity [m/s]")
     Fa = array_property(FA_H, "actuator force held over the last step [N]")
     Fs = array_property(FS_H, "specimen shear held over the last step [N]")
-    in_contact = array_property(CONTACT, "the actuator is on an end stop", lambda x: x != 0.0)
+    in_contact = array_property(CONTACT, "the actuator is on an end stop", lambda x: bool(x != 0.0))
     stop_hits = array_property(HITS, "end-stop hits so far", int)
 
     def get_state(self):
