@@ -10,6 +10,7 @@ from ..control.valve import delta_p_compensation
 from ..models.hydraulics import ActuatorParams
 from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
 from ..signals.drive import read_drive
+from ..signals.reference import R_T, reference_array, reference_outputs, reference_seeker, reference_step_c
 
 
 #: the sample-period row every controller adapter carries (SampledControllerSlave)
@@ -58,6 +59,34 @@ class ReferenceSlave(ShakeSlave):
         made = f", iteration {d.meta['iteration']} for {d.meta.get('record', '?')}" if "iteration" in d.meta else ""
         self.log(f"{self.instance_name}: playing the drive {path} ({d.acc.shape[0] / d.fs:g} s at {d.fs:g} Hz{made})")
         return d
+
+    C_STEP = reference_step_c
+
+    def make_array(self, refs, preview):
+        """Keep the references ``refs`` (one a channel, None for none) and their outputs in an array
+        (:func:`shakefmu.signals.reference.reference_array`), which the FMU's binary steps with no
+        Python (ShakeSlave.compiled_step); the outputs are then those at t = 0."""
+        self._io = reference_array(refs, preview)
+        self._seek_k = reference_seeker()
+        self._out0, self._out1 = reference_outputs(self._io)
+        self._seek(0.0)
+
+    def _seek(self, t):
+        self._seek_k(t, self._io)
+
+    @property
+    def t(self):
+        return float(self._io[R_T])
+
+    def _outputs(self):
+        return self._io[self._out0:self._out1]
+
+    def compiled_io(self):
+        slots = {name: self._out0 + k for k, name in enumerate(self.OUTPUT_NAMES)}
+        return self._io, slots
+
+    def compiled_flags(self, flags, t, h):
+        pass  # a look-up has nothing to report
 
     def step(self, t, h):
         self._seek(t + h)

@@ -80,18 +80,11 @@ class GroundMotion(ReferenceSlave):
                      f"{self.ref.limited_by} limit (total factor {self.ref.factor:.4f})")
         if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
             raise ConfigurationError(f"GroundMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
-        self._seek(0.0)
-
-    def _seek(self, t):
-        # interpolate once per step; the six outputs are read from these
-        self.t = t
-        self._now = self.ref.at(t)
-        self._ahead = self.ref.at(t + self.preview)
-
-    def _outputs(self):
-        return self._now + self._ahead
+        self.make_array([self.ref], self.preview)
     o_factor = property(lambda self: self.ref.factor if self._ready else 1.0)
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
 
 
 grouped_outputs(GroundMotion, GroundMotion._outputs, ["o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp"])
+#: the outputs in the order of the array's (ReferenceSlave.compiled_io)
+GroundMotion.OUTPUT_NAMES = ["a_ref", "v_ref", "d_ref", "a_pre", "v_pre", "d_pre"]

@@ -138,20 +138,13 @@ class SixDofMotion(ReferenceSlave):
         self.factor_applied = factor * (float(self.scale) if sig == 0 and not drive else 1.0)
         if not (math.isfinite(self.preview) and 0.0 <= self.preview <= 1.0):
             raise ConfigurationError(f"SixDofMotion: parameter 'preview' must be in [0, 1] s, got {self.preview}")
-        self._preview = float(self.preview)
-        self._seek(0.0)
-
-    def _seek(self, t):
-        self.t = t
-        zero = (0.0, 0.0, 0.0)
-        trip = [r.at(t) if r is not None else zero for r in self.refs]
-        ahead = [r.at(t + self._preview) if r is not None else zero for r in self.refs] if self._preview else trip
-        # a (6), v (6), d (6), then the same 'preview' s ahead
-        self._now = [x[i] for i in range(3) for x in trip] + [x[i] for i in range(3) for x in ahead]
+        self.make_array(refs, float(self.preview))
 
     o_factor = property(lambda self: self.factor_applied if self._ready else 1.0)
     o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
 
 
-grouped_outputs(SixDofMotion, lambda s: s._now,
-                [f"{a}{k}" for a in ("o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp") for k in range(6)])
+_ATTRS = [f"{a}{k}" for a in ("o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp") for k in range(6)]
+grouped_outputs(SixDofMotion, SixDofMotion._outputs, _ATTRS)
+#: the outputs in the order of the array's (ReferenceSlave.compiled_io)
+SixDofMotion.OUTPUT_NAMES = [next(v.name for v in SixDofMotion.VARIABLES if v.attr == a) for a in _ATTRS]

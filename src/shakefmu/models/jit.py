@@ -284,7 +284,7 @@ def kernel_modules():
     """The modules whose kernels :func:`warm` compiles (imports them)."""
     import importlib
     pkg = __name__.rsplit(".", 2)[0]
-    names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti"]
+    names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti", "signals.reference"]
     return [importlib.import_module(f"{pkg}.{n}") for n in names]
 
 

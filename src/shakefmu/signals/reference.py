@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import ConfigurationError, LimitError
 from ..models.checks import positive, nonnegative
+from ..models.jit import c_entry, compiled, kernel
 from .at2 import G
 
 
@@ -110,16 +111,89 @@ class Reference:
 
     def at(self, t):
         """(acc, vel, disp) at time ``t`` [s] (linear interpolation, zero outside)."""
-        x = t * self.fs
-        i = int(math.floor(x + 1e-9))
         a, v, d = self.__dict__.get("_views") or self._lookup()
-        n = len(a)
-        if i < 0 or i >= n:
-            return 0.0, 0.0, 0.0
-        f = x - i
-        if f < 1e-9 or i + 1 >= n:
-            return a[i], v[i], d[i]
-        return (a[i] + f * (a[i + 1] - a[i]), v[i] + f * (v[i + 1] - v[i]), d[i] + f * (d[i + 1] - d[i]))
+        return table_at(a, v, d, self.fs, t)
+
+
+@kernel()
+def table_at(a, v, d, fs, t):
+    """(acc, vel, disp) of the tables ``a``, ``v``, ``d`` sampled at ``fs`` [Hz] at time ``t`` [s]
+    (linear interpolation, zero outside): :meth:`Reference.at`."""
+    x = t * fs
+    i = int(math.floor(x + 1e-9))
+    n = len(a)
+    if i < 0 or i >= n:
+        return 0.0, 0.0, 0.0
+    f = x - i
+    if f < 1e-9 or i + 1 >= n:
+        return a[i], v[i], d[i]
+    return (a[i] + f * (a[i + 1] - a[i]), v[i] + f * (v[i + 1] - v[i]), d[i] + f * (d[i + 1] - d[i]))
+
+
+#: A reference source's array (:func:`reference_array`), which its compiled step reads and writes:
+#: the time, the preview, the channels (each: present, sample rate, length, where its tables start),
+#: the outputs (a, v, d of every channel, then the same ``preview`` s ahead), then the tables.
+R_T, R_PREVIEW, R_NCH, R_CH = 0, 1, 2, 3
+
+
+def reference_array(refs, preview):
+    """The array of the references ``refs`` (a list of :class:`Reference` or None, one a channel),
+    looked ahead by ``preview`` [s], as :func:`reference_seek` reads it (a float64 array)."""
+    nch = len(refs)
+    out0 = R_CH + 4 * nch
+    base = out0 + 6 * nch
+    head = [0.0, float(preview), float(nch)]
+    tables = []
+    for r in refs:
+        if r is None:
+            head += [0.0, 0.0, 0.0, 0.0]
+            continue
+        n = r.acc.size
+        head += [1.0, float(r.fs), float(n), float(base)]
+        tables += [np.asarray(r.acc, float), np.asarray(r.vel, float), np.asarray(r.disp, float)]
+        base += 3 * n
+    return np.concatenate([np.asarray(head + [0.0] * 6 * nch, float)] + tables)
+
+
+def reference_outputs(io):
+    """(first, end) of the outputs in a reference array: a (nch), v, d, then a, v, d ``preview`` s ahead."""
+    nch = int(io[R_NCH])
+    return R_CH + 4 * nch, R_CH + 10 * nch
+
+
+@kernel()
+def reference_seek(t, io):
+    """The outputs of the reference array ``io`` at time ``t`` [s] (and ``io[R_PREVIEW]`` s later)."""
+    io[R_T] = t
+    nch = int(io[R_NCH])
+    pre = io[R_PREVIEW]
+    o = R_CH + 4 * nch
+    for c in range(nch):
+        h = R_CH + 4 * c
+        a = v = d = ap = vp = dp = 0.0
+        if io[h] != 0.0:
+            fs, n, b = io[h + 1], int(io[h + 2]), int(io[h + 3])
+            ta, tv, td = io[b:b + n], io[b + n:b + 2 * n], io[b + 2 * n:b + 3 * n]
+            a, v, d = table_at(ta, tv, td, fs, t)
+            ap, vp, dp = table_at(ta, tv, td, fs, t + pre) if pre != 0.0 else (a, v, d)
+        io[o + c], io[o + nch + c], io[o + 2 * nch + c] = a, v, d
+        io[o + 3 * nch + c], io[o + 4 * nch + c], io[o + 5 * nch + c] = ap, vp, dp
+
+
+def reference_seeker():
+    """:func:`reference_seek` as the models' path runs it (compiled where numba is)."""
+    return compiled(reference_seek)
+
+
+carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry
+def reference_step_c(t, h, io, n):
+    """A reference source's step as a C function of its array (for an FMU's binary): the outputs at
+    the step's end."""
+    reference_seek(t + h, carray(io, n))
+    return 0
 
 
 def _butter_mag(f, fc, order, kind):
