@@ -221,31 +221,43 @@ class InProcessInstance(FMUInstance):
             return None
         return tick
 
-    def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
-        """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C
-        entry on the same array; see ShakeSlave.compiled_step), or None when it has none or the row
-        reads or sets a variable outside its array."""
-        slave, calls = self.fmu.slave, self.fmu
-        plan = slave.compiled_step()
+    def _compiled(self, in_vr, src, out_vr):
+        """The adapter's compiled step for a row that sets ``in_vr`` (from the master's slots ``src``)
+        and reads ``out_vr`` (see ShakeSlave.compiled_step): (step entry, outputs entry or None, array
+        address, length, [(array slot, master slot)] of the inputs, ``take()`` -> the outputs), or None
+        when it has none or the row sets or reads a variable outside its array."""
+        plan = self.fmu.slave.compiled_step()
         if plan is None:
             return None
-        addr, ptr, n = plan[:3]
+        addr, ptr, n, out_addr = plan[:4]
         slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(4, len(plan), 3)}
         if not all(slot.get(vr, (0, 0))[1] for vr in in_vr) or not all(vr in slot for vr in out_vr):
             return None
-        entry = _C_STEP(addr)
-        io = slave._io
-        ins = [(slot[vr][0], s) for vr, s in zip(in_vr, src)]
+        io = self.fmu.slave._io
         outs = [slot[vr][0] for vr in out_vr]
-        o1 = o0 + len(outs)
         if outs and outs == list(range(outs[0], outs[0] + len(outs))):
             a, b = outs[0], outs[0] + len(outs)
             take = lambda: io[a:b].tolist()  # noqa: E731
-        elif outs:
-            pick = operator.itemgetter(*outs) if len(outs) > 1 else (lambda v: (v[outs[0]],))
-            take = lambda: pick(io.tolist())  # noqa: E731
+        elif outs:  # from the span of the outputs only: the array may hold long tables
+            lo, hi = min(outs), max(outs) + 1
+            rel = [k - lo for k in outs]
+            pick = operator.itemgetter(*rel) if len(rel) > 1 else (lambda v: (v[rel[0]],))
+            take = lambda: pick(io[lo:hi].tolist())  # noqa: E731
         else:
             take = None
+        return (_C_STEP(addr), _C_STEP(out_addr) if out_addr else None, ptr, n,
+                [(slot[vr][0], s) for vr, s in zip(in_vr, src)], take)
+
+    def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
+        """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C
+        entry on the same array), or None (see :meth:`_compiled`)."""
+        c = self._compiled(in_vr, src, out_vr)
+        if c is None:
+            return None
+        entry, _, ptr, n, ins, take = c
+        slave, calls = self.fmu.slave, self.fmu
+        io = slave._io
+        o1 = o0 + len(out_vr)
         event = slave.compiled_event
 
         def tick(t, h):
@@ -281,10 +293,23 @@ class InProcessInstance(FMUInstance):
             those of :meth:`raw_calls` always return OK.
         """
         slave = self.fmu.slave
+        scatter = list(ft_slots)
+        c = self._compiled(in_vr, src, ft_vr)
+        if c is not None and ft_vr:  # as the binary answers the reads after new inputs
+            _, outputs, ptr, n, ins, take = c
+            io = slave._io
+
+            def refresh():
+                for k, s in ins:
+                    io[k] = vals[s]
+                if outputs is not None:
+                    outputs(0.0, 0.0, ptr, n)
+                for sl, x in zip(scatter, take()):
+                    vals[sl] = x
+            return refresh
         set_in = slave.real_setter(in_vr)
         get_ft = slave.real_getter(ft_vr)
         gather = _gather(src)
-        scatter = list(ft_slots)
 
         def refresh():
             if gather is not None:
