@@ -691,6 +691,48 @@ def test_a_6dof_end_stop_hit_refuses_the_compiled_step_as_the_python_step(fmu_di
     assert compiled[1] == 3 and compiled[3]
 
 
+@pytest.mark.parametrize("Ts", [0.0, 5e-4])
+def test_the_controllers_compiled_step_samples_as_python_does(fmu_dir, one_call_steps, monkeypatch, Ts):
+    """ATTC's compiled step: sampling every step or every other one (Ts), its state taken before the
+    first step and restored later (the controller unmade again), then a step of another rate (refused
+    at Ts = 0): the same outputs, statuses and messages as its Python step and every call forwarded."""
+    from fmpy.fmi1 import FMICallException
+    path = fmu_dir / "ATTC.fmu"
+
+    def run():
+        with _instance(path) as c:
+            c.initialize(0.0, [("Ts", Ts, "test")])
+            f = c.fmu
+            ins = [c.vars[n].valueReference for n in ("v_ref", "d_ref", "xa_m", "pL")]
+            outs = [c.vars[n].valueReference for n in ("u", "u_ff", "u_fb", "x_ref", "x_est")]
+            got, h, status = [], 2.5e-4, 0
+            unmade = f.getFMUstate()
+            for k in range(600):
+                f.setReal(ins, [0.05 * np.sin(0.01 * k), 1e-3 * np.cos(0.01 * k), 1e-3 * np.cos(0.0101 * k), 1e5])
+                if k == 300:
+                    f.setFMUstate(unmade)
+                try:
+                    f.doStep(k * h, h if k < 590 else 2 * h)
+                except FMICallException as e:
+                    status = e.status
+                    break
+                got.append(tuple(f.getReal(outs)))
+            return got, k, status, [m[1] for m in c.messages if m[0] >= 2]
+    compiled = run()
+    assert one_call_steps == [[0, 0]]
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    python = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    assert compiled == python == forwarded
+    got, k, status, msgs = compiled
+    assert len({g[0] for g in got}) > 100
+    if Ts == 0.0:
+        assert (k, status) == (590, 3) and "fixed rate" in msgs[-1]
+    else:  # two steps of 0.25 ms a sample: a step of 0.5 ms is a whole sample, and stands
+        assert (k, status) == (599, 0) and got[0] == got[1] != got[2]
+
+
 def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):
     """An end stop hit in a compiled step and in a one-call step: the same statuses, the same logged
     messages and the same last successful time as with every call forwarded."""

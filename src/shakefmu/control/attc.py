@@ -31,8 +31,9 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..models.checks import finite, nonnegative, positive
-from ..models.jit import compiled
-from .lti import DiscreteLTI, bessel_delay, kalman_correct, lti_step
+from ..models.jit import array_property, c_entry, compiled, kernel
+from .lti import DiscreteLTI, bessel_delay, kalman_correct, lti_at, lti_size, lti_step, sample_due
+from .valve import dp_compensate
 
 
 def _poly(owner, name, coeffs):
@@ -57,6 +58,23 @@ def bessel_lowpass(order, f_c):
 
 def _same_poly(p, q):
     return p.size == q.size and np.allclose(p / p[0], q / q[0], rtol=1e-10, atol=0.0)
+
+
+#: The controller's array (:attr:`ATTC.io`): the sampled controller's slots (shakefmu.control.lti:
+#: made, Ts, dt), the inputs, the outputs, the feedback's state and gains, the compensation, where
+#: each filter starts, then the filters and the Kalman filter.
+MADE, TS, DT = 0, 1, 2
+V_REF, D_REF, XA_M, PL_IN = 3, 4, 5, 6
+U, U_FF, U_FB, X_REF, X_HAT, X_EST = 7, 8, 9, 10, 11, 12
+E_PREV, DERIV, PD_A, PD_B, KP, KD, UMAX = 13, 14, 15, 16, 17, 18, 19
+DP_ON, DP, RMAX, PRIMED = 20, 21, 22, 23
+FF, XR, GT, LEAD, KAL = 24, 25, 26, 27, 28
+FILTERS = 29
+#: the slots an ATTC adapter gives its controllers (enough for every filter order it accepts)
+IO_SIZE = 4096
+#: :func:`attc_step`'s flag: nothing done, Python takes the step (the first, or a changed rate)
+NEED_PYTHON = 1
+
 
 
 class ATTC:
@@ -85,10 +103,13 @@ class ATTC:
     u_max : float  command limit [V]
     dp_comp : DeltaPCompensation or None
         Load-pressure compensation of the valve command.
+    io : numpy.ndarray or None
+        The array to keep the controller in (``IO_SIZE`` floats; an FMU adapter's, which its binary
+        steps); None: one of its own.
     """
 
     def __init__(self, dt, at_num, at_den, xa_num, xa_den, lf_order=3, f_lf=100.0, tau=0.0, kp=0.0,
-                 kd=0.0, fd=50.0, q_kf=1e-4, r_kf=4e-12, u_max=10.0, dp_comp=None):
+                 kd=0.0, fd=50.0, q_kf=1e-4, r_kf=4e-12, u_max=10.0, dp_comp=None, io=None):
         o = "ATTC"
         self.dt = positive(o, "step size", dt)
         self.tau = nonnegative(o, "tau", tau, "s")
@@ -141,22 +162,62 @@ class ATTC:
             raise ConfigurationError(f"{o}: no steady-state Kalman filter for these models and noise "
                                      f"covariances ({e})") from None
         M = P @ C.T / (C @ P @ C.T + self.r_kf).item()
-        self.kA, self.kB, self.kC, self.kM = (np.ascontiguousarray(v, float) for v in (A, B.ravel(), C.ravel(),
-                                                                                     M.ravel()))
-        self._correct, self._predict = compiled(kalman_correct), compiled(lti_step)
-        self._xk, self._xn = np.zeros(A.shape[0]), np.zeros(A.shape[0])
+        kA, kB, kC, kM = (np.ascontiguousarray(v, float) for v in (A, B.ravel(), C.ravel(), M.ravel()))
         wd = 2 * math.pi * self.fd
         self._a = (2 - wd * dt) / (2 + wd * dt)
         self._b = 2 * wd / (2 + wd * dt)
+        self._place(io, kA, kB, kC, kM)
+        self._sample = compiled(attc_sample)
         self.reset()
+
+    def _place(self, io, kA, kB, kC, kM):
+        """Lay the controller out in its array (see the slots above): every filter's matrices and
+        state, the Kalman filter's, the gains and the compensation, each a view of it."""
+        nk = kA.shape[0]
+        lead = self.dp_comp.lead if self.dp_comp is not None else None
+        blocks = [self.ff, self.xr, self.gt] + ([lead] if lead is not None else [])
+        size = FILTERS + sum(lti_size(b.n) for b in blocks) + 1 + nk * nk + 6 * nk
+        if io is None:
+            io = np.zeros(size)
+        elif io.size < size:
+            raise ConfigurationError(f"ATTC: the filters need {size} slots, the array has {io.size}")
+        self.io = io
+        io[DP_ON], io[LEAD] = float(self.dp_comp is not None), -1.0
+        if self.dp_comp is not None:
+            io[DP], io[RMAX] = self.dp_comp.dp, self.dp_comp.r_max
+        io[PD_A], io[PD_B], io[KP], io[KD], io[UMAX] = self._a, self._b, self.kp, self.kd, self.u_max
+        off = FILTERS
+        for slot, b in zip((FF, XR, GT, LEAD), blocks):
+            io[slot] = float(off)
+            off = b.place(io, off)
+        io[KAL], io[off] = float(off), float(nk)
+        a = off + 1
+        self.kA = io[a:a + nk * nk].reshape(nk, nk)
+        self.kA[...] = kA
+        a += nk * nk
+        self.kB, self.kC, self.kM, self.xp, self._xk, self._xn = (io[a + j * nk:a + (j + 1) * nk] for j in range(6))
+        self.kB[:], self.kC[:], self.kM[:] = kB, kC, kM
 
     def reset(self):
         for f in (self.ff, self.xr, self.gt):
             f.reset(0.0)
-        self.xp = np.zeros(self.kA.shape[0])
-        self.e_prev = 0.0
-        self.deriv = 0.0
-        self.u = self.u_ff = self.u_fb = self.x_ref = self.x_hat = self.x_est = 0.0
+        io = self.io
+        self.xp[:] = 0.0
+        io[E_PREV] = io[DERIV] = 0.0
+        io[U:X_EST + 1] = 0.0
+        io[PRIMED] = 0.0
+
+    u = array_property(U, "valve command u = u_ff + u_fb (eq. 20) [V]")
+    u_ff = array_property(U_FF, "acceleration feed-forward command (eq. 15) [V]")
+    u_fb = array_property(U_FB, "displacement feedback command (eq. 19) [V]")
+    x_ref = array_property(X_REF, "shaped reference actuator displacement (eq. 16) [m]")
+    x_hat = array_property(X_HAT, "delayed reference actuator displacement (eq. 17) [m]")
+    x_est = array_property(X_EST, "Kalman estimate of the actuator displacement (eq. 18) [m]")
+    e_prev = array_property(E_PREV, "displacement error at the previous sample [m]")
+    deriv = array_property(DERIV, "low-passed derivative of the displacement error [m/s]")
+
+    def _outputs(self, io):
+        pass  # (array_property's setter: the outputs are the slots themselves)
 
     def kalman_ss(self):
         """The filter as a discrete system: inputs (u [V], xa_m [m]) -> estimate [m]; (A, B, C, D)."""
@@ -167,23 +228,19 @@ class ATTC:
     def step(self, v_ref, d_ref, xa_m, pL=0.0):
         """Valve command [V] from the reference velocity [m/s], displacement [m], measured xa [m]
         and (with ``dp_comp``) the load pressure [Pa]."""
-        u_ff = self.ff.step(v_ref)
-        x_ref = self.xr.step(d_ref)
-        x_hat = self.gt.step(x_ref)
-        xk = self._xk
-        x_est = self._correct(self.kC, self.kM, self.xp, xk, float(xa_m))
-        e = x_hat - x_est
-        self.deriv = self._a * self.deriv + self._b * (e - self.e_prev)
-        self.e_prev = e
-        u_fb = self.kp * e + self.kd * self.deriv
-        u_lin = max(-self.u_max, min(self.u_max, u_ff + u_fb))
-        u = u_lin if self.dp_comp is None else max(-self.u_max, min(self.u_max, self.dp_comp(u_lin, pL)))
-        # the prediction xp = A xk + B u: the LTI step on xk, whose output is not needed
-        self._predict(self.kA, self.kB, self.kC, 0.0, xk, self._xn, float(u_lin))
-        self.xp, self._xk = xk, self.xp
-        self.u, self.u_ff, self.u_fb = u, u_ff, u_fb
-        self.x_ref, self.x_hat, self.x_est = x_ref, x_hat, x_est
-        return u
+        io = self.io
+        io[V_REF], io[D_REF], io[XA_M], io[PL_IN] = v_ref, d_ref, xa_m, pL
+        self.prime()
+        self._sample(io)
+        return float(io[U])
+
+    def prime(self):
+        """Start the compensation's pressure lead at the pressure the run starts at (the first sample's)."""
+        io, dp = self.io, self.dp_comp
+        if dp is not None and dp.lead is not None and io[PRIMED] == 0.0:
+            dp.lead.reset(float(io[PL_IN]))
+            dp._primed = True
+            io[PRIMED] = 1.0
 
     def get_state(self):
         return {"ff": self.ff.get_state(), "xr": self.xr.get_state(), "gt": self.gt.get_state(),
@@ -195,8 +252,78 @@ class ATTC:
         self.ff.set_state(s["ff"])
         self.xr.set_state(s["xr"])
         self.gt.set_state(s["gt"])
+        io = self.io
         if self.dp_comp is not None:
             self.dp_comp.set_state(s.get("dp"))
-        self.xp = np.array(s["kf"], float).reshape(self.kA.shape[0])
-        (self.e_prev, self.deriv, self.u, self.u_ff, self.u_fb, self.x_ref, self.x_hat,
-         self.x_est) = (float(v) for v in s["pd"])
+            io[PRIMED] = float(bool(self.dp_comp._primed))
+        self.xp[:] = np.array(s["kf"], float).reshape(self.kA.shape[0])
+        io[E_PREV], io[DERIV], io[U], io[U_FF], io[U_FB], io[X_REF], io[X_HAT], io[X_EST] = (float(v) for v in s["pd"])
+
+
+@kernel()
+def attc_sample(io):
+    """One control sample of the ATTC controller whose array is ``io`` (see :meth:`ATTC.step`)."""
+    u_ff = lti_at(io, int(io[FF]), io[V_REF])
+    x_ref = lti_at(io, int(io[XR]), io[D_REF])
+    x_hat = lti_at(io, int(io[GT]), x_ref)
+    k = int(io[KAL])
+    n = int(io[k])
+    a = k + 1
+    kA = io[a:a + n * n].reshape((n, n))
+    a += n * n
+    kB, kC, kM = io[a:a + n], io[a + n:a + 2 * n], io[a + 2 * n:a + 3 * n]
+    xp, xk, xn = io[a + 3 * n:a + 4 * n], io[a + 4 * n:a + 5 * n], io[a + 5 * n:a + 6 * n]
+    x_est = kalman_correct(kC, kM, xp, xk, io[XA_M])
+    e = x_hat - x_est
+    deriv = io[PD_A] * io[DERIV] + io[PD_B] * (e - io[E_PREV])
+    io[DERIV] = deriv
+    io[E_PREV] = e
+    u_fb = io[KP] * e + io[KD] * deriv
+    umax = io[UMAX]
+    u_lin = max(-umax, min(umax, u_ff + u_fb))
+    u = u_lin
+    if io[DP_ON] != 0.0:
+        pL = io[PL_IN]
+        if io[LEAD] >= 0.0:
+            pL = lti_at(io, int(io[LEAD]), pL)
+        u = max(-umax, min(umax, dp_compensate(u_lin, pL, io[DP], io[RMAX])))
+    # the prediction xp = A xk + B u: the LTI step on xk, whose output is not needed
+    lti_step(kA, kB, kC, 0.0, xk, xn, u_lin)
+    for i in range(n):
+        xp[i] = xk[i]
+    io[U], io[U_FF], io[U_FB] = u, u_ff, u_fb
+    io[X_REF], io[X_HAT], io[X_EST] = x_ref, x_hat, x_est
+
+
+def _step_example():
+    from ..models.hydraulics import ActuatorParams
+    from ..models.uniaxial import UniaxialParams, nakata_polynomials
+    nk = nakata_polynomials(ActuatorParams(), UniaxialParams())
+    c = ATTC(5e-4, *nk["at_u"], *nk["xa_u"])
+    c.io[MADE], c.io[DT] = 1.0, 5e-4
+    return 0.0, 5e-4, c.io
+
+
+@kernel(example=_step_example)
+def attc_step(t, h, io):
+    """A communication step of an ATTC adapter whose controller's array is ``io``: a sample at the
+    sampling instants (shakefmu.control.lti.sample_due). Returns NEED_PYTHON, having done nothing,
+    where Python steps: before the controller is made, before the pressure lead is primed, and at
+    a step of the wrong rate."""
+    if io[MADE] == 0.0 or (io[DP_ON] != 0.0 and io[LEAD] >= 0.0 and io[PRIMED] == 0.0):
+        return NEED_PYTHON
+    due = sample_due(t, h, io[TS], io[DT])
+    if due < 0:
+        return NEED_PYTHON
+    if due > 0:
+        attc_sample(io)
+    return 0
+
+
+carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry
+def attc_step_c(t, h, io, n):
+    """:func:`attc_step` as a C function of the array's address and length (for an FMU's binary)."""
+    return attc_step(t, h, carray(io, n))

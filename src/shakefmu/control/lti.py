@@ -268,8 +268,30 @@ class DiscreteLTI:
     def reset(self, u0=0.0):
         """Set the state to the steady state for a constant input ``u0``."""
         if self.n:
-            self.x = np.zeros(self.n) if u0 == 0 else np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
-            self.x = np.ascontiguousarray(self.x, float)
+            self.x[:] = 0.0 if u0 == 0 else np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
+
+    def place(self, io, off):
+        """Keep the block's matrices and state in the array ``io`` from ``off`` on, as :func:`lti_at`
+        reads them (the block's arrays become views of it).
+
+        Returns
+        -------
+        int
+            The next free slot.
+        """
+        n = self.n
+        io[off], io[off + 1] = float(n), self.D
+        a = off + 2
+        views = []
+        for shape, value in (((n, n), self.A), ((n,), self.B), ((n,), self.C), ((n,), self.x),
+                             ((n,), self._xn if n else np.zeros(0))):
+            size = int(np.prod(shape))
+            v = io[a:a + size].reshape(shape)
+            v[...] = value
+            views.append(v)
+            a += size
+        self.A, self.B, self.C, self.x, self._xn = views
+        return a
 
     def step(self, u):
         """Output for input ``u`` at this sample, then advance the state."""
@@ -286,7 +308,39 @@ class DiscreteLTI:
         return self.x.tolist()
 
     def set_state(self, s):
-        self.x = np.array(s, float).reshape(self.n)
+        self.x[:] = np.array(s, float).reshape(self.n)
+
+
+def lti_size(n):
+    """Slots of a block of order ``n`` in an array (:meth:`DiscreteLTI.place`)."""
+    return 2 + n * n + 4 * n
+
+
+@kernel()
+def lti_at(io, off, u):
+    """One sample of the block kept in ``io`` from ``off`` (:meth:`DiscreteLTI.place`): its output for
+    the input ``u``, its state advanced (:func:`lti_step`)."""
+    n = int(io[off])
+    D = io[off + 1]
+    if n == 0:
+        return D * u
+    a = off + 2
+    A = io[a:a + n * n].reshape((n, n))
+    a += n * n
+    return lti_step(A, io[a:a + n], io[a + n:a + 2 * n], D, io[a + 2 * n:a + 3 * n], io[a + 3 * n:a + 4 * n], u)
+
+
+@kernel()
+def sample_due(t, h, Ts, dt):
+    """Whether a sampled controller made for the period ``dt`` [s] samples in the step from ``t`` of
+    ``h`` [s]: 1 yes, 0 no (``Ts`` > 0: not a multiple of Ts, the time rounded to the nanosecond),
+    -1 the step is not the rate it runs at (``Ts`` = 0: an error)."""
+    if Ts > 0.0:
+        k = t / Ts
+        return 1 if abs(k - round(k)) <= 1e-6 else 0
+    if abs(h - dt) > 1e-9 * dt:  # hosts that count time in ns round the step
+        return -1
+    return 1
 
 
 def _matched(num, den, dt, name):

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..models.checks import positive
+from ..models.jit import kernel
 
 #: roll-off of the pressure lead, as a fraction of the sample rate [1]
 LEAD_FC = 0.45
@@ -56,6 +57,15 @@ def pressure_lead(dt, valve_order, tau=0.0, w_v=0.0, zeta_v=0.0):
         raise ConfigurationError(f"pressure lead: the valve order must be 1 or 2, got {valve_order}")
     tau = positive("pressure lead", "valve time constant", tau, "s")
     return [([tau, 1.0], [1.0 / wc, 1.0]), ([0.5 * dt + 2.0 / wc, 1.0], [1.0 / wc, 1.0])]
+
+
+@kernel()
+def dp_compensate(u, pL, dp, r_max):
+    """The command [V] whose flow at load pressure ``pL`` [Pa] is the linear command ``u``'s, with
+    ``dp`` = Ps - Pr [Pa] and abs(pL) / dp limited to ``r_max``."""
+    r = pL / dp
+    r = r_max if r > r_max else (-r_max if r < -r_max else r)
+    return u / math.sqrt(1.0 - r) if u >= 0.0 else u / math.sqrt(1.0 + r)
 
 
 class DeltaPCompensation:
@@ -92,9 +102,7 @@ class DeltaPCompensation:
                 self.lead.reset(pL)
                 self._primed = True
             pL = self.lead.step(pL)
-        r = pL / self.dp
-        r = self.r_max if r > self.r_max else (-self.r_max if r < -self.r_max else r)
-        return u / math.sqrt(1.0 - r) if u >= 0.0 else u / math.sqrt(1.0 + r)
+        return dp_compensate(u, pL, self.dp, self.r_max)
 
     def get_state(self):
         return None if self.lead is None else {"lead": self.lead.get_state(), "primed": self._primed}

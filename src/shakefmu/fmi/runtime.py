@@ -23,6 +23,7 @@ import threading
 import types
 import weakref
 
+import numpy as np
 from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Status
 
@@ -163,6 +164,8 @@ class ShakeSlave(Fmi2Slave):
     #: see :meth:`compiled_step`): input name -> slot. Each is a property over ``self._io``.
     IO_INPUTS = {}
     IO_SIZE = 0
+    #: the array a numpy array on both paths (a model that keeps views of it), not a list uncompiled
+    IO_NUMPY = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -525,7 +528,7 @@ class ShakeSlave(Fmi2Slave):
         first :meth:`setup` of the kind the models' path wants (:func:`shakefmu.models.jit.state_array`),
         holding the inputs set so far, and kept for the adapter's life (the binary keeps its address)."""
         if not self._io_made:
-            io = _jit.state_array(self.IO_SIZE)
+            io = np.zeros(self.IO_SIZE) if self.IO_NUMPY else _jit.state_array(self.IO_SIZE)
             io[:] = self._io
             self._io, self._io_made = io, True
         return self._io

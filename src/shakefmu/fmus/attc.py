@@ -1,6 +1,7 @@
 """ATTC FMU: acceleration trajectory tracking control (shakefmu.control.attc)."""
 from pythonfmu import DefaultExperiment
 
+from shakefmu.control import attc as K
 from shakefmu.control.attc import ATTC as Controller
 from shakefmu.errors import ConfigurationError
 from shakefmu.fmi.runtime import Var, array
@@ -24,6 +25,13 @@ class ATTC(SampledControllerSlave):
     """Acceleration feed-forward + shaped, delayed, Kalman-filtered PD displacement feedback."""
 
     NAME = "ATTC"
+    # the controller lives in the adapter's array, which the FMU's binary steps with the compiled
+    # kernel (ShakeSlave.compiled_step): the inputs at the controller's input slots
+    IO_INPUTS = {"v_ref": K.V_REF, "d_ref": K.D_REF, "xa_m": K.XA_M, "pL": K.PL_IN}
+    IO_SIZE = K.IO_SIZE
+    IO_NUMPY = True  # the controller's filters are views of it
+    C_STEP = K.attc_step_c
+    SAMPLED_OUTPUTS = slice(K.U, K.X_EST + 1)
 
     author = "shakefmu"
     description = ("ATTC (Nakata 2010): reference velocity/displacement and measured displacement in, "
@@ -71,10 +79,18 @@ class ATTC(SampledControllerSlave):
     def make_controller(self, h):
         c = self.coef
         return Controller(h, c["at_num"], c["at_den"], c["xa_num"], c["xa_den"], self.lf_order, self.f_lf,
-                          self.tau, self.kp, self.kd, self.fd, self.q_kf, self.r_kf, self.u_max, self.delta_p(h))
+                          self.tau, self.kp, self.kd, self.fd, self.q_kf, self.r_kf, self.u_max, self.delta_p(h),
+                          io=self.model_array())
 
     def sample(self):
         self.ctrl.step(self.v_ref, self.d_ref, self.xa_m, self.pL)
+
+    def compiled_io(self):
+        return self._io, dict(self.IO_INPUTS, u=K.U, u_ff=K.U_FF, u_fb=K.U_FB, x_ref=K.X_REF, x_est=K.X_EST)
+
+    def compiled_flags(self, flags, t, h):
+        if flags == K.NEED_PYTHON:  # (nothing was done) the first sample, or a step of another rate
+            SampledControllerSlave.step(self, t, h)
 
 
 ATTC.controller_outputs([("o_u", "u"), ("o_uff", "u_ff"), ("o_ufb", "u_fb"), ("o_xr", "x_ref"), ("o_xe", "x_est")])

@@ -6,6 +6,7 @@ import operator
 import os
 
 from ..errors import ConfigurationError
+from ..control.lti import sample_due
 from ..control.valve import delta_p_compensation
 from ..models.hydraulics import ActuatorParams
 from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
@@ -101,10 +102,18 @@ class ReferenceSlave(ShakeSlave):
         return True  # no continuous state: the outputs are table look-ups
 
 
+#: where a controller kept in its adapter's array (``IO_INPUTS``) has its made flag, Ts and period
+#: (shakefmu.control.attc's layout), and the span of its outputs
+SAMPLED_MADE, SAMPLED_TS, SAMPLED_DT = 0, 1, 2
+
+
 class SampledControllerSlave(ShakeSlave):
     """Base of the controller adapters: a sampled controller (``self.ctrl``) discretized for the rate
     of its first step, which must stay fixed. Subclasses provide :meth:`make_controller` and
-    :meth:`sample`; ``setup`` must call ``super().setup()``."""
+    :meth:`sample`; ``setup`` must call ``super().setup()``. One kept in the adapter's array sets
+    ``SAMPLED_OUTPUTS``, the slice of its outputs there."""
+
+    SAMPLED_OUTPUTS = slice(0, 0)
 
     NAME = "controller"
 
@@ -131,6 +140,9 @@ class SampledControllerSlave(ShakeSlave):
     def _make(self, h):
         self.ctrl = self.make_controller(h)
         self.dt = h
+        if self.IO_INPUTS:  # a controller kept in the adapter's array: made, and for this period
+            io = self._io
+            io[SAMPLED_MADE], io[SAMPLED_TS], io[SAMPLED_DT] = 1.0, float(self.Ts), float(h)
 
     def delta_p(self, h):
         """The load-pressure compensation the parameters ask for at the control period ``h`` [s]
@@ -140,22 +152,18 @@ class SampledControllerSlave(ShakeSlave):
 
     def step(self, t, h):
         Ts = self.Ts
-        if Ts > 0.0:
-            if self.ctrl is None:
+        if self.ctrl is None:
+            if Ts > 0.0:
                 ratio = Ts / h
                 if abs(ratio - round(ratio)) > 1e-6 or ratio < 1.0 - 1e-9:
                     raise ConfigurationError(f"{self.NAME}: the control period Ts={Ts} s must be a whole multiple "
                                              f"of the communication step ({h} s)")
-                self._make(Ts)
-            k = t / Ts
-            if abs(k - round(k)) <= 1e-6:  # a sampling instant (time is rounded to the nanosecond)
-                self.sample()
-            return
-        if self.ctrl is None:
-            self._make(h)
-        elif abs(h - self.dt) > 1e-9 * self.dt:  # hosts that count time in ns round the step
+            self._make(Ts if Ts > 0.0 else h)
+        due = sample_due(t, h, Ts, self.dt)
+        if due < 0:
             raise ConfigurationError(f"{self.NAME} runs at a fixed rate: step changed from {self.dt} s to {h} s")
-        self.sample()
+        if due:
+            self.sample()
 
     @classmethod
     def controller_outputs(cls, pairs):
@@ -181,6 +189,9 @@ class SampledControllerSlave(ShakeSlave):
     def set_model_state(self, s):
         if s["dt"] is None:
             self.ctrl, self.dt = None, None
+            if self.IO_INPUTS:  # not made: no sample, outputs at zero
+                self._io[SAMPLED_MADE] = 0.0
+                self._io[self.SAMPLED_OUTPUTS] = 0.0
         else:
             self._make(s["dt"])
             self.ctrl.set_state(s["ctrl"])
