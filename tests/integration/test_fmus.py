@@ -589,6 +589,21 @@ def test_the_compiled_step_reports_as_the_python_step_does(fmu_dir, one_call_ste
         assert steps_compiled == [[0, 0]] and steps_python == [[301, 301]]
 
 
+def _three_ways(run, one_call_steps, monkeypatch):
+    """``run()`` by the compiled step (checked: no step of Python's), by the one-call Python step
+    (SHAKEFMU_FMI_COMPILED=0) and with every call forwarded (SHAKEFMU_FMI_FAST=0)."""
+    one_call_steps.clear()
+    compiled = run()
+    assert one_call_steps == [[0, 0]], "the binary did not take the compiled step"
+    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
+    python = run()
+    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
+    forwarded = run()
+    monkeypatch.delenv("SHAKEFMU_FMI_COMPILED")
+    monkeypatch.delenv("SHAKEFMU_FMI_FAST")
+    return compiled, python, forwarded
+
+
 @pytest.mark.parametrize("noise_dt", [0.0, 2.5e-4 / 3])
 def test_the_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir, one_call_steps, monkeypatch, noise_dt):
     """The uniaxial platform's compiled step with quantized sensors, one noise sample a step or three
@@ -614,12 +629,7 @@ def test_the_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir, one
                     f.setFMUstate(saved)
                     got.append(tuple(f.getReal(outs)))
             return got
-    compiled = run()
-    assert one_call_steps == [[0, 0]]
-    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
-    python = run()
-    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
-    forwarded = run()
+    compiled, python, forwarded = _three_ways(run, one_call_steps, monkeypatch)
     assert compiled == python == forwarded
     xa_m = [g[1] for g in compiled]
     assert len(set(xa_m)) > 100 and all(abs(x / 1e-6 - round(x / 1e-6)) < 1e-6 for x in xa_m)  # noisy, quantized
@@ -652,12 +662,7 @@ def test_the_6dof_platforms_compiled_step_draws_its_noise_as_python_does(fmu_dir
                     f.setFMUstate(saved)
                     got.append(tuple(f.getReal(outs)))
             return got
-    compiled = run()
-    assert one_call_steps == [[0, 0]]
-    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
-    python = run()
-    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
-    forwarded = run()
+    compiled, python, forwarded = _three_ways(run, one_call_steps, monkeypatch)
     assert compiled == python == forwarded
     assert len({g[4] for g in compiled}) > 100 and len({g[2] for g in compiled}) > 100  # noisy, moving
 
@@ -681,12 +686,7 @@ def test_a_6dof_end_stop_hit_refuses_the_compiled_step_as_the_python_step(fmu_di
                 except FMICallException as e:
                     return k, e.status, p.fmu.getRealStatus(2), [m for m in p.messages if "end stop" in m[1]]
         return None
-    compiled = run()
-    assert one_call_steps == [[0, 0]]
-    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
-    python = run()
-    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
-    forwarded = run()
+    compiled, python, forwarded = _three_ways(run, one_call_steps, monkeypatch)
     assert compiled is not None and compiled == python == forwarded
     assert compiled[1] == 3 and compiled[3]
 
@@ -718,12 +718,7 @@ def test_the_controllers_compiled_step_samples_as_python_does(fmu_dir, one_call_
                     break
                 got.append(tuple(f.getReal(outs)))
             return got, k, status, [m[1] for m in c.messages if m[0] >= 2]
-    compiled = run()
-    assert one_call_steps == [[0, 0]]
-    monkeypatch.setenv("SHAKEFMU_FMI_COMPILED", "0")
-    python = run()
-    monkeypatch.setenv("SHAKEFMU_FMI_FAST", "0")
-    forwarded = run()
+    compiled, python, forwarded = _three_ways(run, one_call_steps, monkeypatch)
     assert compiled == python == forwarded
     got, k, status, msgs = compiled
     assert len({g[0] for g in got}) > 100

@@ -597,19 +597,6 @@ class ShakeSlave(Fmi2Slave):
         step_size = round(h * 1e9) / 1e9 or h
         return self._guarded(self.compiled_flags, (flags, current_time, step_size), current_time, step_size) or None
 
-    def noise_draws(self, t_end):
-        """How many new sensor-noise samples a step that ends at ``t_end`` [s] draws: one per step, or
-        with ``noise_dt`` > 0 one per grid point passed (the count drawn so far is ``self.noise_index``,
-        part of the adapter's model state)."""
-        dt = self.noise_dt
-        if dt <= 0.0:
-            self.noise_index += 1
-            return 1
-        target = int(math.floor(t_end / dt + 1e-6))
-        n = max(0, target - self.noise_index)
-        self.noise_index += n
-        return n
-
     def _extrapolated_step(self, t, h):
         """:meth:`step` with the ``EXTRAPOLATED`` inputs held at u_k + (h/2) (u_k - u_k-1)/(t_k - t_k-1).
         Until new inputs are set, outputs are evaluated with the inputs extrapolated to the end of the
@@ -709,7 +696,7 @@ def grouped_outputs(cls, source, attrs):
 
 
 def noise_period_row():
-    """The parameter that puts a platform's sensor noise on a time grid (:meth:`ShakeSlave.noise_draws`)."""
+    """The parameter that puts a platform's sensor noise on a time grid (:func:`shakefmu.models.sensors.noise_due`)."""
     return Var("noise_dt", "parameter", "s", "period of the sensor-noise samples on a grid from t = 0; 0: one "
                "sample per communication step. A fixed period keeps the noise sequence the same at any step",
                0.0)

@@ -80,7 +80,7 @@ class SixDofPlatform(ShakeSlave):
 
     noise_index = property(lambda self: int(self._io[S.NOISE_I]),
                            lambda self, n: self._io.__setitem__(S.NOISE_I, float(n)),
-                           doc="noise samples drawn so far (ShakeSlave.noise_draws)")
+                           doc="noise samples drawn so far (shakefmu.models.sensors.schedule_noise)")
 
     def _signals(self):
         # every output, from the array: one get_real brings it up to date once

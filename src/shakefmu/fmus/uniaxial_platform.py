@@ -84,7 +84,7 @@ class UniaxialPlatform(ShakeSlave):
 
     noise_index = property(lambda self: int(self._io[U.NOISE_I]),
                            lambda self, n: self._io.__setitem__(U.NOISE_I, float(n)),
-                           doc="noise samples drawn so far (ShakeSlave.noise_draws)")
+                           doc="noise samples drawn so far (shakefmu.models.sensors.schedule_noise)")
 
     # Outputs in two groups, each read from the array once per get_real however many of its values
     # are read: the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)

@@ -25,6 +25,25 @@ def quantize(y, r):
     return r * f
 
 
+@kernel()
+def schedule_noise(t_end, io, dt_slot, drawn_slot, pending_slot):
+    """Add to the array ``io``'s pending noise samples those a step that ends at ``t_end`` [s] draws:
+    one a step, or with the period ``io[dt_slot]`` > 0 one a grid point passed (``io[drawn_slot]``
+    counts those drawn so far)."""
+    draws = noise_due(t_end, io[dt_slot], io[drawn_slot])
+    io[drawn_slot] += draws
+    io[pending_slot] += draws
+
+
+@kernel()
+def noise_due(t_end, dt, drawn):
+    """The noise samples a step that ends at ``t_end`` [s] draws: one (``dt`` <= 0), or one for each
+    point of the grid of period ``dt`` [s] passed, ``drawn`` of them drawn so far."""
+    if dt <= 0.0:
+        return 1.0
+    return max(0.0, math.floor(t_end / dt + 1e-6) - drawn)
+
+
 class _Noise:
     """Seeded white noise drawn :data:`BLOCK` samples at a time; the state is the generator's at the
     start of the current block and the number of samples taken from it.

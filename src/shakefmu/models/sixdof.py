@@ -44,7 +44,7 @@ import numpy as np
 from .checks import check_all, finite
 from .jit import array_property, c_entry, compiled, constants, kernel
 from .hydraulics import ActuatorParams, EndStop, end_stop_force
-from .sensors import BLOCK
+from .sensors import BLOCK, schedule_noise
 from ..errors import ConfigurationError
 
 N_ACT = 8
@@ -635,13 +635,7 @@ def platform6_step(t, h, io, k):
         flags |= END_STOP
     io[CONTACT] = 1.0 if nc else 0.0
     if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
-        dt = io[NOISE_DT]
-        if dt <= 0.0:
-            draws = 1.0
-        else:
-            draws = max(0.0, math.floor((t + h) / dt + 1e-6) - io[NOISE_I])
-        io[NOISE_I] += draws
-        io[PENDING] += draws
+        schedule_noise(t + h, io, NOISE_DT, NOISE_I, PENDING)
         if draw_noise6(io) > 0.0:
             flags |= NOISE_DUE
     platform6_outputs(io, k)

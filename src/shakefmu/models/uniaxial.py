@@ -20,7 +20,7 @@ import math
 from .checks import check_all
 from .jit import array_property, c_entry, compiled, constants, kernel, state_array
 from .hydraulics import EndStop, end_stop_force
-from .sensors import BLOCK, quantize
+from .sensors import BLOCK, quantize, schedule_noise
 
 
 @dataclass
@@ -176,13 +176,7 @@ def platform_step(t, h, io):
         flags |= END_STOP
     io[CONTACT] = 1.0 if contact else 0.0
     if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
-        dt = io[NOISE_DT]
-        if dt <= 0.0:
-            draws = 1.0
-        else:
-            draws = max(0.0, math.floor((t + h) / dt + 1e-6) - io[NOISE_I])
-        io[NOISE_I] += draws
-        io[PENDING] += draws
+        schedule_noise(t + h, io, NOISE_DT, NOISE_I, PENDING)
         if draw_noise(io) > 0.0:
             flags |= NOISE_DUE
     platform_outputs(io)
