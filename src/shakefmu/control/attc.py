@@ -323,7 +323,7 @@ def attc_step(t, h, io):
 carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
 
 
-@c_entry
+@c_entry(attc_step)
 def attc_step_c(t, h, io, n):
     """:func:`attc_step` as a C function of the array's address and length (for an FMU's binary)."""
     return attc_step(t, h, carray(io, n))

@@ -9,17 +9,14 @@ master loop, models, controllers, parameters and results, minus the cost of FMI.
 Only FMUs that shakefmu builds can run in-process; a third-party FMU is refused by name.
 """
 import copy
-import ctypes
 import operator
 
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
 from ..fmi.build import ADAPTERS, adapter_class
+from ..models.jit import tick_of
 from .fmu import FMUInstance, extracted
-
-#: the C entry of an adapter's compiled step (shakefmu.models.jit.c_entry)
-_C_STEP = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_double, ctypes.c_double, ctypes.c_void_p, ctypes.c_int64)
 
 
 class _SlaveCalls:
@@ -223,13 +220,13 @@ class InProcessInstance(FMUInstance):
 
     def _compiled(self, in_vr, src, out_vr):
         """The adapter's compiled step for a row that sets ``in_vr`` (from the master's slots ``src``)
-        and reads ``out_vr`` (see ShakeSlave.compiled_step): (step entry, outputs entry or None, array
-        address, length, [(array slot, master slot)] of the inputs, ``take()`` -> the outputs), or None
-        when it has none or the row sets or reads a variable outside its array."""
+        and reads ``out_vr`` (see ShakeSlave.compiled_step): (step kernel, outputs kernel or None, the
+        array, [(array slot, master slot)] of the inputs, ``take()`` -> the outputs), or None when it
+        has none or the row sets or reads a variable outside its array."""
         plan = self.fmu.slave.compiled_step()
         if plan is None:
             return None
-        addr, ptr, n, out_addr = plan[:4]
+        out_addr = plan[3]
         slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(4, len(plan), 3)}
         if not all(slot.get(vr, (0, 0))[1] for vr in in_vr) or not all(vr in slot for vr in out_vr):
             return None
@@ -245,8 +242,11 @@ class InProcessInstance(FMUInstance):
             take = lambda: pick(io[lo:hi].tolist())  # noqa: E731
         else:
             take = None
-        return (_C_STEP(addr), _C_STEP(out_addr) if out_addr else None, ptr, n,
-                [(slot[vr][0], s) for vr, s in zip(in_vr, src)], take)
+        # the kernels the C entries call, called from here (half a ctypes call's cost), on the same array
+        cls = type(self.fmu.slave)
+        step = tick_of(cls.C_STEP)
+        outputs = tick_of(cls.C_OUTPUTS) if out_addr else None
+        return step, outputs, io, [(slot[vr][0], s) for vr, s in zip(in_vr, src)], take
 
     def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
         """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C
@@ -254,16 +254,15 @@ class InProcessInstance(FMUInstance):
         c = self._compiled(in_vr, src, out_vr)
         if c is None:
             return None
-        entry, _, ptr, n, ins, take = c
+        entry, _, io, ins, take = c
         slave, calls = self.fmu.slave, self.fmu
-        io = slave._io
         o1 = o0 + len(out_vr)
         event = slave.compiled_event
 
         def tick(t, h):
             for k, s in ins:
                 io[k] = vals[s]
-            flags = entry(round(t * 1e9) / 1e9, round(h * 1e9) / 1e9 or h, ptr, n)
+            flags = entry(round(t * 1e9) / 1e9, round(h * 1e9) / 1e9 or h, io)
             if flags:
                 failed = _step_status(calls, event(flags, t, h) is not None)
                 if failed:
@@ -296,14 +295,13 @@ class InProcessInstance(FMUInstance):
         scatter = list(ft_slots)
         c = self._compiled(in_vr, src, ft_vr)
         if c is not None and ft_vr:  # as the binary answers the reads after new inputs
-            _, outputs, ptr, n, ins, take = c
-            io = slave._io
+            _, outputs, io, ins, take = c
 
             def refresh():
                 for k, s in ins:
                     io[k] = vals[s]
                 if outputs is not None:
-                    outputs(0.0, 0.0, ptr, n)
+                    outputs(0.0, 0.0, io)
                 for sl, x in zip(scatter, take()):
                     vals[sl] = x
             return refresh

@@ -310,10 +310,16 @@ def actuator_step(h, io):
 carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
 
 
-@c_entry
+@kernel()
+def actuator_tick(t, h, io):
+    """:func:`actuator_step` from ``t`` [s] (which the actuator does not use)."""
+    return actuator_step(h, io)
+
+
+@c_entry(actuator_tick)
 def actuator_step_c(t, h, io, n):
     """:func:`actuator_step` as a C function of the array's address and length (for an FMU's binary)."""
-    return actuator_step(h, carray(io, n))
+    return actuator_tick(t, h, carray(io, n))
 
 
 class HydraulicActuator:

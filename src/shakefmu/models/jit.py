@@ -38,6 +38,8 @@ _COMPILED = {}
 _C_ENTRIES = {}
 #: function -> numba cfunc object (kept alive: its address is handed to C)
 _CFUNCS = {}
+#: C entry -> the kernel of (t, h, io) it calls
+_TICKS = {}
 _STATE = {"numba": None, "why": None, "locator": False}
 
 
@@ -61,19 +63,34 @@ def kernel(example=None):
     return mark
 
 
-def c_entry(f):
-    """Mark a module-level function as the C entry of a step kernel, for an FMU's binary to call
-    with no Python in between: ``int32 f(double t, double h, double *io, int64 n)``, ``io`` the
-    model's array of ``n`` floats. Its body wraps the pointer with the module's ``carray`` (numba's,
-    bound when it is compiled) and calls the kernel.
+def c_entry(tick):
+    """Mark a module-level function as the C entry of the step kernel ``tick``, for an FMU's binary
+    to call with no Python in between: ``int32 f(double t, double h, double *io, int64 n)``, ``io``
+    the model's array of ``n`` floats. Its body wraps the pointer with the module's ``carray``
+    (numba's, bound when it is compiled) and calls ``tick(t, h, io)``, which a Python caller calls
+    directly (:func:`tick_of`).
+
+    Parameters
+    ----------
+    tick : callable
+        A kernel of (t, h, io) that returns the step's flags.
 
     Returns
     -------
     callable
-        ``f`` unchanged.
+        The decorator, which registers the entry and returns it unchanged.
     """
-    _C_ENTRIES.setdefault(f.__module__, {})[f.__name__] = f
-    return f
+    def mark(f):
+        _C_ENTRIES.setdefault(f.__module__, {})[f.__name__] = f
+        _TICKS[f] = tick
+        return f
+    return mark
+
+
+def tick_of(entry):
+    """The kernel the C entry ``entry`` calls, as the models' path runs it: a compiled dispatcher
+    (a Python call of it costs about half a ctypes call of the entry), or the function itself."""
+    return compiled(_TICKS[entry])
 
 
 def _cache_root():
@@ -336,4 +353,4 @@ def _cached(disp):
         return True
 
 
-__all__ = ["kernel", "array_property", "c_entry", "c_address", "compiled", "constants", "enabled", "state_array", "status", "warm"]
+__all__ = ["kernel", "array_property", "c_entry", "c_address", "tick_of", "compiled", "constants", "enabled", "state_array", "status", "warm"]

@@ -650,19 +650,29 @@ def platform6_step(t, h, io, k):
 carray = None  # numba.carray, bound when the C entries below are compiled (shakefmu.models.jit.c_address)
 
 
-@c_entry
+@kernel()
+def platform6_tick(t, h, io):
+    """:func:`platform6_step` with the constants from the array."""
+    return platform6_step(t, h, io, io[K:K + N_K])
+
+
+@kernel()
+def platform6_outputs_tick(t, h, io):
+    """:func:`platform6_outputs` in the form of a step kernel (``t``, ``h`` unused)."""
+    platform6_outputs(io, io[K:K + N_K])
+    return 0
+
+
+@c_entry(platform6_tick)
 def platform6_step_c(t, h, io, n):
     """:func:`platform6_step` as a C function of the array's address and length (for an FMU's binary)."""
-    a = carray(io, n)
-    return platform6_step(t, h, a, a[K:K + N_K])
+    return platform6_tick(t, h, carray(io, n))
 
 
-@c_entry
+@c_entry(platform6_outputs_tick)
 def platform6_outputs_c(t, h, io, n):
     """:func:`platform6_outputs` as a C function (the binary's reads after new forces)."""
-    a = carray(io, n)
-    platform6_outputs(a, a[K:K + N_K])
-    return 0
+    return platform6_outputs_tick(t, h, carray(io, n))
 
 
 def actuator_params(**overrides):

@@ -188,17 +188,23 @@ def platform_step(t, h, io):
 carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
 
 
-@c_entry
+@kernel()
+def platform_outputs_tick(t, h, io):
+    """:func:`platform_outputs` in the form of a step kernel (``t``, ``h`` unused)."""
+    platform_outputs(io)
+    return 0
+
+
+@c_entry(platform_step)
 def platform_step_c(t, h, io, n):
     """:func:`platform_step` as a C function of the array's address and length (for an FMU's binary)."""
     return platform_step(t, h, carray(io, n))
 
 
-@c_entry
+@c_entry(platform_outputs_tick)
 def platform_outputs_c(t, h, io, n):
     """:func:`platform_outputs` as a C function (the binary's reads after new forces)."""
-    platform_outputs(carray(io, n))
-    return 0
+    return platform_outputs_tick(t, h, carray(io, n))
 
 
 class UniaxialPlatform:

@@ -188,12 +188,17 @@ def reference_seeker():
 carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
 
 
-@c_entry
-def reference_step_c(t, h, io, n):
-    """A reference source's step as a C function of its array (for an FMU's binary): the outputs at
-    the step's end."""
-    reference_seek(t + h, carray(io, n))
+@kernel()
+def reference_tick(t, h, io):
+    """A reference source's step: the outputs at its end."""
+    reference_seek(t + h, io)
     return 0
+
+
+@c_entry(reference_tick)
+def reference_step_c(t, h, io, n):
+    """:func:`reference_tick` as a C function of the array's address and length (for an FMU's binary)."""
+    return reference_tick(t, h, carray(io, n))
 
 
 def _butter_mag(f, fc, order, kind):
