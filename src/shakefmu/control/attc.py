@@ -32,7 +32,8 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..models.checks import finite, nonnegative, positive
 from ..models.jit import array_property, c_entry, compiled, kernel
-from .lti import DiscreteLTI, bessel_delay, kalman_correct, lti_at, lti_size, lti_step, sample_due
+from .lti import (SAMPLED_DT, SAMPLED_MADE, SAMPLED_TS, DiscreteLTI, bessel_delay, kalman_correct, lti_at, lti_size,
+                  lti_step, sample_due)
 from .valve import dp_compensate
 
 
@@ -63,7 +64,7 @@ def _same_poly(p, q):
 #: The controller's array (:attr:`ATTC.io`): the sampled controller's slots (shakefmu.control.lti:
 #: made, Ts, dt), the inputs, the outputs, the feedback's state and gains, the compensation, where
 #: each filter starts, then the filters and the Kalman filter.
-MADE, TS, DT = 0, 1, 2
+MADE, TS, DT = SAMPLED_MADE, SAMPLED_TS, SAMPLED_DT
 V_REF, D_REF, XA_M, PL_IN = 3, 4, 5, 6
 U, U_FF, U_FB, X_REF, X_HAT, X_EST = 7, 8, 9, 10, 11, 12
 E_PREV, DERIV, PD_A, PD_B, KP, KD, UMAX = 13, 14, 15, 16, 17, 18, 19

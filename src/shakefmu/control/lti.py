@@ -330,6 +330,11 @@ def lti_at(io, off, u):
     return lti_step(A, io[a:a + n], io[a + n:a + 2 * n], D, io[a + 2 * n:a + 3 * n], io[a + 3 * n:a + 4 * n], u)
 
 
+#: where a sampled controller kept in an array has its made flag (1.0 once made for a period), its
+#: sample period Ts (0: every step) and the period it was made for (shakefmu.control.attc's layout)
+SAMPLED_MADE, SAMPLED_TS, SAMPLED_DT = 0, 1, 2
+
+
 @kernel()
 def sample_due(t, h, Ts, dt):
     """Whether a sampled controller made for the period ``dt`` [s] samples in the step from ``t`` of

@@ -6,7 +6,7 @@ import operator
 import os
 
 from ..errors import ConfigurationError
-from ..control.lti import sample_due
+from ..control.lti import SAMPLED_DT, SAMPLED_MADE, SAMPLED_TS, sample_due
 from ..control.valve import delta_p_compensation
 from ..models.hydraulics import ActuatorParams
 from ..fmi.runtime import ShakeSlave, Var, grouped_outputs, tuple_getter
@@ -100,11 +100,6 @@ class ReferenceSlave(ShakeSlave):
 
     def is_finite(self):
         return True  # no continuous state: the outputs are table look-ups
-
-
-#: where a controller kept in its adapter's array (``IO_INPUTS``) has its made flag, Ts and period
-#: (shakefmu.control.attc's layout), and the span of its outputs
-SAMPLED_MADE, SAMPLED_TS, SAMPLED_DT = 0, 1, 2
 
 
 class SampledControllerSlave(ShakeSlave):
