@@ -6,7 +6,7 @@ from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, array, extrapolation_row, grouped_outputs, noise_period_row
 from shakefmu.fmus.sixdof_common import output_rows, platform_params, platform_rows, task_rows
 from shakefmu.models import sixdof as S
-from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank
+from shakefmu.models.sensors import NOISE_A, NOISE_X, SensorBank, draw_pending
 from shakefmu.models.sixdof import SixDofParams, SixDofPlatform as Model, static_forces
 
 _D = SixDofParams()
@@ -80,7 +80,7 @@ class SixDofPlatform(ShakeSlave):
 
     noise_index = property(lambda self: int(self._io[S.NOISE_I]),
                            lambda self, n: self._io.__setitem__(S.NOISE_I, float(n)),
-                           doc="noise samples drawn so far (shakefmu.models.sensors.schedule_noise)")
+                           doc="noise samples drawn so far (shakefmu.models.sensors.draw_noise)")
 
     def _signals(self):
         # every output, from the array: one get_real brings it up to date once
@@ -108,10 +108,7 @@ class SixDofPlatform(ShakeSlave):
                 raise LimitError(msg + "; set halt_on_end_stop=false to run on")
             self.warn_once(f"stop{m.stop_hits}" if m.stop_hits <= 3 else "stop-many", msg)
         if flags & S.NOISE_DUE:  # a block ran out: the rest drawn here, as the compiled step would
-            while io[S.PENDING] > 0.0:
-                self.s_xa.sample()
-                self.s_aa.sample()
-                io[S.PENDING] -= 1.0
+            draw_pending(io, S.PENDING, (self.s_xa, self.s_aa))
             m.refresh()
 
     def get_model_state(self):

@@ -6,7 +6,7 @@ from pythonfmu import DefaultExperiment
 from shakefmu.errors import LimitError
 from shakefmu.fmi.runtime import ShakeSlave, Var, extrapolation_row, grouped_outputs, noise_period_row
 from shakefmu.models import uniaxial as U
-from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor
+from shakefmu.models.sensors import NOISE_A, NOISE_X, Sensor, draw_pending
 from shakefmu.models.uniaxial import UniaxialParams, UniaxialPlatform as Model
 
 _D = UniaxialParams()
@@ -84,7 +84,7 @@ class UniaxialPlatform(ShakeSlave):
 
     noise_index = property(lambda self: int(self._io[U.NOISE_I]),
                            lambda self, n: self._io.__setitem__(U.NOISE_I, float(n)),
-                           doc="noise samples drawn so far (shakefmu.models.sensors.schedule_noise)")
+                           doc="noise samples drawn so far (shakefmu.models.sensors.draw_noise)")
 
     # Outputs in two groups, each read from the array once per get_real however many of its values
     # are read: the state's (no feedthrough) and the accelerations (fed through from Fa and Fs)
@@ -115,12 +115,8 @@ class UniaxialPlatform(ShakeSlave):
                            f"t={t + h:.4f} s: end stop hit (actuator displacement {m.xa:.4f} m, "
                            f"stroke +-{m.stop.half_stroke:.4f} m)")
         if flags & U.NOISE_DUE:  # a block ran out: the rest drawn here, as the compiled step would
-            io = self._io
-            while io[U.PENDING] > 0.0:
-                self.s_xa.sample()
-                self.s_at.sample()
-                io[U.PENDING] -= 1.0
-            self._out(io)
+            draw_pending(self._io, U.PENDING, (self.s_xa, self.s_at))
+            self._out(self._io)
 
     def get_model_state(self):
         return {"plant": self.model.get_state(), "xa": self.s_xa.get_state(), "at": self.s_at.get_state(),

@@ -151,6 +151,17 @@ def end_stop_force(xa, va, half_stroke, k, c):
     return max(0.0, k * e - c * va)
 
 
+@kernel()
+def count_hit(io, contact, contact_slot, hits_slot):
+    """Whether ``contact`` (an end stop is in contact now) is a new hit, counted in ``io[hits_slot]``;
+    ``io[contact_slot]`` keeps whether there was contact (1.0) for the next step."""
+    hit = contact and io[contact_slot] == 0.0
+    if hit:
+        io[hits_slot] += 1.0
+    io[contact_slot] = 1.0 if contact else 0.0
+    return hit
+
+
 DP_LAM = 1.0e4  #: below this pressure drop [Pa] the orifice flow is laminar (linear)
 
 

@@ -25,14 +25,55 @@ def quantize(y, r):
     return r * f
 
 
+def noise_slots(n0, w):
+    """The slots of two sensor banks' noise in a model's array, from ``n0`` on, for banks of ``w``
+    channels (as :func:`draw_noise` reads them): the current samples of the first and second bank
+    (``w`` each), how far each one's block is used, the samples drawn so far, those still to draw,
+    the sampling period (0: one a step), and the two noise RMS (0: no noise)."""
+    k = n0 + 2 * w
+    return n0, n0 + w, k, k + 1, k + 2, k + 3, k + 4, k + 5, k + 6
+
+
 @kernel()
-def schedule_noise(t_end, io, dt_slot, drawn_slot, pending_slot):
-    """Add to the array ``io``'s pending noise samples those a step that ends at ``t_end`` [s] draws:
-    one a step, or with the period ``io[dt_slot]`` > 0 one a grid point passed (``io[drawn_slot]``
-    counts those drawn so far)."""
-    draws = noise_due(t_end, io[dt_slot], io[drawn_slot])
-    io[drawn_slot] += draws
-    io[pending_slot] += draws
+def draw_noise(t_end, io, n0, w, bx, ba):
+    """The noise samples of two sensor banks of ``w`` channels for a step that ends at ``t_end`` [s],
+    taken from their blocks at ``io[bx:]`` and ``io[ba:]`` as far as they go (the slots from ``n0``
+    on: :func:`noise_slots`): one sample a step, or one a point of the sampling period's grid passed.
+
+    Returns
+    -------
+    float
+        The samples still to draw (a block ran out: Python draws the next, :func:`draw_pending`).
+    """
+    kx = n0 + 2 * w
+    ka, drawn, pending, rx, ra = kx + 1, kx + 2, kx + 3, kx + 5, kx + 6
+    draws = noise_due(t_end, io[kx + 4], io[drawn])
+    io[drawn] += draws
+    io[pending] += draws
+    while io[pending] > 0.0:
+        if (io[rx] > 0.0 and io[kx] >= BLOCK) or (io[ra] > 0.0 and io[ka] >= BLOCK):
+            break
+        if io[rx] > 0.0:
+            b = bx + w * int(io[kx])
+            for i in range(w):
+                io[n0 + i] = io[b + i]
+            io[kx] += 1.0
+        if io[ra] > 0.0:
+            b = ba + w * int(io[ka])
+            for i in range(w):
+                io[n0 + w + i] = io[b + i]
+            io[ka] += 1.0
+        io[pending] -= 1.0
+    return io[pending]
+
+
+def draw_pending(io, pending, sensors):
+    """The samples a compiled step left to draw (``io[pending]``: a block ran out), drawn here,
+    each of ``sensors`` one a draw, as :func:`draw_noise` would have."""
+    while io[pending] > 0.0:
+        for s in sensors:
+            s.sample()
+        io[pending] -= 1.0
 
 
 @kernel()
@@ -50,7 +91,7 @@ class _Noise:
 
     With ``store`` = (array, slot, offset) the block is kept in ``array[offset:offset + BLOCK]`` and
     the number taken in ``array[slot]``, where a compiled step takes its samples (see
-    :func:`shakefmu.models.uniaxial.draw_noise`)."""
+    :func:`draw_noise`)."""
 
     def __init__(self, rms, seed, shape=(), store=None):
         self.rms = rms

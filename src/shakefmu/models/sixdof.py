@@ -43,8 +43,8 @@ import numpy as np
 
 from .checks import check_all, finite
 from .jit import array_property, c_entry, compiled, constants, kernel
-from .hydraulics import ActuatorParams, EndStop, end_stop_force
-from .sensors import BLOCK, schedule_noise
+from .hydraulics import ActuatorParams, EndStop, count_hit, end_stop_force
+from .sensors import BLOCK, draw_noise, noise_slots
 from ..errors import ConfigurationError
 
 N_ACT = 8
@@ -550,8 +550,9 @@ O_Q, O_V, O_A, O_XA, O_VA, O_AA, O_XAM, O_AAM, O_FSTOP = 8, 14, 20, 26, 34, 42, 
 N_OUT = 59
 X0 = 67                                         # the state (12): p, eta, v, omega
 HITS, CONTACT, STEPS = 79, 80, 81               # end-stop hits, in contact, steps taken (for the caches)
-NX, NA = 82, 90                                 # the current noise samples (8 each)
-KX, KA, NOISE_I, PENDING, NOISE_DT, RMS_X, RMS_A, HMAX, HALT = range(98, 107)
+N0 = 82                                         # the sensors' noise (sensors.noise_slots, 8 channels)
+NX, NA, KX, KA, NOISE_I, PENDING, NOISE_DT, RMS_X, RMS_A = noise_slots(N0, 8)
+HMAX, HALT = 105, 106
 OUT = 107                                       # sixdof_outputs' array (38)
 W = OUT + 38                                    # the kernels' work array (_W_SIZE)
 K = W + _W_SIZE                                 # the kernels' constants (N_K)
@@ -587,27 +588,6 @@ def platform6_outputs(io, k):
     io[O_FSTOP] = math.nan if nan else big
 
 
-@kernel()
-def draw_noise6(io):
-    """Take the pending noise samples from the blocks, as far as they go (eight a sensor bank and
-    draw); returns the number still pending."""
-    while io[PENDING] > 0.0:
-        if (io[RMS_X] > 0.0 and io[KX] >= BLOCK) or (io[RMS_A] > 0.0 and io[KA] >= BLOCK):
-            break
-        if io[RMS_X] > 0.0:
-            b = BX + 8 * int(io[KX])
-            for i in range(8):
-                io[NX + i] = io[b + i]
-            io[KX] += 1.0
-        if io[RMS_A] > 0.0:
-            b = BA + 8 * int(io[KA])
-            for i in range(8):
-                io[NA + i] = io[b + i]
-            io[KA] += 1.0
-        io[PENDING] -= 1.0
-    return io[PENDING]
-
-
 def _step6_example():
     p = SixDofPlatform()
     p.io[F_IN:F_IN + 8] = p.static_forces()
@@ -630,14 +610,11 @@ def platform6_step(t, h, io, k):
     nsub = max(1, int(math.ceil(h / io[HMAX] - 1e-9)))
     nc = sixdof_step(h, nsub, x, io[F_IN:F_IN + 8], k, io[W:W + _W_SIZE])
     io[STEPS] += 1.0
-    if nc and io[CONTACT] == 0.0:
-        io[HITS] += 1.0
+    if count_hit(io, nc > 0, CONTACT, HITS):
         flags |= END_STOP
-    io[CONTACT] = 1.0 if nc else 0.0
-    if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
-        schedule_noise(t + h, io, NOISE_DT, NOISE_I, PENDING)
-        if draw_noise6(io) > 0.0:
-            flags |= NOISE_DUE
+    # a halting hit refuses the step: nothing more is drawn
+    if not (flags and io[HALT] != 0.0) and draw_noise(t + h, io, N0, 8, BX, BA) > 0.0:
+        flags |= NOISE_DUE
     platform6_outputs(io, k)
     total = 0.0
     for j in range(12):

@@ -19,8 +19,8 @@ import math
 
 from .checks import check_all
 from .jit import array_property, c_entry, compiled, constants, kernel, state_array
-from .hydraulics import EndStop, end_stop_force
-from .sensors import BLOCK, quantize, schedule_noise
+from .hydraulics import EndStop, count_hit, end_stop_force
+from .sensors import BLOCK, draw_noise, noise_slots, quantize
 
 
 @dataclass
@@ -101,9 +101,9 @@ def uniaxial_rk4(h, n, xt, vt, xb, vb, Fa, Fs, k):
 FA, FS = 0, 1                                                  # inputs [N]
 XT_O, VT_O, XB_O, VB_O, XA_O, VA_O, XAM_O, FST_O, AT_O, ATM_O = range(2, 12)  # the outputs
 XT, VT, XB, VB, FA_H, FS_H, CONTACT, HITS = range(12, 20)      # the state (FA_H, FS_H: the last step's forces)
-NX, NA, KX, KA, NOISE_I, PENDING = range(20, 26)               # the sensors' noise samples, how far each block
-#                                                                is used, the samples drawn, and those to draw
-NOISE_DT, RMS_X, RMS_A, RES_X, RES_A, HMAX, HALT = range(26, 33)
+N0 = 20                                                        # the sensors' noise (sensors.noise_slots)
+NX, NA, KX, KA, NOISE_I, PENDING, NOISE_DT, RMS_X, RMS_A = noise_slots(N0, 1)
+RES_X, RES_A, HMAX, HALT = range(29, 33)
 C0 = 33                                                        # the constants of uniaxial_rk4 (10)
 BX = C0 + 10                                                   # the sensors' noise blocks (sensors.BLOCK each)
 BA = BX + BLOCK
@@ -131,23 +131,6 @@ def platform_outputs(io):
     io[ATM_O] = quantize(y, io[RES_A]) if io[RES_A] > 0.0 else y
 
 
-@kernel()
-def draw_noise(io):
-    """Take the pending noise samples from the blocks, as far as they go (each sensor with noise
-    takes one sample per draw); returns the number still pending."""
-    while io[PENDING] > 0.0:
-        if (io[RMS_X] > 0.0 and io[KX] >= BLOCK) or (io[RMS_A] > 0.0 and io[KA] >= BLOCK):
-            break
-        if io[RMS_X] > 0.0:
-            io[NX] = io[BX + int(io[KX])]
-            io[KX] += 1.0
-        if io[RMS_A] > 0.0:
-            io[NA] = io[BA + int(io[KA])]
-            io[KA] += 1.0
-        io[PENDING] -= 1.0
-    return io[PENDING]
-
-
 def _step_example():
     return 0.0, 2.5e-4, UniaxialPlatform().io
 
@@ -170,15 +153,11 @@ def platform_step(t, h, io):
     n = max(1, int(math.ceil(h / io[HMAX] - 1e-9)))
     xt, vt, xb, vb = uniaxial_rk4(h, n, io[XT], io[VT], io[XB], io[VB], fa, fs, k)
     io[XT], io[VT], io[XB], io[VB] = xt, vt, xb, vb
-    contact = abs(xt - xb) > k[7]
-    if contact and io[CONTACT] == 0.0:
-        io[HITS] += 1.0
+    if count_hit(io, abs(xt - xb) > k[7], CONTACT, HITS):
         flags |= END_STOP
-    io[CONTACT] = 1.0 if contact else 0.0
-    if not (flags and io[HALT] != 0.0):  # a halting hit refuses the step: nothing more is drawn
-        schedule_noise(t + h, io, NOISE_DT, NOISE_I, PENDING)
-        if draw_noise(io) > 0.0:
-            flags |= NOISE_DUE
+    # a halting hit refuses the step: nothing more is drawn
+    if not (flags and io[HALT] != 0.0) and draw_noise(t + h, io, N0, 1, BX, BA) > 0.0:
+        flags |= NOISE_DUE
     platform_outputs(io)
     if not math.isfinite(xt + vt + xb + vb):
         flags |= NON_FINITE
