@@ -688,11 +688,18 @@ def grouped_outputs(cls, source, attrs):
         ``source(slave)`` returns a sequence of floats (or a float array).
     attrs : list of str
         The attribute names, as the variable rows' ``attr``.
+
+    Returns
+    -------
+    list of str
+        The variables' names, in the order of ``attrs`` (of ``source``'s values).
     """
     cls.ELEMENTS = dict(cls.ELEMENTS)  # the class's own table, never its base's
     for k, attr in enumerate(attrs):
         setattr(cls, attr, property(lambda self, k=k: float(source(self)[k]) if self._ready else 0.0))
         cls.ELEMENTS[attr] = (source, k)
+    names = {v.attr: v.name for v in cls.VARIABLES if v.attr}
+    return [names[a] for a in attrs]
 
 
 def noise_period_row():

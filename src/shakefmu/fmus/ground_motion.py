@@ -85,6 +85,6 @@ class GroundMotion(ReferenceSlave):
     o_dur = property(lambda self: self.ref.duration if self._ready else 0.0)
 
 
-grouped_outputs(GroundMotion, GroundMotion._outputs, ["o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp"])
 #: the outputs in the order of the array's (ReferenceSlave.compiled_io)
-GroundMotion.OUTPUT_NAMES = ["a_ref", "v_ref", "d_ref", "a_pre", "v_pre", "d_pre"]
+GroundMotion.OUTPUT_NAMES = grouped_outputs(GroundMotion, GroundMotion._outputs,
+                                            ["o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp"])

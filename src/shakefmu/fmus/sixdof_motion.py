@@ -144,7 +144,6 @@ class SixDofMotion(ReferenceSlave):
     o_dur = property(lambda self: max(r.duration for r in self.refs if r is not None) if self._ready else 0.0)
 
 
-_ATTRS = [f"{a}{k}" for a in ("o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp") for k in range(6)]
-grouped_outputs(SixDofMotion, SixDofMotion._outputs, _ATTRS)
 #: the outputs in the order of the array's (ReferenceSlave.compiled_io)
-SixDofMotion.OUTPUT_NAMES = [next(v.name for v in SixDofMotion.VARIABLES if v.attr == a) for a in _ATTRS]
+SixDofMotion.OUTPUT_NAMES = grouped_outputs(
+    SixDofMotion, SixDofMotion._outputs, [f"{a}{k}" for a in ("o_a", "o_v", "o_d", "o_ap", "o_vp", "o_dp") for k in range(6)])

@@ -125,8 +125,7 @@ class SixDofPlatform(ShakeSlave):
 
 #: the signal outputs, in the order of :meth:`SixDofPlatform._signals` (F_stop last)
 _SIGNALS = [("o_q", 6), ("o_v", 6), ("o_a", 6), ("o_xa", 8), ("o_va", 8), ("o_aa", 8), ("o_xam", 8), ("o_aam", 8)]
-_SIGNAL_ATTRS = [f"{a}{k}" for a, n in _SIGNALS for k in range(n)] + ["o_fstop"]
-grouped_outputs(SixDofPlatform, SixDofPlatform._signals, _SIGNAL_ATTRS)
 #: their variable names, in that order (the array's output slots, from io[O_Q] on)
-_SIGNAL_NAMES = [next(v.name for v in SixDofPlatform.VARIABLES if v.attr == a) for a in _SIGNAL_ATTRS]
+_SIGNAL_NAMES = grouped_outputs(SixDofPlatform, SixDofPlatform._signals,
+                                [f"{a}{k}" for a, n in _SIGNALS for k in range(n)] + ["o_fstop"])
 

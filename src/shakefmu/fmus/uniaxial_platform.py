@@ -100,8 +100,7 @@ class UniaxialPlatform(ShakeSlave):
         self.compiled_flags(self.model.step_held(t, h), t, h)
 
     def compiled_io(self):
-        names = ["xt", "vt", "xb", "vb", "xa", "va", "xa_m", "F_stop", "at", "at_m"]
-        return self._io, dict(self.IO_INPUTS, **{n: U.XT_O + k for k, n in enumerate(names)})
+        return self._io, dict(self.IO_INPUTS, **{n: U.XT_O + k for k, n in enumerate(_OUTPUT_NAMES)})
 
     def compiled_flags(self, flags, t, h):
         m = self.model
@@ -133,6 +132,7 @@ class UniaxialPlatform(ShakeSlave):
         return self.model.is_finite()
 
 
-grouped_outputs(UniaxialPlatform, UniaxialPlatform._state_outputs,
-                ["o_xt", "o_vt", "o_xb", "o_vb", "o_xa", "o_va", "o_xa_m", "o_fstop"])
-grouped_outputs(UniaxialPlatform, UniaxialPlatform._acc_outputs, ["o_at", "o_at_m"])
+#: the outputs' names, in the order of the array's slots from io[XT_O] on (the two groups' sources)
+_OUTPUT_NAMES = (grouped_outputs(UniaxialPlatform, UniaxialPlatform._state_outputs,
+                                 ["o_xt", "o_vt", "o_xb", "o_vb", "o_xa", "o_va", "o_xa_m", "o_fstop"])
+                 + grouped_outputs(UniaxialPlatform, UniaxialPlatform._acc_outputs, ["o_at", "o_at_m"]))
