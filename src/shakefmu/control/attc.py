@@ -208,17 +208,15 @@ class ATTC:
         io[U:X_EST + 1] = 0.0
         io[PRIMED] = 0.0
 
-    u = array_property(U, "valve command u = u_ff + u_fb (eq. 20) [V]")
-    u_ff = array_property(U_FF, "acceleration feed-forward command (eq. 15) [V]")
-    u_fb = array_property(U_FB, "displacement feedback command (eq. 19) [V]")
-    x_ref = array_property(X_REF, "shaped reference actuator displacement (eq. 16) [m]")
-    x_hat = array_property(X_HAT, "delayed reference actuator displacement (eq. 17) [m]")
-    x_est = array_property(X_EST, "Kalman estimate of the actuator displacement (eq. 18) [m]")
-    e_prev = array_property(E_PREV, "displacement error at the previous sample [m]")
-    deriv = array_property(DERIV, "low-passed derivative of the displacement error [m/s]")
-
-    def _outputs(self, io):
-        pass  # (array_property's setter: the outputs are the slots themselves)
+    # the outputs and the feedback's state are slots themselves: nothing derives from them
+    u = array_property(U, "valve command u = u_ff + u_fb (eq. 20) [V]", outputs=False)
+    u_ff = array_property(U_FF, "acceleration feed-forward command (eq. 15) [V]", outputs=False)
+    u_fb = array_property(U_FB, "displacement feedback command (eq. 19) [V]", outputs=False)
+    x_ref = array_property(X_REF, "shaped reference actuator displacement (eq. 16) [m]", outputs=False)
+    x_hat = array_property(X_HAT, "delayed reference actuator displacement (eq. 17) [m]", outputs=False)
+    x_est = array_property(X_EST, "Kalman estimate of the actuator displacement (eq. 18) [m]", outputs=False)
+    e_prev = array_property(E_PREV, "displacement error at the previous sample [m]", outputs=False)
+    deriv = array_property(DERIV, "low-passed derivative of the displacement error [m/s]", outputs=False)
 
     def kalman_ss(self):
         """The filter as a discrete system: inputs (u [V], xa_m [m]) -> estimate [m]; (A, B, C, D)."""

@@ -211,9 +211,9 @@ def state_array(n):
     return [0.0] * int(n)
 
 
-def array_property(k, doc, kind=float):
+def array_property(k, doc, kind=float, outputs=True):
     """A model attribute that is slot ``k`` of its array ``self.io``, read as ``kind``; set, it
-    brings the model's outputs up to date (``self._outputs(self.io)``).
+    brings the model's outputs up to date (``self._outputs(self.io)``), when they derive from it.
 
     Parameters
     ----------
@@ -223,10 +223,13 @@ def array_property(k, doc, kind=float):
         The attribute's docstring.
     kind : callable
         Converts the stored float to what the attribute reads as.
+    outputs : bool
+        Whether the model's outputs derive from the slot (False: an output or state of its own).
     """
     def put(self, x):
         self.io[k] = float(x)
-        self._outputs(self.io)
+        if outputs:
+            self._outputs(self.io)
     return property(lambda self: kind(self.io[k]), put, doc=doc)
 
 
@@ -301,7 +304,8 @@ def kernel_modules():
     """The modules whose kernels :func:`warm` compiles (imports them)."""
     import importlib
     pkg = __name__.rsplit(".", 2)[0]
-    names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti", "signals.reference"]
+    names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti", "control.attc",
+             "signals.reference"]
     return [importlib.import_module(f"{pkg}.{n}") for n in names]
 
 
