@@ -807,9 +807,11 @@ def make_parser():
     return p
 
 
-#: the commands that step models: their kernels are compiled (or loaded from the cache) first, with a
-#: line saying so when that takes a noticeable time, so no run pauses unannounced at its first step
-SIMULATING = ("run", "demo", "compare", "compare-6dof", "frf", "identify", "design", "sweep", "bench", "iterate")
+#: the commands that step models outside one master in this process (in worker processes, or directly):
+#: their kernels are compiled (or loaded from the cache) first, with a line saying so when that takes a
+#: noticeable time, so no run pauses unannounced at its first step. ``run`` is one master's, which
+#: compiles only the kernels its components use (:meth:`shakefmu.cosim.master.Master._warm_kernels`).
+SIMULATING = ("demo", "compare", "compare-6dof", "frf", "identify", "design", "sweep", "bench", "iterate")
 
 
 def _warm(args):

@@ -84,6 +84,46 @@ def test_an_fmu_unpacked_anywhere_loads_the_kernels_its_build_compiled(fmu_dir, 
     assert any(f.parent.name.startswith("shakefmu.models.") for f in (cache / "numba").rglob("*.nbc"))
 
 
+def test_a_system_uses_only_the_kernel_modules_of_its_components():
+    """What a run compiles is found from the adapters it instantiates: the 6-DOF ADC system needs no
+    uniaxial platform or ATTC kernels, the uniaxial ATTC system no 6-DOF ones."""
+    import importlib
+    from shakefmu.fmus import ADAPTERS
+    from shakefmu.models import jit
+
+    def used(*models):
+        return {m.removeprefix("shakefmu.") for m in
+                jit.modules_used(importlib.import_module(f"shakefmu.fmus.{ADAPTERS[n]}") for n in models)}
+    six = used("ADC", "SixDofMotion", "SixDofPlatform", "HydraulicActuator")
+    uni = used("ATTC", "GroundMotion", "UniaxialPlatform", "HydraulicActuator")
+    assert {"models.sixdof", "models.hydraulics", "signals.reference"} <= six
+    assert not six & {"models.uniaxial", "control.attc"}, six
+    assert {"models.uniaxial", "control.attc", "models.hydraulics", "signals.reference"} <= uni
+    assert "models.sixdof" not in uni, uni
+    # every kernel module a run could need is one warm() compiles without being told
+    assert six | uni <= {m.__name__.removeprefix("shakefmu.") for m in jit.kernel_modules()} | {
+        "models.sensors", "control.valve"}
+
+
+@pytest.mark.slow
+def test_a_cold_first_6dof_run_compiles_once_what_its_fmus_use_and_says_so(specs, tmp_path):
+    """With an empty kernel cache, ``shakefmu run`` of the 11-FMU 6-DOF system through FMI compiles
+    its FMUs' bundle only (not the installed package, which this run does not step), and only the
+    modules those FMUs use, said on the progress line; the next run compiles nothing."""
+    env = dict(os.environ, SHAKEFMU_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "shakefmu.cli", "run", str(specs / "sixdof_adc.ssd"), "--stop-time", "0.01",
+           "--out", str(tmp_path / "r.csv")]
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert "compiling the model kernels" in first.stderr and "compiled in" in first.stderr, first.stderr[-2000:]
+    dirs = {d.name.split("-")[0] for d in (tmp_path / "cache" / "numba").iterdir()}
+    assert dirs and all(d.startswith("sfmu_") for d in dirs), dirs
+    mods = {d.split(".", 1)[1] for d in dirs}
+    assert "models.sixdof" in mods and not mods & {"models.uniaxial", "control.attc"}, mods
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr[-2000:]
+
+
 @pytest.mark.parametrize("jit, says", [("1", "models compiled with numba"),
                                        ("0", "models run uncompiled (SHAKEFMU_JIT=0)")])
 def test_the_fmu_log_says_which_path_the_models_take(fmu_dir, tmp_path, jit, says):

@@ -417,9 +417,12 @@ class Execution:
         return out
 
     def _warm_kernels(self):
-        """Compile (or load) the model kernels of the FMU bundles now loaded in this process, before
-        initialization, so a build's first run says it is compiling instead of pausing in its first
-        steps (a C-hosted or another master's FMU compiles on its first step instead)."""
+        """Compile (or load) the model kernels this run steps, before initialization, so a build's
+        first run says it is compiling instead of pausing in its first steps (a C-hosted or another
+        master's FMU compiles on its first step instead).
+
+        Only the kernel modules the components' adapters use are compiled: those of the FMU bundles
+        loaded in this process through FMI, this package's in-process."""
         def say(line):
             log.info("%s", line)
             if self.progress:
@@ -429,8 +432,22 @@ class Execution:
                 except ImportError:
                     pass
         # only a compile is reported apart; loading from the cache is part of loading
-        self._compile_s = sum(mod.warm(say) for name, mod in list(sys.modules.items())
-                              if name.startswith("sfmu_") and name.endswith(".models.jit") and hasattr(mod, "warm"))
+        if self.in_process:
+            from ..models import jit
+            adapters = {type(f.fmu.slave).__module__ for f in self.fmus.values()}
+            self._compile_s = jit.warm(say, jit.modules_used(sys.modules[a] for a in adapters))
+            return
+        self._compile_s = 0.0
+        for name, mod in list(sys.modules.items()):
+            if not (name.startswith("sfmu_") and name.endswith(".models.jit") and hasattr(mod, "warm")):
+                continue
+            if not hasattr(mod, "modules_used"):  # an older build's bundle: it compiles all it has
+                self._compile_s += mod.warm(say)
+                continue
+            # only the FMUs' adapters import a bundle's modules
+            bundle = name[:-len("models.jit")]
+            self._compile_s += mod.warm(say, mod.modules_used(m for n, m in list(sys.modules.items())
+                                                              if n.startswith(bundle)))
 
     def _wire(self):
         """Slots: every output and every unconnected input gets a place in one value list; each

@@ -143,6 +143,7 @@ def _install_locator(numba):
 
         def __init__(self, py_func, py_file):
             self._lineno = py_func.__code__.co_firstlineno
+            self._py_file = py_file  # numba's warning when a kernel cannot be cached names it
             self._digest = self._digest_of(py_file)
             # numba's cached code names its module and imports it when loaded: an FMU's bundle
             # (``sfmu_<version>_<hash>``) and the installed package compile each their own
@@ -309,13 +310,43 @@ def kernel_modules():
     return [importlib.import_module(f"{pkg}.{n}") for n in names]
 
 
-def warm(progress=None):
-    """Compile, or load from the cache, every kernel with its example arguments.
+def modules_used(modules):
+    """The kernel modules of this copy of the package that ``modules`` use: those whose functions or
+    classes they hold as globals, and so on through those modules.
+
+    Parameters
+    ----------
+    modules : iterable of module
+        Typically the FMU adapters a system instantiates.
+
+    Returns
+    -------
+    list of str
+        The names of the modules with kernels among them, sorted.
+    """
+    pkg = __name__.rsplit(".", 2)[0] + "."
+    seen, todo = set(), [m.__name__ for m in modules]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in sys.modules:
+            continue
+        seen.add(name)
+        for value in list(vars(sys.modules[name]).values()):
+            m = value.__name__ if isinstance(value, type(sys)) else getattr(value, "__module__", None)
+            if isinstance(m, str) and m.startswith(pkg) and m not in seen:
+                todo.append(m)
+    return sorted(n for n in seen if n in _KERNELS)
+
+
+def warm(progress=None, modules=None):
+    """Compile, or load from the cache, the kernels with their example arguments.
 
     Parameters
     ----------
     progress : callable or None
         Takes one line of text; told when compiling takes a noticeable time (a cold cache).
+    modules : iterable of str or None
+        The kernel modules to compile (:func:`modules_used`); None: all of :func:`kernel_modules`.
 
     Returns
     -------
@@ -324,21 +355,27 @@ def warm(progress=None):
     """
     if _numba() is None:
         return 0.0
-    kernel_modules()
+    if modules is None:
+        modules = [m.__name__ for m in kernel_modules()]
+    modules = [m for m in modules if m in _KERNELS]
     t0 = time.perf_counter()
-    cold = False
-    for mod, funcs in list(_KERNELS.items()):
-        for name, (fn, example) in funcs.items():
-            if example is None:
-                continue
-            disp = compiled(fn)
-            if not cold and not _cached(disp):
-                cold = True
-                if progress:
-                    progress("compiling the model kernels (once for this version and Python) ...")
-            disp(*example())
-    for funcs in list(_C_ENTRIES.values()):
-        for fn in funcs.values():
+    cold = []
+
+    def check(is_cached):
+        if not cold and not is_cached():
+            cold.append(True)
+            if progress:
+                what = ", ".join(m.rsplit(".", 1)[-1] for m in modules)
+                progress(f"compiling the model kernels ({what}; once for this version and Python) ...")
+
+    for mod in modules:
+        for fn, example in _KERNELS[mod].values():
+            if example is not None:
+                disp = compiled(fn)
+                check(lambda: _cached(disp))
+                disp(*example())
+        for fn in _C_ENTRIES.get(mod, {}).values():
+            check(lambda: fn in _CFUNCS or _cached_entry(fn))
             c_address(fn)
     if not cold:
         return 0.0
@@ -346,6 +383,16 @@ def warm(progress=None):
     if progress:
         progress(f"compiled in {dt:.1f} s")
     return dt
+
+
+def _cached_entry(fn):
+    """True when the C entry ``fn`` has an index in the cache for this Python."""
+    try:
+        from numba.core.caching import FunctionCache
+        impl = FunctionCache(fn)._impl
+        return Path(impl.locator.get_cache_path(), impl.filename_base + ".nbi").is_file()
+    except Exception:  # a numba whose cache is laid out otherwise: no announcement, no failure
+        return True
 
 
 def _cached(disp):
@@ -357,4 +404,4 @@ def _cached(disp):
         return True
 
 
-__all__ = ["kernel", "array_property", "c_entry", "c_address", "tick_of", "compiled", "constants", "enabled", "state_array", "status", "warm"]
+__all__ = ["kernel", "array_property", "modules_used", "c_entry", "c_address", "tick_of", "compiled", "constants", "enabled", "state_array", "status", "warm"]
