@@ -691,41 +691,93 @@ def test_a_6dof_end_stop_hit_refuses_the_compiled_step_as_the_python_step(fmu_di
     assert compiled[1] == 3 and compiled[3]
 
 
-@pytest.mark.parametrize("Ts", [0.0, 5e-4])
-def test_the_controllers_compiled_step_samples_as_python_does(fmu_dir, one_call_steps, monkeypatch, Ts):
-    """ATTC's compiled step: sampling every step or every other one (Ts), its state taken before the
-    first step and restored later (the controller unmade again), then a step of another rate (refused
-    at Ts = 0): the same outputs, statuses and messages as its Python step and every call forwarded."""
+def _drive_controller(c, ins, outs, inputs):
+    """600 steps of 0.25 ms of the initialized controller instance ``c`` (0.5 ms from the 590th on),
+    with ``inputs(k)`` at the input value references ``ins``: its state taken before the first step
+    and restored at the 300th (the controller unmade again), one taken at the 150th restored at the
+    450th. Returns the outputs ``outs`` read after each step, the last step, its status and the
+    warnings and errors logged."""
     from fmpy.fmi1 import FMICallException
-    path = fmu_dir / "ATTC.fmu"
+    f = c.fmu
+    got, h, status = [], 2.5e-4, 0
+    unmade = f.getFMUstate()
+    for k in range(600):
+        f.setReal(ins, list(inputs(k)))
+        if k == 150:
+            made = f.getFMUstate()
+        if k == 300:
+            f.setFMUstate(unmade)
+        if k == 450:
+            f.setFMUstate(made)
+        try:
+            f.doStep(k * h, h if k < 590 else 2 * h)
+        except FMICallException as e:
+            status = e.status
+            break
+        got.append(tuple(f.getReal(outs)))
+    return got, k, status, [m[1] for m in c.messages if m[0] >= 2]
 
-    def run():
-        with _instance(path) as c:
-            c.initialize(0.0, [("Ts", Ts, "test")])
-            f = c.fmu
-            ins = [c.vars[n].valueReference for n in ("v_ref", "d_ref", "xa_m", "pL")]
-            outs = [c.vars[n].valueReference for n in ("u", "u_ff", "u_fb", "x_ref", "x_est")]
-            got, h, status = [], 2.5e-4, 0
-            unmade = f.getFMUstate()
-            for k in range(600):
-                f.setReal(ins, [0.05 * np.sin(0.01 * k), 1e-3 * np.cos(0.01 * k), 1e-3 * np.cos(0.0101 * k), 1e5])
-                if k == 300:
-                    f.setFMUstate(unmade)
-                try:
-                    f.doStep(k * h, h if k < 590 else 2 * h)
-                except FMICallException as e:
-                    status = e.status
-                    break
-                got.append(tuple(f.getReal(outs)))
-            return got, k, status, [m[1] for m in c.messages if m[0] >= 2]
+
+def _driven_three_ways(run, one_call_steps, monkeypatch, Ts):
+    """:func:`_drive_controller` run three ways (:func:`_three_ways`): the same every way, the
+    command moving, and at Ts = 0 the step of another rate refused. Returns the compiled run."""
     compiled, python, forwarded = _three_ways(run, one_call_steps, monkeypatch)
     assert compiled == python == forwarded
     got, k, status, msgs = compiled
     assert len({g[0] for g in got}) > 100
     if Ts == 0.0:
         assert (k, status) == (590, 3) and "fixed rate" in msgs[-1]
-    else:  # two steps of 0.25 ms a sample: a step of 0.5 ms is a whole sample, and stands
+    return compiled
+
+
+@pytest.mark.parametrize("Ts", [0.0, 5e-4])
+def test_the_controllers_compiled_step_samples_as_python_does(fmu_dir, one_call_steps, monkeypatch, Ts):
+    """ATTC's compiled step: sampling every step or every other one (Ts), its state taken before the
+    first step and restored later (the controller unmade again) and one taken midway restored after
+    that, then a step of another rate (refused at Ts = 0): the same outputs, statuses and messages
+    as its Python step and every call forwarded."""
+    path = fmu_dir / "ATTC.fmu"
+
+    def run():
+        with _instance(path) as c:
+            c.initialize(0.0, [("Ts", Ts, "test")])
+            ins = [c.vars[n].valueReference for n in ("v_ref", "d_ref", "xa_m", "pL")]
+            outs = [c.vars[n].valueReference for n in ("u", "u_ff", "u_fb", "x_ref", "x_est")]
+            return _drive_controller(c, ins, outs, lambda k: [0.05 * np.sin(0.01 * k), 1e-3 * np.cos(0.01 * k),
+                                                              1e-3 * np.cos(0.0101 * k), 1e5])
+    got, k, status, msgs = _driven_three_ways(run, one_call_steps, monkeypatch, Ts)
+    if Ts > 0.0:  # two steps of 0.25 ms a sample: a step of 0.5 ms is a whole sample, and stands
         assert (k, status) == (599, 0) and got[0] == got[1] != got[2]
+
+
+@pytest.mark.parametrize("name", ["ADC", "TVC"])
+@pytest.mark.parametrize("Ts", [0.0, 5e-4])
+def test_the_6dof_controllers_compiled_step_samples_as_python_does(fmu_dir, one_call_steps, monkeypatch, name, Ts):
+    """ADC's and TVC's compiled step with every input moving and the displacement estimate and
+    pressure compensation on, driven as ATTC is above; at Ts > 0, actuator lengths no pose has from
+    the 560th step on: the same outputs, statuses and messages as its Python step and every call
+    forwarded."""
+    path = fmu_dir / f"{name}.fmu"
+    scale = np.array([0.5] * 6 + [0.02] * 6 + [2e-4] * 6 + [1e-4] * 8 + [0.3] * 8 + [1e5] * 8)
+    offset = np.array([0.0] * 34 + [2e6] * 8)
+
+    def inputs(k):
+        x = offset + scale * np.sin(0.01 * k * (1.0 + 0.05 * np.arange(42)))
+        if Ts > 0.0 and k >= 560:
+            x[18:26] = [0.5, -0.5] * 4  # the actuator displacements
+        return x
+
+    def run():
+        with _instance(path) as c:
+            c.initialize(0.0, [("Ts", Ts, "test"), ("f_blend", 10.0, "test"), ("dp_comp", True, "test")])
+            names = [f"{p}_{d}" for p in ("a_ref", "v_ref", "d_ref") for d in ("x", "y", "z", "rx", "ry", "rz")]
+            names += [f"{p}[{i}]" for p in ("xa_m", "aa_m", "pL") for i in range(1, 9)]
+            ins = [c.vars[n].valueReference for n in names]
+            return _drive_controller(c, ins, [c.vars[f"u[{i}]"].valueReference for i in range(1, 9)], inputs)
+    got, k, status, msgs = _driven_three_ways(run, one_call_steps, monkeypatch, Ts)
+    if Ts > 0.0:  # refused once the displacement estimate fed back has moved far enough
+        assert 560 <= k < 590 and status == 3 and "forward kinematics did not converge" in msgs[-1], (k, msgs[-1:])
+        assert got[0] == got[1] != got[2]
 
 
 def test_a_refused_one_call_step_reports_as_the_wrapper_does(fmu_dir, one_call_steps, monkeypatch):

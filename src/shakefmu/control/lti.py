@@ -37,11 +37,8 @@ def lti_step(A, B, C, D, x, xn, u):
     return y
 
 
-def _kalman_example():
-    return np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), 0.0
-
-
-@kernel(example=_kalman_example)
+# no example: ATTC's step kernel, the one caller, compiles it (a 6-DOF run does not pay for it)
+@kernel()
 def kalman_correct(C, M, xp, xk, y):
     """Measurement update of a steady-state Kalman filter: xk = xp + M (y - C xp); returns C xk."""
     n = xp.size
@@ -58,16 +55,18 @@ def kalman_correct(C, M, xp, xk, y):
 
 
 def _biquad_example():
-    return np.ones((2, 3)), np.ones((2, 3)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
+    return np.ones(6), np.ones(6), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
 
 
 @kernel(example=_biquad_example)
 def biquad_step(b, a, s1, s2, x, y):
-    """One sample of a bank of transposed direct form II biquads: outputs into ``y``, states updated."""
+    """One sample of a bank of transposed direct form II biquads: outputs into ``y``, states updated;
+    ``b`` and ``a`` are the (channels x 3) coefficients flat, row by row (a kernel's array views them
+    so without a reshape, which numba compiles apart)."""
     for i in range(x.size):
-        yi = b[i, 0] * x[i] + s1[i]
-        s1[i] = b[i, 1] * x[i] - a[i, 1] * yi + s2[i]
-        s2[i] = b[i, 2] * x[i] - a[i, 2] * yi
+        yi = b[3 * i] * x[i] + s1[i]
+        s1[i] = b[3 * i + 1] * x[i] - a[3 * i + 1] * yi + s2[i]
+        s2[i] = b[3 * i + 2] * x[i] - a[3 * i + 2] * yi
         y[i] = yi
 
 
@@ -416,16 +415,27 @@ class BiquadBank:
                 and x.flags.c_contiguous):
             x = np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), self.s1.shape))
         y = np.empty(x.size)
-        self._step(self.b, self.a, self.s1, self.s2, x, y)
+        self._step(self.b.reshape(-1), self.a.reshape(-1), self.s1, self.s2, x, y)
         return y
+
+    def place(self, io, off):
+        """Keep the bank in the float64 array ``io`` from ``off`` on: b (n x 3), a (n x 3), s1 (n), s2 (n),
+        which become views of it (a compiled kernel steps it there). Returns the slot after it."""
+        n = self.s1.size
+        views = (io[off:off + 3 * n].reshape(n, 3), io[off + 3 * n:off + 6 * n].reshape(n, 3),
+                 io[off + 6 * n:off + 7 * n], io[off + 7 * n:off + 8 * n])
+        for v, x in zip(views, (self.b, self.a, self.s1, self.s2)):
+            v[...] = x
+        self.b, self.a, self.s1, self.s2 = views
+        return off + 8 * n
 
     def prime(self, x):
         """Set the state to the steady state for the constant inputs ``x`` (no start-up transient)."""
         b, a = self.b, self.a
         x = np.asarray(x, float)
         y = b.sum(axis=1) / a.sum(axis=1) * x
-        self.s2 = np.ascontiguousarray(b[:, 2] * x - a[:, 2] * y)
-        self.s1 = np.ascontiguousarray(b[:, 1] * x - a[:, 1] * y + self.s2)
+        self.s2[:] = b[:, 2] * x - a[:, 2] * y
+        self.s1[:] = b[:, 1] * x - a[:, 1] * y + self.s2
 
     def freqresp(self, f, dt):
         """Discrete frequency responses (channels x frequencies) at ``f`` [Hz]."""
@@ -438,5 +448,5 @@ class BiquadBank:
         return [self.s1.tolist(), self.s2.tolist()]
 
     def set_state(self, s):
-        self.s1 = np.array(s[0], float)
-        self.s2 = np.array(s[1], float)
+        self.s1[:] = np.array(s[0], float)
+        self.s2[:] = np.array(s[1], float)

@@ -44,9 +44,37 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..models.checks import finite, nonnegative, positive
 from ..models.hydraulics import ActuatorParams
-from ..models.sixdof import Geometry, SixDofParams
-from .lti import BiquadBank, cont2discrete
+from ..models.jit import array_property, c_entry, compiled, kernel
+from ..models.sixdof import Geometry, SixDofParams, forward_kinematics
+from .lti import SAMPLED_DT, SAMPLED_MADE, SAMPLED_TS, BiquadBank, biquad_step, cont2discrete, sample_due
 from .valve import DeltaPCompensation, pressure_lead
+
+#: The controller's array (:attr:`ADC.io`, :attr:`TVC.io`): the sampled controller's slots
+#: (shakefmu.control.lti: made, Ts, dt), the inputs, the outputs and the pose, the configuration and
+#: gains, the input filter, the geometry, scratch, the matrices, then the filter banks (each
+#: :meth:`BiquadBank.place`'s layout). One layout for both; a slot holds a float.
+MADE, TS, DT = SAMPLED_MADE, SAMPLED_TS, SAMPLED_DT
+A_REF, V_REF, D_REF, XA_M, AA_M, PL_IN = 3, 9, 15, 21, 29, 37
+U, Q = 45, 53
+KIND, F0_ON, BLEND_ON, BLEND_PRIMED, DP_ON, P_PRIMED, GRAV, GD_PRIMED = 59, 60, 61, 62, 63, 64, 65, 66
+UMAX, DP, RMAX, KP, KFD, KFV, KFA, AREA = 67, 68, 69, 70, 71, 72, 73, 74
+IF_W, IF_C, IF_AD, IF_BD, IF_X = 75, 76, 77, 81, 83  # the input filter: w, c, Ad (2x2), Bd (2), x (2x6)
+GEO = 95  # geometry_constants: U (24), B (24), l0 (8)
+R, RD, RDD, LM, QN, XFB, T6A, T6B, T8A, T8B, HA, HI, UA = 151, 157, 163, 169, 177, 183, 191, 197, 203, 211, 219, 227, 235
+# ADC: P^-1 (6x6), J P (8x6), the projector (8x8), the joint inertia (8x8); TVC: J^+ (6x8), J (8x6), gains (6x6)
+PINV, JPM, PROJ, INERTIA = 243, 279, 327, 391
+JPINV, JMAT, GAINS = 243, 291, 339
+#: the banks: the displacement estimate's two, the pressure lead's two, then ADC's G_c and G_d or
+#: TVC's velocity estimate's two (8 channels each, G_c 6)
+B_BLEND0, B_BLEND1, B_LEAD0, B_LEAD1, B_1, B_2 = 455, 519, 583, 647, 711, 775
+#: the Gauss-Newton steps of the pose a sample takes (a slot, not a constant: see :func:`_bank`)
+FK_ITERS = 839
+IO_SIZE = 840
+#: the kinds (slot KIND)
+K_ADC, K_TVC = 0.0, 1.0
+#: the step's flags: nothing done, Python takes the step (the first, or a changed rate); the pose
+#: not found from the lengths (the sample is refused)
+NEED_PYTHON, NO_POSE = 1, 2
 
 
 class SixDofModel:
@@ -97,38 +125,34 @@ class SixDofModel:
 
 class InputFilter:
     """TVC's reference generator for six DOFs: (r, r_dot, r_ddot) from the acceleration command, or a
-    pass-through of a given triple when ``f0`` is 0.
+    pass-through of a given triple when ``f0`` is 0; kept in its controller's array ``io`` (the
+    step is :func:`sixdof_sample`'s).
 
     The filter r = a / (s^2 + 2 zeta0 w0 s + w0^2) is discretized exactly (zero-order hold); the
     acceleration it returns is s^2 r = a - 2 zeta0 w0 r_dot - w0^2 r.
     """
 
-    def __init__(self, dt, f0=0.0, zeta0=0.7):
+    def __init__(self, dt, f0=0.0, zeta0=0.7, io=None):
         self.f0 = nonnegative("input filter", "f0", f0, "Hz")
         self.zeta0 = positive("input filter", "zeta0", zeta0)
-        self.x = np.zeros((2, 6))
+        self.io = io = np.zeros(IO_SIZE) if io is None else io
+        self.x = io[IF_X:IF_X + 12].reshape(2, 6)
+        self.x[...] = 0.0
+        io[F0_ON] = float(self.f0 > 0.0)
         if self.f0 > 0.0:
             w = 2.0 * math.pi * self.f0
             self.w, self.c = w, 2.0 * self.zeta0 * w
             Ac = np.array([[0.0, 1.0], [-w * w, -self.c]])
             Ad, Bd, *_ = cont2discrete(Ac, np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1)), dt)
-            self.Ad, self.Bd = np.asarray(Ad), np.asarray(Bd).ravel()
-
-    def step(self, a, v, d):
-        """(r, r_dot, r_ddot) for this sample [m | rad, per s, per s2]."""
-        if self.f0 == 0.0:
-            return d, v, a
-        x = self.x
-        r, rd = x[0], x[1]
-        rdd = a - self.c * rd - self.w * self.w * r
-        self.x = self.Ad @ x + np.outer(self.Bd, a)
-        return r, rd, rdd
+            io[IF_W], io[IF_C] = self.w, self.c
+            io[IF_AD:IF_AD + 4] = np.asarray(Ad).ravel()
+            io[IF_BD:IF_BD + 2] = np.asarray(Bd).ravel()
 
     def get_state(self):
         return self.x.tolist()
 
     def set_state(self, s):
-        self.x = np.array(s, float).reshape(2, 6)
+        self.x[...] = np.array(s, float).reshape(2, 6)
 
 
 def _vec(name, values, n):
@@ -140,34 +164,44 @@ def _vec(name, values, n):
     return vals
 
 
-def _clip(x, limit):
-    """``np.clip(x, -limit, limit)`` (the same values, NaN included) at a fifth of its cost on 8 values."""
-    return np.minimum(np.maximum(x, -limit), limit)
-
-
 class _SixDofController:
-    """Common part: forward kinematics, reference, delta-p compensation, saturation and outputs."""
+    """Common part: the array, forward kinematics, reference, delta-p compensation, saturation and
+    outputs. A sample is one kernel of the array (:func:`sixdof_sample`), which the FMU's binary
+    calls with no Python in between (:func:`sixdof_control_step`)."""
 
     NAME = "6-DOF controller"
+    KIND = K_ADC
 
-    def __init__(self, dt, model, f0, zeta0, u_max, dp_comp, f_blend=0.0):
+    def __init__(self, dt, model, f0, zeta0, u_max, dp_comp, f_blend=0.0, io=None):
         self.dt = positive(self.NAME, "dt", dt, "s")
         self.model = model
-        self.ref = InputFilter(dt, f0, zeta0)
+        if io is None:
+            io = np.zeros(IO_SIZE)
+        elif io.size < IO_SIZE:
+            raise ConfigurationError(f"{self.NAME}: the controller needs {IO_SIZE} slots, the array has {io.size}")
+        self.io = io
+        io[KIND] = self.KIND
+        self.ref = InputFilter(dt, f0, zeta0, io)
         self.u_max = positive(self.NAME, "u_max", u_max, "V")
         self.f_blend = nonnegative(self.NAME, "f_blend", f_blend, "Hz")
         if self.f_blend >= 0.25 / dt:
             raise ConfigurationError(f"{self.NAME}: f_blend = {self.f_blend:g} Hz must be below a quarter of the "
                                      f"sample rate ({0.25 / dt:g} Hz)")
+        io[UMAX], io[FK_ITERS] = self.u_max, 3.0
+        geo = model.geo
+        io[GEO:GEO + 56] = np.concatenate([geo.U.ravel(), geo.B.ravel(), geo.l0])
         self.blend = None
+        io[BLEND_ON] = float(self.f_blend > 0)
         if self.f_blend > 0:
             w = 2.0 * math.pi * self.f_blend
             den = [1.0, 1.4 * w, w * w]
             name = f"{self.NAME} displacement estimate"
             self.blend = (BiquadBank([[1.4 * w, w * w]] * 8, [den] * 8, dt, name),
                           BiquadBank([[1.0]] * 8, [den] * 8, dt, name))
-            self._blend_primed = False
+            self.blend[0].place(io, B_BLEND0)
+            self.blend[1].place(io, B_BLEND1)
         self.dp = DeltaPCompensation(model.act.Ps, model.act.Pr) if dp_comp else None
+        io[DP_ON] = float(self.dp is not None)
         if self.dp is not None:
             # The flow the command meets is set by the load pressure once the spool has followed it:
             # the measured pressure is led by the inverse valve dynamics and by the delays of the
@@ -180,33 +214,39 @@ class _SixDofController:
             name = f"{self.NAME} pressure lead"
             self.p_lead = tuple(BiquadBank([n] * 8, [d] * 8, dt, name)
                                 for n, d in pressure_lead(dt, 2, w_v=model.wv, zeta_v=model.zv))
-            self._p_primed = False
-        self.q = np.zeros(6)
-        self.u = np.zeros(8)
+            self.p_lead[0].place(io, B_LEAD0)
+            self.p_lead[1].place(io, B_LEAD1)
+            io[DP], io[RMAX] = self.dp.dp, self.dp.r_max
+        self.q = io[Q:Q + 6]
+        self.u = io[U:U + 8]
+        self.q[:] = 0.0
+        self.u[:] = 0.0
+        io[BLEND_PRIMED] = io[P_PRIMED] = io[GD_PRIMED] = 0.0
+        self._sample = compiled(sixdof_sample)
 
-    def _displacement(self, xa_m, aa_m):
-        """The actuator displacements fed back [m]: measured, or blended with the accelerometers."""
-        if self.blend is None:
-            return xa_m
-        if not self._blend_primed:
-            self.blend[0].prime(xa_m)
-            self._blend_primed = True
-        return self.blend[0].step(xa_m) + self.blend[1].step(aa_m)
+    def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
+        """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
+        io = self.io
+        io[A_REF:A_REF + 6], io[V_REF:V_REF + 6], io[D_REF:D_REF + 6] = a_ref, v_ref, d_ref
+        io[XA_M:XA_M + 8], io[AA_M:AA_M + 8], io[PL_IN:PL_IN + 8] = xa_m, aa_m, pL
+        self.sample()
+        return self.u.copy()
 
-    def _pose(self, xa_m):
-        self.q = self.model.geo.forward(self.model.geo.l0 + xa_m, self.q, iters=3)
-        return self.q
+    def sample(self):
+        """One sample from the inputs in the array (an adapter's inputs are views of it)."""
+        self.check(self._sample(self.io))
 
-    def _finish(self, u, pL):
-        if self.dp is not None:
-            if not self._p_primed:
-                for b in self.p_lead:
-                    b.prime(pL)
-                self._p_primed = True
-            r = _clip(self.p_lead[1].step(self.p_lead[0].step(pL)) / self.dp.dp, self.dp.r_max)
-            u = u / np.sqrt(1.0 - np.where(u >= 0.0, r, -r))
-        self.u = _clip(u, self.u_max)
-        return self.u
+    def check(self, flags):
+        """Raise for the ``flags`` a sample returned (:data:`NO_POSE`: the sample did not change the pose)."""
+        if flags & NO_POSE:
+            lm = self.io[LM:LM + 8]
+            raise ConfigurationError(f"forward kinematics did not converge for lengths {np.round(lm, 5).tolist()} m")
+
+    _primed = array_property(GD_PRIMED, "G_d started at the first sample's forces", bool, outputs=False)
+    _p_primed = array_property(P_PRIMED, "the pressure lead started at the first sample's pressures", bool,
+                               outputs=False)
+    _blend_primed = array_property(BLEND_PRIMED, "the displacement estimate started at the first sample's",
+                                   bool, outputs=False)
 
     def _state(self):
         s = {"q": self.q.tolist(), "u": self.u.tolist(), "ref": self.ref.get_state()}
@@ -217,8 +257,8 @@ class _SixDofController:
         return s
 
     def _set(self, s):
-        self.q = np.array(s["q"], float)
-        self.u = np.array(s["u"], float)
+        self.q[:] = np.array(s["q"], float)
+        self.u[:] = np.array(s["u"], float)
         self.ref.set_state(s["ref"])
         if self.dp is not None:
             for b, st in zip(self.p_lead, s["p_lead"]):
@@ -251,13 +291,17 @@ class ADC(_SixDofController):
         the design and the linear model stand; it keeps the displacement sensor's noise out of the
         loop above the crossover, where the accelerometer is the better sensor
         (:func:`shakefmu.design.sixdof.blend_crossover`).
+    io : numpy.ndarray or None
+        The array to keep the controller in (``IO_SIZE`` floats; an FMU adapter's, which its binary
+        steps); None: one of its own.
     """
 
     NAME = "ADC"
+    KIND = K_ADC
 
     def __init__(self, dt, model, kp, kfa, kfv, kfd=1.0, f0=0.0, zeta0=0.7, f_c=400.0, gravity_comp=True,
-                 u_max=10.0, dp_comp=False, f_blend=0.0):
-        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend)
+                 u_max=10.0, dp_comp=False, f_blend=0.0, io=None):
+        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend, io)
         self.kp = positive("ADC", "kp", kp, "1/s")
         bound = model.adc_bound()
         if self.kp >= bound:
@@ -282,24 +326,17 @@ class ADC(_SixDofController):
         self.Gc = BiquadBank(nums, [roll2] * 6, dt, "ADC G_c", matched=True)
         gd = np.array([m.Vt / (4.0 * m.beta), m.kce]) / (m.A * m.kv)
         self.Gd = BiquadBank([gd] * 8, [[1.0 / wc, 1.0]] * 8, dt, "ADC G_d")
+        io = self.io
+        self.Gc.place(io, B_1)
+        self.Gd.place(io, B_2)
         self.JP = m.J @ m.P
         self.Pinv = m.Pinv
-        self._primed = False
-
-    def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
-        """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
-        r, rd, rdd = self.ref.step(a_ref, v_ref, d_ref)
-        q = self._pose(self._displacement(xa_m, aa_m))
-        um_prime = self.Pinv @ (self.kp * (self.kfd * r - q) + self.kfv * rd + self.kfa * rdd)
-        u = self.JP @ self.Gc.step(um_prime)
-        if self.gravity_comp:
-            m = self.model
-            h_a = m.proj @ (m.A * pL) - m.inertia_joint @ aa_m
-            if not self._primed:  # the table starts holding its weight: no derivative kick
-                self.Gd.prime(h_a)
-                self._primed = True
-            u = u + self.Gd.step(h_a)
-        return self._finish(u, pL)
+        io[PINV:PINV + 36] = self.Pinv.ravel()
+        io[JPM:JPM + 48] = self.JP.ravel()
+        io[PROJ:PROJ + 64] = m.proj.ravel()
+        io[INERTIA:INERTIA + 64] = m.inertia_joint.ravel()
+        io[KP], io[KFD], io[KFV], io[KFA] = self.kp, self.kfd, self.kfv, self.kfa
+        io[GRAV], io[AREA] = float(self.gravity_comp), m.A
 
     def get_state(self):
         s = self._state()
@@ -351,12 +388,16 @@ class TVC(_SixDofController):
     dp_comp : load-pressure compensation of the valve flow
     f_blend : crossover of the displacement estimate fed back [Hz], as for :class:`ADC` (0: the raw
         displacement)
+    io : numpy.ndarray or None
+        As for :class:`ADC`.
     """
 
     NAME = "TVC"
+    KIND = K_TVC
 
-    def __init__(self, dt, model, gains, f0=0.0, zeta0=0.7, f_cf=5.0, u_max=10.0, dp_comp=False, f_blend=0.0):
-        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend)
+    def __init__(self, dt, model, gains, f0=0.0, zeta0=0.7, f_cf=5.0, u_max=10.0, dp_comp=False, f_blend=0.0,
+                 io=None):
+        super().__init__(dt, model, f0, zeta0, u_max, dp_comp, f_blend, io)
         g = gains.arrays()
         if np.any(g["kbf"] < 0) or np.any(g["kbv"] < 0) or np.any(g["kba"] < 0):
             raise ConfigurationError(f"TVC: feedback gains must be >= 0, got kbf {g['kbf'].tolist()}, "
@@ -366,17 +407,12 @@ class TVC(_SixDofController):
         # v = (wc s x + a) / (s + wc): exact for a = s^2 x, no integrator drift
         self.Vx = BiquadBank([[wc, 0.0]] * 8, [[1.0, wc]] * 8, dt, "TVC velocity estimate")
         self.Va = BiquadBank([[1.0]] * 8, [[1.0, wc]] * 8, dt, "TVC velocity estimate")
-
-    def step(self, a_ref, v_ref, d_ref, xa_m, aa_m, pL):
-        """Valve commands (8) [V] for this sample from the references (6 each) and measurements (8 each)."""
-        r, rd, rdd = self.ref.step(a_ref, v_ref, d_ref)
-        q = self._pose(self._displacement(xa_m, aa_m))
-        Jp = self.model.Jp
-        qd = Jp @ (self.Vx.step(xa_m) + self.Va.step(aa_m))
-        qdd = Jp @ aa_m
-        g = self.g
-        e = (g["kfd"] * r + g["kfv"] * rd + g["kfa"] * rdd) - (q + g["kbv"] * qd + g["kba"] * qdd)
-        return self._finish(self.model.J @ (g["kbf"] * e), pL)
+        io = self.io
+        self.Vx.place(io, B_1)
+        self.Va.place(io, B_2)
+        io[JPINV:JPINV + 48] = model.Jp.ravel()
+        io[JMAT:JMAT + 48] = model.J.ravel()
+        io[GAINS:GAINS + 36] = np.concatenate([g[n] for n in TVCGains.NAMES])
 
     def get_state(self):
         s = self._state()
@@ -389,4 +425,185 @@ class TVC(_SixDofController):
         self.Va.set_state(s["Va"])
 
 
-__all__ = ["SixDofModel", "InputFilter", "ADC", "TVC", "TVCGains"]
+@kernel()
+def _bank(bank, x, y):
+    """One sample of the :class:`BiquadBank` placed in ``bank`` (its slots, one channel an input of
+    ``x``): outputs into ``y``.
+
+    The callers pass views, not a slot and a count: numba compiles a kernel again for every
+    distinct constant it is called with (a module's slot is one), and views give one signature."""
+    n = x.size
+    biquad_step(bank[:3 * n], bank[3 * n:6 * n], bank[6 * n:7 * n], bank[7 * n:8 * n], x, y)
+
+
+@kernel()
+def _bank_prime(bank, x):
+    """:meth:`BiquadBank.prime` of the bank placed in ``bank``: the steady state for the inputs ``x``."""
+    n = x.size
+    for i in range(n):
+        b, a = 3 * i, 3 * n + 3 * i
+        y = (bank[b] + bank[b + 1] + bank[b + 2]) / (bank[a] + bank[a + 1] + bank[a + 2]) * x[i]
+        s2 = bank[b + 2] * x[i] - bank[a + 2] * y
+        bank[7 * n + i] = s2
+        bank[6 * n + i] = bank[b + 1] * x[i] - bank[a + 1] * y + s2
+
+
+@kernel()
+def _matvec(A, x, y):
+    """y = A x with ``A`` the row-major matrix (``y.size`` rows, ``x.size`` columns) in a view, each
+    row summed in order.
+
+    A loop, not numpy's product: BLAS sums with fused multiply-adds in an order its CPU-specific
+    kernel chooses, so numpy's numbers vary with the BLAS build and machine, where this loop's are
+    the same compiled and uncompiled, everywhere; and numba's ``np.dot`` takes 3 s to compile for
+    each type it is called with, against 0.1 s."""
+    n = x.size
+    for i in range(y.size):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i * n + j] * x[j]
+        y[i] = acc
+
+
+@kernel()
+def _clip(x, limit):
+    """x limited to +-limit, NaN kept (numpy's ``minimum(maximum(x, -limit), limit)``)."""
+    if x != x:
+        return x
+    return min(max(x, -limit), limit)
+
+
+@kernel()
+def sixdof_sample(io):
+    """One control sample of the ADC or TVC controller whose array is ``io`` (see the module
+    docstring and :meth:`_SixDofController.step`). Returns :data:`NO_POSE` when the pose is not found
+    from the measured lengths (the pose kept), else 0."""
+    a_ref, v_ref, d_ref = io[A_REF:A_REF + 6], io[V_REF:V_REF + 6], io[D_REF:D_REF + 6]
+    xa_m, aa_m, pL = io[XA_M:XA_M + 8], io[AA_M:AA_M + 8], io[PL_IN:PL_IN + 8]
+    r, rd, rdd = io[R:R + 6], io[RD:RD + 6], io[RDD:RDD + 6]
+    t6a, t6b, t8a, t8b = io[T6A:T6A + 6], io[T6B:T6B + 6], io[T8A:T8A + 8], io[T8B:T8B + 8]
+    # the reference triple (InputFilter)
+    if io[F0_ON] != 0.0:
+        x = io[IF_X:IF_X + 12]  # (2 x 6, row by row)
+        w, c = io[IF_W], io[IF_C]
+        for j in range(6):
+            r[j], rd[j] = x[j], x[6 + j]
+            rdd[j] = a_ref[j] - c * rd[j] - w * w * r[j]
+        ad = io[IF_AD:IF_AD + 4]
+        for j in range(6):
+            x0, x1 = x[j], x[6 + j]
+            x[j] = (ad[0] * x0 + ad[1] * x1) + io[IF_BD] * a_ref[j]
+            x[6 + j] = (ad[2] * x0 + ad[3] * x1) + io[IF_BD + 1] * a_ref[j]
+    else:
+        for j in range(6):
+            r[j], rd[j], rdd[j] = d_ref[j], v_ref[j], a_ref[j]
+    # the displacement fed back: measured, or blended with the accelerometers
+    xfb = io[XFB:XFB + 8]
+    if io[BLEND_ON] != 0.0:
+        if io[BLEND_PRIMED] == 0.0:
+            _bank_prime(io[B_BLEND0:B_BLEND0 + 64], xa_m)
+            io[BLEND_PRIMED] = 1.0
+        _bank(io[B_BLEND0:B_BLEND0 + 64], xa_m, t8a)
+        _bank(io[B_BLEND1:B_BLEND1 + 64], aa_m, t8b)
+        for i in range(8):
+            xfb[i] = t8a[i] + t8b[i]
+    else:
+        for i in range(8):
+            xfb[i] = xa_m[i]
+    # the pose from the lengths, from the last one (three Gauss-Newton steps)
+    lm, qn, q = io[LM:LM + 8], io[QN:QN + 6], io[Q:Q + 6]
+    k = io[GEO:GEO + 56]
+    for i in range(8):
+        lm[i] = k[48 + i] + xfb[i]
+    for j in range(6):
+        qn[j] = q[j]
+    if forward_kinematics(lm, qn, k, int(io[FK_ITERS]), 1e-12) > 1e-12:
+        return NO_POSE
+    for j in range(6):
+        q[j] = qn[j]
+    u, ua = io[U:U + 8], io[UA:UA + 8]
+    if io[KIND] == K_ADC:
+        kp, kfd, kfv, kfa = io[KP], io[KFD], io[KFV], io[KFA]
+        for j in range(6):
+            t6a[j] = kp * (kfd * r[j] - q[j]) + kfv * rd[j] + kfa * rdd[j]
+        um_prime = io[T8B:T8B + 6]
+        _matvec(io[PINV:PINV + 36], t6a, um_prime)
+        _bank(io[B_1:B_1 + 48], um_prime, t6b)
+        _matvec(io[JPM:JPM + 48], t6b, ua)
+        if io[GRAV] != 0.0:
+            for i in range(8):
+                t8a[i] = io[AREA] * pL[i]
+            h_a, h_i = io[HA:HA + 8], io[HI:HI + 8]
+            _matvec(io[PROJ:PROJ + 64], t8a, h_a)
+            _matvec(io[INERTIA:INERTIA + 64], aa_m, h_i)
+            for i in range(8):
+                h_a[i] = h_a[i] - h_i[i]
+            if io[GD_PRIMED] == 0.0:  # the table starts holding its weight: no derivative kick
+                _bank_prime(io[B_2:B_2 + 64], h_a)
+                io[GD_PRIMED] = 1.0
+            _bank(io[B_2:B_2 + 64], h_a, t8b)
+            for i in range(8):
+                ua[i] = ua[i] + t8b[i]
+    else:
+        g = io[GAINS:GAINS + 36]  # kbf, kbv, kba, kfd, kfv, kfa (6 each)
+        _bank(io[B_1:B_1 + 64], xa_m, t8a)
+        _bank(io[B_2:B_2 + 64], aa_m, t8b)
+        for i in range(8):
+            t8a[i] = t8a[i] + t8b[i]
+        qd, qdd = io[HA:HA + 6], io[HI:HI + 6]
+        _matvec(io[JPINV:JPINV + 48], t8a, qd)
+        _matvec(io[JPINV:JPINV + 48], aa_m, qdd)
+        for j in range(6):
+            e = (g[18 + j] * r[j] + g[24 + j] * rd[j] + g[30 + j] * rdd[j]) - (q[j] + g[6 + j] * qd[j]
+                                                                             + g[12 + j] * qdd[j])
+            t6a[j] = g[j] * e
+        _matvec(io[JMAT:JMAT + 48], t6a, ua)
+    # the load-pressure compensation and the limit
+    umax = io[UMAX]
+    if io[DP_ON] != 0.0:
+        if io[P_PRIMED] == 0.0:
+            _bank_prime(io[B_LEAD0:B_LEAD0 + 64], pL)
+            _bank_prime(io[B_LEAD1:B_LEAD1 + 64], pL)
+            io[P_PRIMED] = 1.0
+        _bank(io[B_LEAD0:B_LEAD0 + 64], pL, t8a)
+        _bank(io[B_LEAD1:B_LEAD1 + 64], t8a, t8b)
+        dp, rmax = io[DP], io[RMAX]
+        for i in range(8):
+            ri = _clip(t8b[i] / dp, rmax)
+            ua[i] = ua[i] / np.sqrt(1.0 - (ri if ua[i] >= 0.0 else -ri))
+    for i in range(8):
+        u[i] = _clip(ua[i], umax)
+    return 0
+
+
+def _control_example():
+    c = ADC(5e-4, SixDofModel(), kp=150.0, kfa=1.8e-3, kfv=0.64, dp_comp=True, f_blend=10.0)
+    c.io[MADE], c.io[DT] = 1.0, 5e-4
+    return 0.0, 5e-4, c.io
+
+
+@kernel(example=_control_example)
+def sixdof_control_step(t, h, io):
+    """A communication step of an ADC or TVC adapter whose controller's array is ``io``: a sample at
+    the sampling instants (shakefmu.control.lti.sample_due). Returns NEED_PYTHON, having done
+    nothing, before the controller is made and at a step of the wrong rate; else the sample's flags."""
+    if io[MADE] == 0.0:
+        return NEED_PYTHON
+    due = sample_due(t, h, io[TS], io[DT])
+    if due < 0:
+        return NEED_PYTHON
+    if due > 0:
+        return sixdof_sample(io)
+    return 0
+
+
+carray = None  # numba.carray, bound when the C entry below is compiled (shakefmu.models.jit.c_address)
+
+
+@c_entry(sixdof_control_step)
+def sixdof_control_step_c(t, h, io, n):
+    """:func:`sixdof_control_step` as a C function of the array's address and length (for an FMU's binary)."""
+    return sixdof_control_step(t, h, carray(io, n))
+
+
+__all__ = ["SixDofModel", "InputFilter", "ADC", "TVC", "TVCGains", "sixdof_sample", "sixdof_control_step"]

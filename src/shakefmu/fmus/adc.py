@@ -28,7 +28,7 @@ class ADC(SixDofControllerSlave):
 
     def make_controller(self, h):
         return Controller(h, self.plant, self.kp, self.kfa, self.kfv, self.kfd, self.f0, self.zeta0, self.f_c,
-                          bool(self.gravity_comp), self.u_max, bool(self.dp_comp), self.f_blend)
+                          bool(self.gravity_comp), self.u_max, bool(self.dp_comp), self.f_blend, io=self.model_array())
 
 
 element_properties(ADC, "o_u", 8, lambda s: s._u())

@@ -135,7 +135,7 @@ class SampledControllerSlave(ShakeSlave):
     def _make(self, h):
         self.ctrl = self.make_controller(h)
         self.dt = h
-        if self.IO_INPUTS:  # a controller kept in the adapter's array: made, and for this period
+        if self.IO_SIZE:  # a controller kept in the adapter's array: made, and for this period
             io = self._io
             io[SAMPLED_MADE], io[SAMPLED_TS], io[SAMPLED_DT] = 1.0, float(self.Ts), float(h)
 
@@ -184,7 +184,7 @@ class SampledControllerSlave(ShakeSlave):
     def set_model_state(self, s):
         if s["dt"] is None:
             self.ctrl, self.dt = None, None
-            if self.IO_INPUTS:  # not made: no sample, outputs at zero
+            if self.IO_SIZE:  # not made: no sample, outputs at zero
                 self._io[SAMPLED_MADE] = 0.0
                 self._io[self.SAMPLED_OUTPUTS] = 0.0
         else:

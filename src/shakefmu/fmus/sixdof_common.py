@@ -5,6 +5,7 @@ signal arrays with per-DOF units.
 Bundled into the 6-DOF FMUs, so it imports relatively (the bundle is not named shakefmu)."""
 import numpy as np
 
+from ..control import sixdof as K
 from ..fmi.runtime import Var, array, grouped_outputs
 from .common import SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
 from ..models.sixdof import DOFS, SixDofParams, actuator_params  # noqa: F401 (DOFS: the adapters' import)
@@ -106,14 +107,44 @@ class SixDofControllerSlave(SampledControllerSlave):
             + array("pL", 8, "input", "Pa", "actuator load pressure", 0.0)
             + output_rows("u", 8, "V", "valve command", "o_u"))
 
+    # the controller lives in the adapter's array, which the FMU's binary steps with the compiled
+    # kernel (ShakeSlave.compiled_step); the inputs are views of their slots there
+    IO_SIZE = K.IO_SIZE
+    IO_NUMPY = True
+    C_STEP = K.sixdof_control_step_c
+    SAMPLED_OUTPUTS = slice(K.U, K.U + 8)
+    #: input attribute -> (first slot, count)
+    _INPUT_SLOTS = {"a_ref": (K.A_REF, 6), "v_ref": (K.V_REF, 6), "d_ref": (K.D_REF, 6), "xa_m": (K.XA_M, 8),
+                    "aa_m": (K.AA_M, 8), "pL": (K.PL_IN, 8)}
+
+    def __init__(self, **kwargs):
+        self._io, self._io_made = np.zeros(K.IO_SIZE), True
+        for name, (k, n) in self._INPUT_SLOTS.items():
+            setattr(self, name, self._io[k:k + n])
+        super().__init__(**kwargs)
+
     def setup(self):
         from ..control.sixdof import SixDofModel
         self.plant = SixDofModel(platform_params(self), actuator_model_params(self))
         super().setup()
 
     def sample(self):
-        self.ctrl.step(np.asarray(self.a_ref, float), np.asarray(self.v_ref, float), np.asarray(self.d_ref, float),
-                       np.asarray(self.xa_m, float), np.asarray(self.aa_m, float), np.asarray(self.pL, float))
+        self.ctrl.sample()
 
     def _u(self):
-        return self.ctrl.u if self.ctrl is not None else np.zeros(8)
+        return self._io[K.U:K.U + 8]
+
+    def compiled_io(self):
+        slots = {}
+        for v in self.VARIABLES:
+            base, _, k = (v.attr or "").partition("[")
+            if v.causality == "input" and base in self._INPUT_SLOTS:
+                slots[v.name] = self._INPUT_SLOTS[base][0] + int(k[:-1])
+        slots.update((f"u[{k + 1}]", K.U + k) for k in range(8))
+        return self._io, slots
+
+    def compiled_flags(self, flags, t, h):
+        if flags == K.NEED_PYTHON:  # (nothing was done) the first sample, or a step of another rate
+            SampledControllerSlave.step(self, t, h)
+        elif flags:
+            self.ctrl.check(flags)

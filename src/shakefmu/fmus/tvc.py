@@ -40,7 +40,7 @@ class TVC(SixDofControllerSlave):
     def make_controller(self, h):
         gains = TVCGains(*(list(getattr(self, n)) for n in TVCGains.NAMES))
         return Controller(h, self.plant, gains, self.f0, self.zeta0, self.f_cf, self.u_max, bool(self.dp_comp),
-                          self.f_blend)
+                          self.f_blend, io=self.model_array())
 
 
 element_properties(TVC, "o_u", 8, lambda s: s._u())

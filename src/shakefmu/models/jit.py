@@ -306,7 +306,7 @@ def kernel_modules():
     import importlib
     pkg = __name__.rsplit(".", 2)[0]
     names = ["models.hydraulics", "models.uniaxial", "models.sixdof", "control.lti", "control.attc",
-             "signals.reference"]
+             "control.sixdof", "signals.reference"]
     return [importlib.import_module(f"{pkg}.{n}") for n in names]
 
 

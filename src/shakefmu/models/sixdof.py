@@ -306,9 +306,11 @@ def _leg(x, k, R, i):
 
 
 @kernel()
-def _solve(A, b, n, x):
-    """x = A^-1 b for the n x n row-major ``A`` (Gaussian elimination, partial pivoting); A, b are
-    overwritten. Returns False if A is singular."""
+def _solve(A, b, x):
+    """x = A^-1 b for the n x n row-major ``A``, n the size of ``b`` (Gaussian elimination, partial
+    pivoting); A, b are overwritten. Returns False if A is singular. (n is not an argument: numba
+    compiles a kernel again for each constant it is called with.)"""
+    n = b.size
     for c in range(n):
         p = c
         for i in range(c + 1, n):
@@ -375,7 +377,7 @@ def forward_kinematics(lm, q, k, iters, tol):
                 for i in range(8):
                     acc += Jq[6 * i + a] * Jq[6 * i + b]
                 N[6 * a + b] = acc
-        if not _solve(N, rhs, 6, dq):
+        if not _solve(N, rhs, dq):
             return 1.0e300
         d2 = 0.0
         for a in range(6):
@@ -465,7 +467,7 @@ def _dynamics(x, F, k, w, dx):
     rhs[1] = t1 - (w2 * h0 - w0 * h2)
     rhs[2] = t2 - (w0 * h1 - w1 * h0)
     wd = np.empty(3)
-    _solve(Iw, rhs, 3, wd)
+    _solve(Iw, rhs, wd)
     # a = a_cg - wd x c - w x (w x c)
     wc0, wc1, wc2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0
     dx[6] = fs0 / m - (wd[1] * c2 - wd[2] * c1) - (w1 * wc2 - w2 * wc1)
