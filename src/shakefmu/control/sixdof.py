@@ -577,9 +577,9 @@ def sixdof_sample(io):
 
 
 def _control_example():
-    c = ADC(5e-4, SixDofModel(), kp=150.0, kfa=1.8e-3, kfv=0.64, dp_comp=True, f_blend=10.0)
-    c.io[MADE], c.io[DT] = 1.0, 5e-4
-    return 0.0, 5e-4, c.io
+    # the types compile the kernel: an unmade controller's array (which returns at once) will do, and
+    # costs nothing to make where a controller costs 30 ms at every run's warm-up
+    return 0.0, 5e-4, np.zeros(IO_SIZE)
 
 
 @kernel(example=_control_example)

@@ -122,7 +122,10 @@ class SampledControllerSlave(ShakeSlave):
         if not (self.Ts >= 0.0 and math.isfinite(self.Ts)):
             raise ConfigurationError(f"{self.NAME}: parameter 'Ts' must be >= 0 s (0: the communication step), "
                                      f"got {self.Ts}")
-        self.make_controller(self.Ts or self.PROBE_DT)  # refuse bad parameters while initializing
+        # refuse bad parameters while initializing; the controller made for the check is the one the
+        # first step takes when its period is the same (a controller costs tens of ms to make)
+        self._probe_dt = self.Ts or self.PROBE_DT
+        self._probe = self.make_controller(self._probe_dt)
 
     def make_controller(self, h):
         """Return the controller for the control period ``h`` [s]."""
@@ -133,7 +136,8 @@ class SampledControllerSlave(ShakeSlave):
         raise NotImplementedError
 
     def _make(self, h):
-        self.ctrl = self.make_controller(h)
+        probe, self._probe = getattr(self, "_probe", None), None
+        self.ctrl = probe if probe is not None and h == self._probe_dt else self.make_controller(h)
         self.dt = h
         if self.IO_SIZE:  # a controller kept in the adapter's array: made, and for this period
             io = self._io
