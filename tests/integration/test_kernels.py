@@ -106,12 +106,15 @@ def test_a_system_uses_only_the_kernel_modules_of_its_components():
 
 
 @pytest.mark.slow
-def test_a_cold_first_6dof_run_compiles_once_what_its_fmus_use_and_says_so(specs, tmp_path):
-    """With an empty kernel cache, ``shakefmu run`` of the 11-FMU 6-DOF system through FMI compiles
-    its FMUs' bundle only (not the installed package, which this run does not step), and only the
-    modules those FMUs use, said on the progress line; the next run compiles nothing."""
+@pytest.mark.parametrize("spec, uses, not_used", [
+    ("sixdof_adc", {"models.sixdof", "control.sixdof"}, {"models.uniaxial", "control.attc"}),
+    ("uniaxial_attc", {"models.uniaxial", "control.attc"}, {"models.sixdof", "control.sixdof"})])
+def test_a_cold_first_run_compiles_once_what_its_fmus_use_and_says_so(specs, tmp_path, spec, uses, not_used):
+    """With an empty kernel cache, ``shakefmu run`` of a shipped system through FMI compiles its FMUs'
+    bundle only (not the installed package, which this run does not step), and only the modules
+    those FMUs use, said on the progress line; the next run compiles nothing."""
     env = dict(os.environ, SHAKEFMU_CACHE_DIR=str(tmp_path / "cache"))
-    cmd = [sys.executable, "-m", "shakefmu.cli", "run", str(specs / "sixdof_adc.ssd"), "--stop-time", "0.01",
+    cmd = [sys.executable, "-m", "shakefmu.cli", "run", str(specs / f"{spec}.ssd"), "--stop-time", "0.01",
            "--out", str(tmp_path / "r.csv")]
     first = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert first.returncode == 0, first.stderr[-2000:]
@@ -119,7 +122,7 @@ def test_a_cold_first_6dof_run_compiles_once_what_its_fmus_use_and_says_so(specs
     dirs = {d.name.split("-")[0] for d in (tmp_path / "cache" / "numba").iterdir()}
     assert dirs and all(d.startswith("sfmu_") for d in dirs), dirs
     mods = {d.split(".", 1)[1] for d in dirs}
-    assert "models.sixdof" in mods and not mods & {"models.uniaxial", "control.attc"}, mods
+    assert uses <= mods and not mods & not_used, mods
     again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr[-2000:]
 

@@ -444,10 +444,11 @@ class Execution:
             if not hasattr(mod, "modules_used"):  # an older build's bundle: it compiles all it has
                 self._compile_s += mod.warm(say)
                 continue
-            # only the FMUs' adapters import a bundle's modules
-            bundle = name[:-len("models.jit")]
+            # the adapters the FMUs imported (not every module imported: a constant's module is
+            # imported, though no kernel of it runs)
+            adapters = name[:-len("models.jit")] + "fmus."
             self._compile_s += mod.warm(say, mod.modules_used(m for n, m in list(sys.modules.items())
-                                                              if n.startswith(bundle)))
+                                                              if n.startswith(adapters)))
 
     def _wire(self):
         """Slots: every output and every unconnected input gets a place in one value list; each
