@@ -867,20 +867,24 @@ class Execution:
         # chunk of at most 1000 ticks, so a long run shows progress within a second, not per 0.5 %
         chunk = max(1, min(n_ticks // 200, 1000))
         t = t0 + n_from * h
+        if gs:  # every row has its tick (_fast): the rows due at each phase of their decimations
+            period = 1
+            for r in rows:
+                period = period * r.d // math.gcd(period, r.d)
+            due_at = [[(r.tick, r.d * h, r.name) for r in rows if p % r.d == 0] for p in range(period)]
+        info.t_end = t  # then the end of each tick, which is the start of the next (a failed tick's)
         try:
             for n in range(n_from, n_to):
                 t = t0 + n * h
-                info.t_end = t
                 if self._interrupted:
                     raise KeyboardInterrupt
                 for m in manip:
                     m(n, t, self)
-                if gs:  # every row has its tick (_fast)
-                    for r in rows:
-                        if n % r.d == 0:
-                            failed = r.tick(t, r.d * h)
-                            if failed is not None:
-                                raise _CallFailed(failed[0], failed[1], r.name)
+                if gs:
+                    for tick, hr, name in due_at[n % period]:
+                        failed = tick(t, hr)
+                        if failed is not None:
+                            raise _CallFailed(failed[0], failed[1], name)
                 else:  # every input from the values at the start of the tick; a component's
                     # outputs are passed on when its step ends, at the time they belong to (as libcosim)
                     due = [r for r in rows if n % r.d == 0]
