@@ -447,8 +447,21 @@ class BiquadBank:
         return bd / ad[0], ad / ad[0]
 
     def place(self, io, off):
-        """Keep the bank in the float64 array ``io`` from ``off`` on: b (n x 3), a (n x 3), s1 (n), s2 (n),
-        which become views of it (a compiled kernel steps it there). Returns the slot after it."""
+        """Keep the bank in a float64 array: b (n x 3), a (n x 3), s1 (n) and s2 (n) from ``off`` on,
+        which become views of it (a compiled kernel steps it there).
+
+        Parameters
+        ----------
+        io : numpy.ndarray
+            The array (a controller's), with ``8 n`` free slots from ``off``.
+        off : int
+            The first slot.
+
+        Returns
+        -------
+        int
+            The slot after the bank.
+        """
         n = self.s1.size
         views = (io[off:off + 3 * n].reshape(n, 3), io[off + 3 * n:off + 6 * n].reshape(n, 3),
                  io[off + 6 * n:off + 7 * n], io[off + 7 * n:off + 8 * n])

@@ -237,7 +237,18 @@ class _SixDofController:
         self.check(self._sample(self.io))
 
     def check(self, flags):
-        """Raise for the ``flags`` a sample returned (:data:`NO_POSE`: the sample did not change the pose)."""
+        """Raise for what a sample returned.
+
+        Parameters
+        ----------
+        flags : int
+            :func:`sixdof_sample`'s return.
+
+        Raises
+        ------
+        ConfigurationError
+            :data:`NO_POSE`: the measured lengths give no pose (the sample changed nothing).
+        """
         if flags & NO_POSE:
             lm = self.io[LM:LM + 8]
             raise ConfigurationError(f"forward kinematics did not converge for lengths {np.round(lm, 5).tolist()} m")
