@@ -105,6 +105,36 @@ def test_a_system_uses_only_the_kernel_modules_of_its_components():
         "models.sensors", "control.valve"}
 
 
+TWO = ("from shakefmu.models import jit; import importlib, logging, sys\n"
+       "logging.basicConfig(level=logging.DEBUG, stream=sys.stdout, format='%(message)s')\n"
+       "mods = ['shakefmu.control.lti', 'shakefmu.signals.reference']\n"
+       "for m in mods: importlib.import_module(m)\n"
+       "if len(sys.argv) > 1: jit._CHILD = 'import sys; sys.exit(3)'  # a second process that fails\n"
+       "print(jit._split(mods)); jit.warm(print, mods)")
+
+
+def _cache_files(cache):
+    return sorted(f.relative_to(cache).as_posix() for f in (cache / "numba").rglob("*") if f.is_file())
+
+
+@pytest.mark.parametrize("child", ["compiles", "fails"])
+def test_a_cold_compile_in_two_processes_fills_the_cache_one_process_does(tmp_path, child):
+    """A cold compile of two modules: one here, one in a second process; with the second process
+    failing, this one compiles both. Either way the cache holds what one process alone writes
+    (SHAKEFMU_JIT_PROCESSES=1), and the next warm-up compiles nothing."""
+    args = ["fail"] if child == "fails" else []
+    out = _probe(TWO, {"SHAKEFMU_CACHE_DIR": str(tmp_path / "two")}, tmp_path, *args)
+    assert "in two processes" in out and "compiled in" in out, out
+    said = "shakefmu.signals.reference compiled in a second process" if child == "compiles" else \
+        "the kernel compile of shakefmu.signals.reference in a second process failed (3)"
+    assert said in out, out
+    one = _probe(TWO, {"SHAKEFMU_CACHE_DIR": str(tmp_path / "one"), "SHAKEFMU_JIT_PROCESSES": "1"}, tmp_path)
+    assert "compiling the model kernels" in one and "in two processes" not in one, one
+    assert _cache_files(tmp_path / "two") == _cache_files(tmp_path / "one") != []
+    again = _probe(TWO, {"SHAKEFMU_CACHE_DIR": str(tmp_path / "two")}, tmp_path)
+    assert "compiling" not in again, again
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("spec, uses, not_used", [
     ("sixdof_adc", {"models.sixdof", "control.sixdof"}, {"models.uniaxial", "control.attc"}),

@@ -24,6 +24,7 @@ FMU stays cheap.
 import hashlib
 import logging
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -341,6 +342,12 @@ def modules_used(modules):
 def warm(progress=None, modules=None):
     """Compile, or load from the cache, the kernels with their example arguments.
 
+    A cold cache with two or more modules to compile, on a machine with two or more CPUs, is
+    compiled in two processes: this one and a child Python that compiles about half of the modules
+    into the same cache, from which this one then loads them (numba compiles one function at a time
+    in a process; the 6-DOF system's kernels take 16 s in one, under 10 s in two). A child that fails
+    leaves its modules to this process. ``SHAKEFMU_JIT_PROCESSES=1`` compiles in this one only.
+
     Parameters
     ----------
     progress : callable or None
@@ -359,30 +366,136 @@ def warm(progress=None, modules=None):
         modules = [m.__name__ for m in kernel_modules()]
     modules = [m for m in modules if m in _KERNELS]
     t0 = time.perf_counter()
-    cold = []
-
-    def check(is_cached):
-        if not cold and not is_cached():
-            cold.append(True)
-            if progress:
-                what = ", ".join(m.rsplit(".", 1)[-1] for m in modules)
-                progress(f"compiling the model kernels ({what}; once for this version and Python) ...")
-
-    for mod in modules:
-        for fn, example in _KERNELS[mod].values():
-            if example is not None:
-                disp = compiled(fn)
-                check(lambda: _cached(disp))
-                disp(*example())
-        for fn in _C_ENTRIES.get(mod, {}).values():
-            check(lambda: fn in _CFUNCS or _cached_entry(fn))
-            c_address(fn)
+    cold = [m for m in modules if not _module_cached(m)]
     if not cold:
+        for mod in modules:
+            _load(mod)
         return 0.0
+    here, there = _split(cold) if _child_python() else (cold, [])
+    if progress:
+        what = ", ".join(m.rsplit(".", 1)[-1] for m in cold)
+        procs = " in two processes" if there else ""
+        progress(f"compiling the model kernels ({what}; once for this version and Python){procs} ...")
+    child = _spawn(there) if there else None
+    try:
+        for mod in here:
+            _load(mod)
+        if child is not None:
+            try:
+                rc = child.wait(timeout=_CHILD_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                rc = "timed out"
+            if rc != 0:
+                log.info("the kernel compile of %s in a second process failed (%s); compiling them here",
+                         ", ".join(there), rc)
+            else:
+                log.debug("%s compiled in a second process", ", ".join(there))
+    finally:  # Ctrl-C, SIGTERM, a timeout: no compile left running behind
+        if child is not None and child.poll() is None:
+            child.kill()
+            child.wait()
+    for mod in modules:  # loads what the child compiled (or compiles what it did not)
+        _load(mod)
     dt = time.perf_counter() - t0
     if progress:
         progress(f"compiled in {dt:.1f} s")
     return dt
+
+
+#: seconds a child compile may take before this process compiles its modules itself
+_CHILD_TIMEOUT = 600.0
+
+
+def _load(mod):
+    """Compile, or load from the cache, the example kernels and the C entries of module ``mod``."""
+    for fn, example in _KERNELS[mod].values():
+        if example is not None:
+            compiled(fn)(*example())
+    for fn in _C_ENTRIES.get(mod, {}).values():
+        c_address(fn)
+
+
+def _module_cached(mod):
+    """True when every example kernel and C entry of ``mod`` is in the cache (or loaded)."""
+    for fn, example in _KERNELS[mod].values():
+        if example is not None and not _cached(compiled(fn)):
+            return False
+    return all(fn in _CFUNCS or _cached_entry(fn) for fn in _C_ENTRIES.get(mod, {}).values())
+
+
+def _weight(mod):
+    """A module's compile cost, estimated by the source lines of its kernels and C entries and of the
+    kernels of other modules it calls (which a process compiling it compiles too)."""
+    import inspect
+    fns = [fn for fn, _ in _KERNELS[mod].values()] + list(_C_ENTRIES.get(mod, {}).values())
+    for value in vars(sys.modules[mod]).values():
+        other = getattr(value, "__module__", None)
+        if other != mod and other in _KERNELS and _KERNELS[other].get(getattr(value, "__name__", ""), (None,))[0] is value:
+            fns.append(value)
+    n = 0
+    for fn in fns:
+        try:
+            n += len(inspect.getsourcelines(fn)[0])
+        except (OSError, TypeError):
+            n += 20
+    return n
+
+
+#: what a child process costs before it compiles (starting Python, importing numba), in lines of
+#: kernel source (about 25 ms a line here)
+_CHILD_START = 40
+
+
+def _split(mods):
+    """The modules in two groups of about equal cost: (this process's, heaviest first; the child's,
+    lightest first), the child behind by what starting it costs. The heaviest module is this
+    process's, and the child comes to its own heaviest last: by then what that one calls in this
+    process's modules is in the cache, and loads instead of compiling twice. One module: all here."""
+    if len(mods) < 2:
+        return list(mods), []
+    here, there, wh, wt = [], [], 0, _CHILD_START
+    for m in sorted(mods, key=_weight, reverse=True):
+        w = _weight(m)
+        if wh <= wt:
+            here.append(m)
+            wh += w
+        else:
+            there.append(m)
+            wt += w
+    return here, there[::-1]
+
+
+def _child_python():
+    """Whether a second process may compile: two CPUs or more, not turned off, and this process a
+    Python interpreter (an FMU's host may be a program of its own, whose executable is not one)."""
+    if os.environ.get("SHAKEFMU_JIT_PROCESSES", "").strip() == "1" or (os.cpu_count() or 1) < 2:
+        return False
+    exe = sys.executable or ""
+    return os.path.basename(exe).lower().startswith("python") and os.path.isfile(exe)
+
+
+_CHILD = """import importlib, sys
+sys.path.insert(0, sys.argv[1])
+jit = importlib.import_module(sys.argv[2])
+mods = sys.argv[3:]
+for m in mods:
+    importlib.import_module(m)
+for m in mods:
+    jit._load(m)
+"""
+
+
+def _spawn(mods):
+    """A child Python compiling the modules ``mods`` of this copy of the package into the cache."""
+    import subprocess as sp
+    root = str(Path(__file__).resolve().parents[2])  # the folder holding this copy's package
+    env = dict(os.environ, SHAKEFMU_JIT_PROCESSES="1")
+    try:
+        return sp.Popen([sys.executable, "-c", _CHILD, root, __name__] + list(mods), env=env,
+                        stdin=sp.DEVNULL, stdout=sp.DEVNULL, stderr=sp.DEVNULL)
+    except OSError as e:
+        log.info("no second process for the kernel compile (%s)", e)
+        return None
 
 
 def _cached_entry(fn):
