@@ -269,24 +269,6 @@ class DiscreteLTI:
         if self.n:
             self.x[:] = 0.0 if u0 == 0 else np.linalg.solve(np.eye(self.n) - self.A, self.B * u0)
 
-    @staticmethod
-    def _discretize(num, den, dt, name, matched):
-        """One channel's (b, a), three coefficients each, a[0] = 1."""
-        if den.size == 0 or den.size > 3 or num.size > den.size:
-            raise ConfigurationError(f"{name}: each channel must be a proper filter of order <= 2")
-        if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
-            raise ConfigurationError(f"{name}: filter coefficients must be finite")
-        if matched:
-            bd, ad = _matched(num, den, dt, name)
-        else:
-            bd, ad = bilinear(num if num.size else [0.0], den, fs=1.0 / dt)
-        if np.max(np.abs(np.roots(ad)), initial=0.0) >= 1.0:
-            raise ConfigurationError(f"{name}: a channel is unstable")
-        # the transform gives b and a of equal length (order + 1): pad to b0 + b1 z^-1 + b2 z^-2
-        bd = np.concatenate([bd, np.zeros(3 - bd.size)])
-        ad = np.concatenate([ad, np.zeros(3 - ad.size)])
-        return bd / ad[0], ad / ad[0]
-
     def place(self, io, off):
         """Keep the block's matrices and state in the array ``io`` from ``off`` on, as :func:`lti_at`
         reads them (the block's arrays become views of it).
