@@ -70,6 +70,17 @@ def biquad_step(b, a, s1, s2, x, y):
         y[i] = yi
 
 
+@kernel()
+def biquad_prime(b, a, s1, s2, x):
+    """The states of a bank of transposed direct form II biquads (``b``, ``a`` as for
+    :func:`biquad_step`) at the steady state for the constant inputs ``x``: no start-up transient."""
+    for i in range(x.size):
+        j = 3 * i
+        y = (b[j] + b[j + 1] + b[j + 2]) / (a[j] + a[j + 1] + a[j + 2]) * x[i]
+        s2[i] = b[j + 2] * x[i] - a[j + 2] * y
+        s1[i] = b[j + 1] * x[i] - a[j + 1] * y + s2[i]
+
+
 def normalize(num, den):
     """``num / den`` with the denominator monic and the numerator's leading zeros (``<= 1e-14``) cut,
     as ``scipy.signal.normalize`` does for one channel.
@@ -454,11 +465,8 @@ class BiquadBank:
 
     def prime(self, x):
         """Set the state to the steady state for the constant inputs ``x`` (no start-up transient)."""
-        b, a = self.b, self.a
-        x = np.asarray(x, float)
-        y = b.sum(axis=1) / a.sum(axis=1) * x
-        self.s2[:] = b[:, 2] * x - a[:, 2] * y
-        self.s1[:] = b[:, 1] * x - a[:, 1] * y + self.s2
+        x = np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), self.s1.shape))
+        compiled(biquad_prime)(self.b.reshape(-1), self.a.reshape(-1), self.s1, self.s2, x)
 
     def freqresp(self, f, dt):
         """Discrete frequency responses (channels x frequencies) at ``f`` [Hz]."""

@@ -46,8 +46,9 @@ from ..models.checks import finite, nonnegative, positive
 from ..models.hydraulics import ActuatorParams
 from ..models.jit import array_property, c_entry, compiled, kernel
 from ..models.sixdof import Geometry, SixDofParams, forward_kinematics
-from .lti import SAMPLED_DT, SAMPLED_MADE, SAMPLED_TS, BiquadBank, biquad_step, cont2discrete, sample_due
-from .valve import DeltaPCompensation, pressure_lead
+from .lti import (SAMPLED_DT, SAMPLED_MADE, SAMPLED_TS, BiquadBank, biquad_prime, biquad_step, cont2discrete,
+                  sample_due)
+from .valve import DeltaPCompensation, dp_compensate, pressure_lead
 
 #: The controller's array (:attr:`ADC.io`, :attr:`TVC.io`): the sampled controller's slots
 #: (shakefmu.control.lti: made, Ts, dt), the inputs, the outputs and the pose, the configuration and
@@ -451,12 +452,7 @@ def _bank(bank, x, y):
 def _bank_prime(bank, x):
     """:meth:`BiquadBank.prime` of the bank placed in ``bank``: the steady state for the inputs ``x``."""
     n = x.size
-    for i in range(n):
-        b, a = 3 * i, 3 * n + 3 * i
-        y = (bank[b] + bank[b + 1] + bank[b + 2]) / (bank[a] + bank[a + 1] + bank[a + 2]) * x[i]
-        s2 = bank[b + 2] * x[i] - bank[a + 2] * y
-        bank[7 * n + i] = s2
-        bank[6 * n + i] = bank[b + 1] * x[i] - bank[a + 1] * y + s2
+    biquad_prime(bank[:3 * n], bank[3 * n:6 * n], bank[6 * n:7 * n], bank[7 * n:8 * n], x)
 
 
 @kernel()
@@ -580,8 +576,7 @@ def sixdof_sample(io):
         _bank(io[B_LEAD1:B_LEAD1 + 64], t8a, t8b)
         dp, rmax = io[DP], io[RMAX]
         for i in range(8):
-            ri = _clip(t8b[i] / dp, rmax)
-            ua[i] = ua[i] / np.sqrt(1.0 - (ri if ua[i] >= 0.0 else -ri))
+            ua[i] = dp_compensate(ua[i], t8b[i], dp, rmax)
     for i in range(8):
         u[i] = _clip(ua[i], umax)
     return 0

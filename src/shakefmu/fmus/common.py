@@ -136,7 +136,7 @@ class SampledControllerSlave(ShakeSlave):
         raise NotImplementedError
 
     def _make(self, h):
-        probe, self._probe = getattr(self, "_probe", None), None
+        probe, self._probe = self._probe, None
         self.ctrl = probe if probe is not None and h == self._probe_dt else self.make_controller(h)
         self.dt = h
         if self.IO_SIZE:  # a controller kept in the adapter's array: made, and for this period

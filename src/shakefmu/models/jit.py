@@ -293,13 +293,21 @@ def compiled(f):
         for name, (fn, _) in _KERNELS[mod].items():
             done[name] = nb.njit(cache=True, nogil=True)(fn)
         # kernels imported from other modules are called compiled too
-        for name, value in list(g.items()):
-            m = getattr(value, "__module__", None)
-            if m != mod and m in _KERNELS and _KERNELS[m].get(getattr(value, "__name__", ""), (None,))[0] is value:
-                g[name] = compiled(value)
+        for name, value in _imported_kernels(mod):
+            g[name] = compiled(value)
         for name, disp in done.items():
             g[name] = disp
     return done[f.__name__]
+
+
+def _imported_kernels(mod):
+    """(global name, function) of the kernels of other modules that module ``mod`` holds (calls)."""
+    out = []
+    for name, value in list(vars(sys.modules[mod]).items()):
+        m = getattr(value, "__module__", None)
+        if m != mod and m in _KERNELS and _KERNELS[m].get(getattr(value, "__name__", ""), (None,))[0] is value:
+            out.append((name, value))
+    return out
 
 
 def kernel_modules():
@@ -394,7 +402,7 @@ def warm(progress=None, modules=None):
         if child is not None and child.poll() is None:
             child.kill()
             child.wait()
-    for mod in modules:  # loads what the child compiled (or compiles what it did not)
+    for mod in there:  # loads what the child compiled (or compiles what it did not)
         _load(mod)
     dt = time.perf_counter() - t0
     if progress:
@@ -428,10 +436,7 @@ def _weight(mod):
     kernels of other modules it calls (which a process compiling it compiles too)."""
     import inspect
     fns = [fn for fn, _ in _KERNELS[mod].values()] + list(_C_ENTRIES.get(mod, {}).values())
-    for value in vars(sys.modules[mod]).values():
-        other = getattr(value, "__module__", None)
-        if other != mod and other in _KERNELS and _KERNELS[other].get(getattr(value, "__name__", ""), (None,))[0] is value:
-            fns.append(value)
+    fns += [fn for _, fn in _imported_kernels(mod)]
     n = 0
     for fn in fns:
         try:
@@ -454,8 +459,7 @@ def _split(mods):
     if len(mods) < 2:
         return list(mods), []
     here, there, wh, wt = [], [], 0, _CHILD_START
-    for m in sorted(mods, key=_weight, reverse=True):
-        w = _weight(m)
+    for w, m in sorted(((_weight(m), m) for m in mods), reverse=True):
         if wh <= wt:
             here.append(m)
             wh += w
@@ -487,12 +491,12 @@ for m in mods:
 
 def _spawn(mods):
     """A child Python compiling the modules ``mods`` of this copy of the package into the cache."""
-    import subprocess as sp
     root = str(Path(__file__).resolve().parents[2])  # the folder holding this copy's package
     env = dict(os.environ, SHAKEFMU_JIT_PROCESSES="1")
+    null = subprocess.DEVNULL
     try:
-        return sp.Popen([sys.executable, "-c", _CHILD, root, __name__] + list(mods), env=env,
-                        stdin=sp.DEVNULL, stdout=sp.DEVNULL, stderr=sp.DEVNULL)
+        return subprocess.Popen([sys.executable, "-c", _CHILD, root, __name__] + list(mods), env=env,
+                                stdin=null, stdout=null, stderr=null)
     except OSError as e:
         log.info("no second process for the kernel compile (%s)", e)
         return None
