@@ -83,7 +83,7 @@ def _report(res, score=None, seed=None, plot=None, in_process=None, drive=None):
     # a first run's one-off kernel compile is said apart, not passed off as the model's speed
     comp = res.info.compile_s
     wall = res.info.wall_s - comp
-    path = "" if in_process is None else (", in-process" if in_process else ", through FMI")
+    path = "" if in_process is None else f", {res.info.path or ('in-process' if in_process else 'through FMI')}"
     print(f"results: {res.csv} ({data.size} rows, {wall:.1f} s wall, real-time factor "
           f"{res.info.t_end / max(wall, 1e-9):.2f}{path}"
           + (f"; and {comp:.1f} s compiling the kernels, once" if comp else "") + ")")

@@ -200,7 +200,7 @@ def test_run_in_process_writes_the_fmi_runs_bytes_and_refuses_a_third_party_fmu(
         r = cli(["run", spec(), "--record", KOBE, "--stop-time", "2", "--out", out, *flags], tmp_path)
         assert r.returncode == 0, r.stderr
         outs.append(out.read_bytes())
-    assert "real-time factor" in r.stdout and ", in-process)" in r.stdout, r.stdout
+    assert "real-time factor" in r.stdout and ", in-process, one compiled loop)" in r.stdout, r.stdout
     assert outs[0] == outs[1] and len(outs[0]) > 50_000
     p = spec(ssd_edit=with_probe(faulty_fmu, ("platform.xa", "probe.u")))
     r = cli(["run", p, "--stop-time", "0.01", "--in-process"], tmp_path)

@@ -218,18 +218,28 @@ class InProcessInstance(FMUInstance):
             return None
         return tick
 
-    def _compiled(self, in_vr, src, out_vr):
-        """The adapter's compiled step for a row that sets ``in_vr`` (from the master's slots ``src``)
-        and reads ``out_vr`` (see ShakeSlave.compiled_step): (step kernel, outputs kernel or None, the
-        array, [(array slot, master slot)] of the inputs, ``take()`` -> the outputs), or None when it
-        has none or the row sets or reads a variable outside its array."""
+    def _compiled_plan(self, in_vr, out_vr):
+        """The adapter's compiled step (ShakeSlave.compiled_step) and its variables' {value reference:
+        (array slot, is input)}, or None when it has none or a row that sets ``in_vr`` and reads
+        ``out_vr`` would set or read a variable outside its array."""
         plan = self.fmu.slave.compiled_step()
         if plan is None:
             return None
-        out_addr = plan[3]
         slot = {plan[k]: (plan[k + 1], plan[k + 2]) for k in range(4, len(plan), 3)}
         if not all(slot.get(vr, (0, 0))[1] for vr in in_vr) or not all(vr in slot for vr in out_vr):
             return None
+        return plan, slot
+
+    def _compiled(self, in_vr, src, out_vr):
+        """The adapter's compiled step for a row that sets ``in_vr`` (from the master's slots ``src``)
+        and reads ``out_vr`` (see ShakeSlave.compiled_step): (step kernel, outputs kernel or None, the
+        array, [(array slot, master slot)] of the inputs, ``take()`` -> the outputs), or None (see
+        :meth:`_compiled_plan`)."""
+        c = self._compiled_plan(in_vr, out_vr)
+        if c is None:
+            return None
+        plan, slot = c
+        out_addr = plan[3]
         io = self.fmu.slave._io
         outs = [slot[vr][0] for vr in out_vr]
         if outs and outs == list(range(outs[0], outs[0] + len(outs))):
@@ -247,6 +257,52 @@ class InProcessInstance(FMUInstance):
         step = tick_of(cls.C_STEP)
         outputs = tick_of(cls.C_OUTPUTS) if out_addr else None
         return step, outputs, io, [(slot[vr][0], s) for vr, s in zip(in_vr, src)], take
+
+    def fused_row(self, in_vr, src, out_vr, o0):
+        """This component as a row of the master's compiled loop (:mod:`shakefmu.cosim.fused`): what
+        :meth:`row_tick` does, given as the adapter's C entry and array, or None when it has no
+        compiled step for the row.
+
+        Parameters
+        ----------
+        in_vr, src, out_vr, o0
+            As :meth:`row_tick` takes them.
+
+        Returns
+        -------
+        dict or None
+            ``entry`` (C entry address), ``addr`` and ``n`` (the address and length of the adapter's
+            array ``io``, which it keeps for its life), ``ins`` and ``outs`` (lists of (array slot,
+            master slot)), ``on_flags(flags, t, h)`` -> None, or (fmi2 function, status)
+            when the step is refused.
+        """
+        c = self._compiled_plan(in_vr, out_vr)
+        if c is None:
+            return None
+        plan, slot = c
+        calls, event = self.fmu, self.fmu.slave.compiled_event
+
+        def on_flags(flags, t, h):
+            return _step_status(calls, event(flags, t, h) is not None)
+        return dict(entry=plan[0], addr=plan[1], n=plan[2], io=self.fmu.slave.compiled_io()[0], ins=[(slot[vr][0], s) for vr, s in zip(in_vr, src)],
+                    outs=[(slot[vr][0], o0 + k) for k, vr in enumerate(out_vr)], on_flags=on_flags)
+
+    def fused_refresh(self, in_vr, src, ft_vr, ft_slots):
+        """This component's feedthrough refresh as a row of the master's compiled loop: what
+        :meth:`refresh_tick` does, as the adapter's outputs entry (address, 0 for none) and array, or
+        None when it has no compiled step for it.
+
+        Returns
+        -------
+        dict or None
+            ``entry``, ``addr``, ``n``, ``io``, ``ins`` and ``outs`` as :meth:`fused_row` gives them.
+        """
+        c = self._compiled_plan(in_vr, ft_vr)
+        if c is None or not ft_vr:
+            return None
+        plan, slot = c
+        return dict(entry=plan[3], addr=plan[1], n=plan[2], io=self.fmu.slave.compiled_io()[0], ins=[(slot[vr][0], s) for vr, s in zip(in_vr, src)],
+                    outs=[(slot[vr][0], s) for vr, s in zip(ft_vr, ft_slots)])
 
     def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
         """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C

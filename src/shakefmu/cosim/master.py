@@ -21,13 +21,17 @@ import ctypes
 import logging
 import math
 import operator
+import os
 import signal
 import sys
 import threading
 import time as _time
 
+import numpy as np
+
 from ..errors import ConnectionCheckError, Interrupted, SimulationError, SpecError
 from .fmu import FMUInstance
+from .fused import DONE as _DONE, FLAGS as _FLAGS
 from .ssp import Parameter, as_parameters
 
 log = logging.getLogger(__name__)
@@ -123,9 +127,9 @@ def _fmi_refresh(set_real, get_real, c, in_vr, n_in, in_buf, src, ft_vr, n_ft, f
 class _CallFailed(Exception):
     """An fmi2 call of the loop returned discard, error or fatal."""
 
-    def __init__(self, function, status, name):
+    def __init__(self, function, status, name, t=None):
         super().__init__(function)
-        self.function, self.status, self.name = function, status, name
+        self.function, self.status, self.name, self.t = function, status, name, t
 
 
 @dataclass
@@ -153,6 +157,9 @@ class RunInfo:
     calculated : dict
         The components' Real calculated parameters after initialization, ``"comp.name"`` -> value
         (e.g. the factor a GroundMotion scaled its record by to stay within the table's limits).
+    path : str
+        How the components were stepped: "through FMI", "in-process" (component by component) or
+        "in-process, one compiled loop" (:mod:`shakefmu.cosim.fused`).
     """
 
     complete: bool
@@ -164,6 +171,7 @@ class RunInfo:
     load_s: float = 0.0
     compile_s: float = 0.0
     calculated: dict = field(default_factory=dict)
+    path: str = ""
 
 
 @dataclass(eq=False)
@@ -435,7 +443,11 @@ class Execution:
         if self.in_process:
             from ..models import jit
             adapters = {type(f.fmu.slave).__module__ for f in self.fmus.values()}
-            self._compile_s = jit.warm(say, jit.modules_used(sys.modules[a] for a in adapters))
+            mods = jit.modules_used(sys.modules[a] for a in adapters)
+            if self._may_fuse():
+                from . import fused
+                mods.append(fused.__name__)
+            self._compile_s = jit.warm(say, mods)
             return
         self._compile_s = 0.0
         for name, mod in list(sys.modules.items()):
@@ -561,6 +573,9 @@ class Execution:
             for ob_ in self.observers:
                 by_rate.setdefault(int(getattr(ob_, "every", None) or self.record_every), []).append(ob_)
             self._groups = tuple(by_rate.items())
+            self._fused = self._fuse()
+            self.info.path = ("through FMI" if not self.in_process else
+                              "in-process" if self._fused is None else "in-process, one compiled loop")
             self._interrupted = []
             self._initial = None
         except BaseException:
@@ -808,6 +823,55 @@ class Execution:
                                  if row_tick is not None else _fmi_tick(rows[-1], self.values))
         return rows
 
+    def _may_fuse(self):
+        return (self.in_process and self.system.algorithm == "gauss-seidel" and not self.manipulators
+                and os.environ.get("SHAKEFMU_FUSED", "1").strip() != "0")
+
+    def _fuse(self):
+        """The loop as one compiled kernel (:mod:`shakefmu.cosim.fused`), or None: it runs a system
+        in-process under Gauss-Seidel with no manipulator when every component and feedthrough refresh
+        has a compiled step (``SHAKEFMU_FUSED=0``: never)."""
+        if not self._may_fuse():
+            return None
+        rows, fts = [], []
+        for p in self.plan:
+            r = p["fmu"].fused_row(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]),
+                                   p["out_slots"][0] if p["out_slots"] else 0)
+            if r is None:
+                log.info("in-process, component by component: %s has no compiled step", p["name"])
+                return None
+            r.update(name=p["name"], d=p["d"])
+            rows.append(r)
+        for p in self.loop_ft_plan:
+            f = p["fmu"].fused_refresh(list(p["in_vr"]), list(p["src"]), list(p["ft_vr"]), list(p["ft_slots"]))
+            if f is None:
+                log.info("in-process, component by component: %s has no compiled refresh", p["name"])
+                return None
+            fts.append(f)
+        every = 0
+        for ev, _ in self._groups:
+            every = math.gcd(every, ev)
+        from .fused import Loop
+        log.info("in-process, as one compiled loop of its %d components", len(rows))
+        return Loop(rows, fts, len(self.values), every or (1 << 62))
+
+    def _hand_over(self, k):
+        """Give the observers the ``k`` ticks the compiled loop recorded."""
+        fz = self._fused
+        t0, h = self.system.start_time, self.system.step
+        ticks = fz.rec_n[:k]
+        for ev, obs in self._groups:
+            pick = slice(None) if ev == fz.rec_every else (ticks % ev == 0)
+            block = fz.rec[:k][pick]
+            times = t0 + ticks[pick] * h
+            for ob in obs:
+                record_block = getattr(ob, "record_block", None)
+                if record_block is not None:
+                    record_block(times, block)
+                else:
+                    for tn, row in zip(times.tolist(), block.tolist()):
+                        ob.record(tn, row)
+
     def _read_all(self):
         vals = self.values
         for p in self.plan:
@@ -873,7 +937,11 @@ class Execution:
                 period = period * r.d // math.gcd(period, r.d)
             due_at = [[(r.tick, r.d * h, r.name) for r in rows if p % r.d == 0] for p in range(period)]
         info.t_end = t  # then the end of each tick, which is the start of the next (a failed tick's)
+        fz = self._fused
         try:
+            if fz is not None:
+                self._loop_fused(n_from, n_to, info, bar)
+                return
             for n in range(n_from, n_to):
                 t = t0 + n * h
                 if self._interrupted:
@@ -911,6 +979,8 @@ class Execution:
                 if bar is not None and (n + 1 - n_from) % chunk == 0:
                     bar.update(chunk)
         except _CallFailed as e:
+            if e.t is not None:
+                t = e.t
             status = {2: "discard", 3: "error", 4: "fatal"}.get(e.status, str(e.status))
             msg = self.fmus[e.name].last_error() if e.name in self.fmus else ""
             if e.status == 4 and e.name in self.fmus:
@@ -922,5 +992,42 @@ class Execution:
                 bar.close()
 
 
+    def _loop_fused(self, n_from, n_to, info, bar):
+        """:meth:`_loop` by the compiled loop: the same ticks, values, records and failures."""
+        fz = self._fused
+        vals = fz.vals
+        vals[:] = self.values  # as the manipulators and set_input left them
+        t0, h = self.system.start_time, self.system.step
+        n, j, skip = n_from, 0, 0
+        try:
+            while n < n_to:
+                if self._interrupted:
+                    raise KeyboardInterrupt
+                why, at, jj, flags, k = fz.run(n, n_to, j, skip, t0, h)
+                if k:
+                    self._hand_over(k)
+                if why == _DONE:
+                    if bar is not None:
+                        bar.update(at - n)
+                    n, j, skip = at, 0, 0
+                elif why == _FLAGS:  # reported as the component's step would, then on after it
+                    self.n, info.t_end = at, t0 + at * h
+                    name, d, on_flags = fz.component(at, jj)
+                    failed = on_flags(flags, t0 + at * h, d * h)
+                    if failed is not None:
+                        raise _CallFailed(failed[0], failed[1], name, t0 + at * h)
+                    n, j, skip = at, jj, 1
+                    continue
+                else:
+                    bad = [self.columns[i] for i in np.flatnonzero(~np.isfinite(vals))]
+                    t = t0 + at * h
+                    raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
+                                          bad[0].split(".")[0], t + h)
+                self.n, info.t_end = n, t0 + n * h
+        finally:
+            self.values[:] = vals.tolist()
+
+
 #: the name the run wrapper had: the same class
 Master = Execution
+

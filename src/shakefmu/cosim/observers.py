@@ -74,6 +74,21 @@ class Observer:
             In ``columns`` order; the list is reused: copy what is kept.
         """
 
+    def record_block(self, times, block):
+        """Recorded ticks in one call (the master's compiled loop hands them over this way): by
+        default :meth:`record` of each.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Their times [s].
+        block : numpy.ndarray
+            (ticks, columns), a row per tick in ``columns`` order; the array is reused: copy what is
+            kept.
+        """
+        for t, row in zip(times.tolist(), block.tolist()):
+            self.record(t, row)
+
     def finish(self, info):
         """The run ended, complete or not.
 
@@ -136,6 +151,15 @@ class CSVRecorder(Observer):
         self._rows.append((t,) + self._pick(values))
         if len(self._rows) == self.buffer_rows:
             self._flush()
+
+    def record_block(self, times, block):
+        rows = np.column_stack((times, block[:, self.idx])).tolist()
+        while rows:  # in buffers of buffer_rows, as one row at a time fills them
+            room = self.buffer_rows - len(self._rows)
+            self._rows.extend(map(tuple, rows[:room]))
+            del rows[:room]
+            if len(self._rows) == self.buffer_rows:
+                self._flush()
 
     def _start_writer(self):
         """The writer process, appending to the file from here on (None: it could not be started)."""
@@ -227,16 +251,27 @@ class MemoryRecorder(Observer):
         self.all_columns = list(columns)
         self.idx = _indices(self.want, columns)
         self.columns = [columns[i] for i in self.idx]
-        self._t, self._rows = [], []
+        self._t, self._rows, self._kept = [], [], []
 
     def record(self, t, values):
         self._t.append(t)
         self._rows.append([values[i] for i in self.idx])
 
+    def record_block(self, times, block):
+        self._blocks()
+        self._kept.append((times.copy(), block[:, self.idx]))  # fancy indexing copies
+
+    def _blocks(self):
+        """The rows recorded one by one so far, as a block after the earlier ones."""
+        if self._t:
+            self._kept.append((np.asarray(self._t, float), np.asarray(self._rows, float).reshape(len(self._t), len(self.idx))))
+            self._t, self._rows = [], []
+
     def finish(self, info):
         self.info = info
-        self.time = np.asarray(self._t)
-        self.data = np.asarray(self._rows).reshape(len(self._t), len(self.idx))
+        self._blocks()
+        self.time = np.concatenate([t for t, _ in self._kept]) if self._kept else np.zeros(0)
+        self.data = (np.concatenate([b for _, b in self._kept]) if self._kept else np.zeros((0, len(self.idx))))
 
     def __getitem__(self, name):
         return self.data[:, self.columns.index(name)]
@@ -273,6 +308,10 @@ class SpoolRecorder(Observer):
         self._rows.append((t, *[values[i] for i in self.idx]))
         if len(self._rows) == self.buffer_rows:
             self._flush()
+
+    def record_block(self, times, block):
+        self._flush()
+        np.column_stack((times, block[:, self.idx])).tofile(self._f)
 
     def _flush(self):
         if self._rows:
