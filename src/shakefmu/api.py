@@ -72,10 +72,10 @@ class SimulationResult(np.ndarray, Result):
         from pathlib import Path
         path = Path(path)
         names = self.dtype.names
-        with open(path, "w") as f:
-            f.write(",".join(f'"{n}"' for n in names) + "\n")
-            fmt = ",".join(["%.17g"] * len(names))
-            f.write("\n".join(fmt % tuple(row) for row in self.tolist()) + "\n")
+        from .cosim.csv_writer import format_rows
+        with open(path, "wb") as f:
+            f.write((",".join(f'"{n}"' for n in names) + "\n").encode())
+            f.write(format_rows(np.column_stack([np.asarray(self[n], float) for n in names])))
         return path
 
     def plot(self, columns=None, ax=None):

@@ -1,4 +1,5 @@
-"""CSVRecorder: the rows formatted in its writer process are the bytes it formats itself."""
+"""CSVRecorder: the rows formatted in its writer process are the bytes it formats itself, and every
+value reads back as the double recorded."""
 import math
 import random
 import types
@@ -49,7 +50,37 @@ def test_the_writer_process_writes_the_bytes_formatted_here(tmp_path, columns):
     assert text.count(b"\n") == 1235  # the header and every row
     if columns is None:
         tokens = set(text.replace(b"\n", b",").split(b","))
-        assert {b"nan", b"inf", b"-inf", b"-0", b"-4.9406564584124654e-324", b"1.7976931348623157e+308"} <= tokens
+        assert {b"nan", b"inf", b"-inf", b"-0.0", b"0.1"} <= tokens  # 0.1, not 0.10000000000000001
+    # every value reads back as the double recorded, the sign of zero and non-finite values included
+    lines = text.decode().splitlines()
+    idx = [COLUMNS.index(c) for c in columns] if columns else list(range(len(COLUMNS)))
+    for line, (t, vals) in zip(lines[1:], _rows(1234)):
+        back = [float(x) for x in line.split(",")]
+        want = [t] + [vals[i] for i in idx]
+        assert [math.copysign(1.0, x) for x in back] == [math.copysign(1.0, x) for x in want]
+        assert all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(back, want))
+
+
+def test_rows_recorded_one_by_one_and_as_blocks_are_the_same_file(tmp_path):
+    """The master's compiled loop hands its ticks over as blocks (record_block), between rows
+    recorded one by one: the same bytes, whatever the buffer's size."""
+    import numpy as np
+    one = _record(tmp_path / "one.csv", True, buffer_rows=50)
+    for buffer_rows, background in ((50, True), (7, False), (5000, True)):
+        rec = CSVRecorder(tmp_path / "blocks.csv", buffer_rows=buffer_rows, background=background)
+        rec.start(COLUMNS, 0.0)
+        rows = list(_rows(1234))
+        k = 0
+        for size in (1, 3, 200, 1, 600, 429):  # 1234 rows in all
+            if size == 1:
+                rec.record(*rows[k])
+            else:
+                rec.record_block(np.array([t for t, _ in rows[k:k + size]]), np.array([v for _, v in rows[k:k + size]]))
+            k += size
+        assert k == 1234
+        rec.finish(types.SimpleNamespace(complete=True, t_end=0.3, steps=1234, wall_s=0.0, reason=""))
+        assert rec.rows == one.rows == 1234
+        assert (tmp_path / "blocks.csv").read_bytes() == (tmp_path / "one.csv").read_bytes(), buffer_rows
 
 
 def test_a_run_shorter_than_one_buffer_starts_no_writer(tmp_path):

@@ -1,58 +1,88 @@
-"""The process that formats and writes a :class:`~shakefmu.cosim.observers.CSVRecorder`'s rows.
+"""The CSV text of recorded rows, and the process that formats and writes a
+:class:`~shakefmu.cosim.observers.CSVRecorder`'s rows on another core.
 
-Formatting 17-digit floats is most of what recording a wide run costs (about 0.5 us a value: 70 us
-a tick for the 6-DOF system's 144 columns, a third of its stepping), and it needs nothing of the
-run. The recorder therefore sends its buffered rows, pickled, to this script's standard input, and
-the script appends them to the file with the same ``%.17g`` format the recorder uses itself, on
-another core. It is run by path (``python -I -S csv_writer.py FILE NCOLS``), so it starts without
-importing shakefmu or numpy, in a session of its own, and it ignores SIGINT and SIGTERM: the
-recorder ends it by closing its input once every row of the run has been sent, so an interrupted
-run keeps what it computed.
+Every value is written in the shortest form that reads back as the same double (``0.00025``,
+``-1.2345678901234566e-7``; ``nan``, ``inf``, ``-inf`` for non-finite values), formatted by orjson
+(Ryu; how an exponent is written, ``1e+22`` or ``1e22``, is its version's): about 55 ns a value,
+where Python's ``%.17g`` and ``repr`` cost 240 and 330. Formatting is most of what recording the
+6-DOF system's 144 columns at every tick costs.
+
+The recorder sends its buffered rows as float64 blocks (a 16-byte header of rows and columns,
+then the values) to this script's standard input, and the script appends them to the file with
+:func:`format_rows`, the recorder's own formatter. It is run by path (``python csv_writer.py FILE``),
+so it imports numpy and orjson but not shakefmu; it runs in a session of its own and ignores
+SIGINT and SIGTERM: the recorder ends it by closing its input once every row of the run has been
+sent, so an interrupted run keeps what it computed.
 """
-import pickle
+import math
 import signal
 import sys
 
+#: the text of the non-finite values (orjson writes them as JSON's null)
+_NON_FINITE = {math.inf: b"inf", -math.inf: b"-inf"}
 
-def row_format(ncols):
-    """The %-format of one CSV row of ``ncols`` values, the recorder's and this script's alike.
+
+def format_rows(block):
+    """The CSV lines of the rows of ``block``, each value in the shortest form that reads back as
+    the same double.
 
     Parameters
     ----------
-    ncols : int
+    block : numpy.ndarray
+        float64, (rows, values).
 
     Returns
     -------
-    str
+    bytes
+        A line per row, each ended by a newline.
     """
-    return ",".join(["%.17g"] * ncols)
+    import numpy as np
+    import orjson
+    opt = orjson.OPT_SERIALIZE_NUMPY
+    block = np.ascontiguousarray(block, dtype=np.float64)
+    if block.shape[0] == 0:
+        return b""
+    fine = np.isfinite(block).all(axis=1)
+    if fine.all():
+        return orjson.dumps(block, option=opt)[2:-2].replace(b"],[", b"\n") + b"\n"
+    lines = []
+    for row, ok in zip(block, fine):
+        if ok:
+            lines.append(orjson.dumps(row, option=opt)[1:-1])
+        else:
+            lines.append(b",".join(orjson.dumps(x) if math.isfinite(x) else _NON_FINITE.get(x, b"nan")
+                                   for x in row.tolist()))
+    return b"\n".join(lines) + b"\n"
 
 
 def main(argv):
-    """Append the rows pickled on standard input to a file until the input ends.
+    """Append the blocks sent on standard input to a file until the input ends.
 
     Parameters
     ----------
     argv : list of str
-        The file and the number of columns of a row.
+        The file.
 
     Returns
     -------
     int
         The exit status.
     """
-    path, ncols = argv[0], int(argv[1])
+    import numpy as np
+    path = argv[0]
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    fmt = row_format(ncols)
     inp = sys.stdin.buffer
-    with open(path, "a") as f:
+    with open(path, "ab") as f:
         while True:
-            try:
-                rows = pickle.load(inp)
-            except EOFError:
+            head = inp.read(16)
+            if len(head) < 16:
                 break
-            f.write("\n".join([fmt % r for r in rows]) + "\n")
+            rows, cols = np.frombuffer(head, np.int64)
+            data = inp.read(8 * int(rows) * int(cols))
+            if len(data) < 8 * int(rows) * int(cols):  # the recorder was killed while sending
+                break
+            f.write(format_rows(np.frombuffer(data, np.float64).reshape(int(rows), int(cols))))
             f.flush()
     return 0
 

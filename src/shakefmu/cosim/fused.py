@@ -82,10 +82,12 @@ def run_ticks(n_from, n_to, j_from, skip, t0, h, vals, rows, due_ptr, due_rows, 
     Parameters
     ----------
     n_from, n_to : int
-        Ticks of the base step ``h`` [s] from ``t0`` [s].
+        Ticks of the base step from the start time.
     j_from, skip : int
         Start tick ``n_from`` at its ``j_from``-th due component; ``skip`` 1: that component has
         stepped (its flags were reported), only its outputs are copied.
+    t0, h : float
+        The start time and the base step [s].
     vals : numpy.ndarray
         The master's values, updated in place.
     rows : numpy.ndarray
@@ -100,6 +102,8 @@ def run_ticks(n_from, n_to, j_from, skip, t0, h, vals, rows, due_ptr, due_rows, 
         address, length, the ranges in ``maps`` of its inputs and of its fed-through outputs.
     rec, rec_n : numpy.ndarray
         The values and tick of every ``rec_every``-th tick, from row 0.
+    rec_every : int
+        Ticks between records.
     state : numpy.ndarray
         int64 (5) out: why it returned (DONE, FLAGS, NOT_FINITE), the tick, the due position, the
         flags, the records written.
@@ -201,6 +205,15 @@ class Loop:
     def run(self, n_from, n_to, j_from, skip, t0, h):
         """Ticks ``n_from`` to at most ``n_from + CHUNK`` (see :func:`run_ticks`).
 
+        Parameters
+        ----------
+        n_from, n_to : int
+            The ticks.
+        j_from, skip : int
+            Where tick ``n_from`` resumes, as :func:`run_ticks` takes them.
+        t0, h : float
+            The start time and the base step [s].
+
         Returns
         -------
         why, n, j, flags, records : int
@@ -212,7 +225,20 @@ class Loop:
         return tuple(int(x) for x in self.state)
 
     def component(self, n, j):
-        """(name, decimation, flags handler) of the ``j``-th component due at tick ``n``."""
+        """The ``j``-th component due at tick ``n``.
+
+        Parameters
+        ----------
+        n, j : int
+            The tick and the due position, as :func:`run_ticks` returned them.
+
+        Returns
+        -------
+        name : str
+        decimation : int
+        on_flags : callable
+            As :meth:`~shakefmu.cosim.inprocess.InProcessInstance.fused_row` gives it.
+        """
         p = n % (self.due_ptr.size - 1)
         r = int(self.due_rows[self.due_ptr[p] + j])
         return self.names[r], self.decimations[r], self.on_flags[r]

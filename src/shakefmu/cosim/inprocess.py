@@ -265,8 +265,12 @@ class InProcessInstance(FMUInstance):
 
         Parameters
         ----------
-        in_vr, src, out_vr, o0
-            As :meth:`row_tick` takes them.
+        in_vr, out_vr : list of int
+            Input and output value references.
+        src : list of int
+            The master's slot of each input.
+        o0 : int
+            The master's slot of the first output (the outputs are contiguous).
 
         Returns
         -------
@@ -291,6 +295,13 @@ class InProcessInstance(FMUInstance):
         """This component's feedthrough refresh as a row of the master's compiled loop: what
         :meth:`refresh_tick` does, as the adapter's outputs entry (address, 0 for none) and array, or
         None when it has no compiled step for it.
+
+        Parameters
+        ----------
+        in_vr, ft_vr : list of int
+            Input and fed-through output value references.
+        src, ft_slots : list of int
+            The master's slot of each input and of each of those outputs.
 
         Returns
         -------

@@ -7,17 +7,15 @@ states whether the run is complete, where it ended and why.
 """
 import json
 import logging
-import operator
 import os
 from pathlib import Path
-import pickle
 import subprocess
 import sys
 
 import numpy as np
 
 from ..errors import SimulationError, SpecError
-from .csv_writer import row_format
+from .csv_writer import format_rows
 
 log = logging.getLogger(__name__)
 
@@ -133,33 +131,33 @@ class CSVRecorder(Observer):
         # (the sidecar always describes the file it names)
         if self.tmp.exists():
             self.tmp.unlink()
-        self.f = open(self.tmp, "w")
-        self.f.write(",".join(f'"{n}"' for n in names) + "\n")
-        # rows as tuples, formatted in one pass per flush: about 12 us a row where numpy.savetxt
-        # and a per-value copy into an array took 20 (same "%.17g" text, byte for byte)
-        n = len(self.idx)
-        self._pick = (tuple if self.idx == list(range(len(columns))) else  # every column: a copy
-                      operator.itemgetter(*self.idx) if n > 1 else
-                      (lambda v, i=self.idx[0]: (v[i],)) if n == 1 else (lambda v: ()))
-        self._fmt = row_format(n + 1)
-        self._rows = []
+        self.f = open(self.tmp, "wb")
+        self.f.write((",".join(f'"{n}"' for n in names) + "\n").encode())
+        self._all = self.idx == list(range(len(columns)))
+        self._rows = []  # rows recorded one by one, (t, values), then blocks in their order
+        self._blocks = []
+        self._buffered = 0
         self.rows = 0
         self._writer = None
         self._spawn = self.background
 
     def record(self, t, values):
-        self._rows.append((t,) + self._pick(values))
-        if len(self._rows) == self.buffer_rows:
+        self._rows.append((t, *values) if self._all else (t, *[values[i] for i in self.idx]))
+        self._buffered += 1
+        if self._buffered >= self.buffer_rows:
             self._flush()
 
     def record_block(self, times, block):
-        rows = np.column_stack((times, block[:, self.idx])).tolist()
-        while rows:  # in buffers of buffer_rows, as one row at a time fills them
-            room = self.buffer_rows - len(self._rows)
-            self._rows.extend(map(tuple, rows[:room]))
-            del rows[:room]
-            if len(self._rows) == self.buffer_rows:
-                self._flush()
+        self._pending_rows()
+        self._blocks.append(np.column_stack((times, block if self._all else block[:, self.idx])))
+        self._buffered += len(times)
+        if self._buffered >= self.buffer_rows:
+            self._flush()
+
+    def _pending_rows(self):
+        if self._rows:
+            self._blocks.append(np.array(self._rows, float).reshape(len(self._rows), len(self.idx) + 1))
+            self._rows = []
 
     def _start_writer(self):
         """The writer process, appending to the file from here on (None: it could not be started)."""
@@ -169,30 +167,34 @@ class CSVRecorder(Observer):
         try:
             # in a session of its own, so a terminal's Ctrl-C reaches only the run, which then sends
             # it the rest of the rows and closes its input
-            return subprocess.Popen([sys.executable, "-I", "-S", str(script), str(self.tmp), str(len(self.idx) + 1)],
-                                    stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+            # this Python's import path, for numpy and orjson wherever they are installed
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+            return subprocess.Popen([sys.executable, str(script), str(self.tmp)], stdin=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, start_new_session=True, env=env)
         except OSError as e:
             log.info("CSV rows formatted in this process: the writer process did not start (%s)", e)
             return None
 
     def _flush(self):
-        if not self._rows:
+        self._pending_rows()
+        if not self._blocks:
             return
+        block = self._blocks[0] if len(self._blocks) == 1 else np.concatenate(self._blocks)
+        self._blocks, self._buffered = [], 0
         if self._spawn:
             self._writer = self._start_writer()
         if self._writer is not None:
             try:
-                pickle.dump(self._rows, self._writer.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                self._writer.stdin.write(np.array(block.shape, np.int64).tobytes())
+                self._writer.stdin.write(np.ascontiguousarray(block).data)
                 self._writer.stdin.flush()
             except OSError as e:  # it ended: say why (its own message, when it failed)
                 self._end_writer()
                 raise SimulationError(f"writing {self.tmp} failed: the writer process stopped reading ({e})") from None
         else:
-            fmt = self._fmt
-            self.f.write("\n".join([fmt % r for r in self._rows]) + "\n")
+            self.f.write(format_rows(block))
             self.f.flush()
-        self.rows += len(self._rows)
-        self._rows = []
+        self.rows += len(block)
 
     def _end_writer(self):
         """Close the writer's input and wait until it has written everything it was sent."""
