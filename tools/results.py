@@ -207,7 +207,8 @@ def bench(tmp):
              "sixdof_d": "the same, in-process"}
     rows = [("case", "simulated [s]", "real-time factor", "us per step", "peak RSS [MB]")]
     for k, c in rep["cases"].items():
-        rows.append((names.get(k, k), f"{c['sim_s']:g}", f"{c['rtf']:.3g}",
+        name = names.get(k, k) + (f" ({c['path']})" if c.get("path", "").startswith("in-process") else "")
+        rows.append((name, f"{c['sim_s']:g}", f"{c['rtf']:.3g}",
                      f"{c['us_per_step']:.1f}" if "us_per_step" in c else "", f"{c['peak_rss_mb']:.0f}"))
     u, s = rep["uniaxial"], rep["sixdof"]
     body = ("Each case in a fresh process, one after the other, each run three times and the fastest kept. The "
@@ -221,6 +222,7 @@ def bench(tmp):
                 ("RTF in-process / ceiling", f"{u['in_process_rtf_over_ceiling']:.2f}",
                  f"{s['in_process_rtf_over_ceiling']:.2f}"),
                 ("wall (a) / (b) fmpy.ssp, (a) / (c) libcosimpy", f"{u['a_over_b']:.2f}, {u['a_over_c']:.2f}", ""),
+                ("wall as shipped through FMI / in-process", f"{u['shipped_a_over_d']:.2f}", f"{s['a_over_d']:.2f}"),
                 ("slowest instantiation of one FMU [ms]", f"{rep['instantiate_ms_max']:.0f}", "")]) +
             f"\n\nKernels: {rep['kernels']}.")
     return [shown(cmd, tmp)], body

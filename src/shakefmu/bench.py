@@ -101,7 +101,7 @@ def _run_master(spec, duration, in_process, common, csv_dir):
     from .cosim.master import feedthrough
     fed = {f"{c}.{o}" for c, f in m.fmus.items() for o, d in feedthrough(f).items() if d}
     final = {k: v for k, v in zip(m.columns, m.values) if k not in fed}
-    return dict(wall_s=wall, load_s=info.load_s, steps=info.steps, calls_per_step=_calls_per_step(m),
+    return dict(wall_s=wall, load_s=info.load_s, steps=info.steps, calls_per_step=_calls_per_step(m), path=info.path,
                 final=final)
 
 
@@ -264,14 +264,16 @@ def _agreement(ref, other):
     return worst, where
 
 
-def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=4.0, progress=None, timeout=3600, repeat=1):
+def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=40.0, progress=None, timeout=3600, repeat=1):
     """Run every benchmark case and return the report (see the module docstring).
 
     Parameters
     ----------
     duration : simulated time of the shipped uniaxial runs [s]
     common_duration : simulated time of the common-step runs (a, b, c, d) [s]
-    sixdof_duration : simulated time of the 6-DOF runs [s]
+    sixdof_duration : simulated time of the 6-DOF runs [s]; as long as the uniaxial ones by default,
+        an earthquake's length, so that start-up (about 0.5 s: imports, instantiation, loading the
+        kernels) does not stand for the stepping's speed
     progress : callable taking one line of text, or None
     timeout : wall-time limit per case [s]
     repeat : runs of each case, in turn (a, b, c, d, a, b, ...); each case keeps its fastest run, the
@@ -388,7 +390,8 @@ def table(rep):
     lines += ["",
               f"uniaxial ATTC as shipped: real-time factor {u['rtf']:.3g}, in-process {u['rtf_in_process']:.3g}",
               f"common 0.1 ms Jacobi step: a/b (fmpy.ssp) {u['a_over_b']:.3f}, a/c (libcosimpy) {u['a_over_c']:.3f},"
-              f" a/d (no FMI) {u['a_over_d']:.3f}; as shipped a/d {u['shipped_a_over_d']:.3f} (targets < 1, < 1, <= 1.5)",
+              f" a/d (no FMI) {u['a_over_d']:.3f} (targets < 1, < 1); as shipped a/d {u['shipped_a_over_d']:.3f} (the FMI "
+              "calls' cost: in-process, one compiled loop makes none)",
               f"final values vs shakefmu's master (largest relative difference): libcosimpy "
               f"{u['final_rel_diff_c']:.2g}, in-process {u['final_rel_diff_d']:.2g}, fmpy.ssp "
               f"{u['final_rel_diff_b']:.2g} (fmpy.ssp starts every connection at 0, not at the FMUs' initial outputs)",

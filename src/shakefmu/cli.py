@@ -779,7 +779,7 @@ def make_parser():
     bn.add_argument("--duration", type=float, default=40.0, help="shipped uniaxial runs [s] [40]")
     bn.add_argument("--common-duration", type=float, default=5.0,
                     help="common 0.1 ms Jacobi step runs under the three masters [s] [5]")
-    bn.add_argument("--sixdof-duration", type=float, default=4.0, help="6-DOF runs [s] [4]")
+    bn.add_argument("--sixdof-duration", type=float, default=40.0, help="6-DOF runs [s] [40]")
     bn.add_argument("--repeat", type=int, default=1,
                     help="runs of every case, in turn; each keeps its fastest (noise on a shared machine) [1]")
     bn.add_argument("-q", "--quiet", action="store_true")
