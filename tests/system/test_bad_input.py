@@ -265,11 +265,11 @@ def test_state_turning_non_finite_is_named(spec, tmp_path):
     assert meta["t_end"] < 1.0 and "non-finite" in meta["reason"]
 
 
-def _interrupted_run(spec, out, sig, cwd, group=False):
+def _interrupted_run(spec, out, sig, cwd, group=False, extra=()):
     """Run Kobe to ``out`` and send ``sig`` once some rows are written, to the run's process or (as a
     terminal's Ctrl-C does) to its whole process group: (exit code, stderr, partial file)."""
     p = subprocess.Popen([sys.executable, "-m", "shakefmu.cli", "run", str(spec), "--record", str(KOBE),
-                          "--out", str(out), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          "--out", str(out), "-q", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          cwd=cwd, start_new_session=group)
     part = out.with_name(out.stem + ".partial.csv")
     t0 = time.time()
@@ -285,11 +285,13 @@ def _interrupted_run(spec, out, sig, cwd, group=False):
     return p.returncode, err, part
 
 
-def test_ctrl_c_leaves_a_partial_result(spec, tmp_path):
+@pytest.mark.parametrize("path", [(), ("--in-process",)], ids=["fmi", "compiled-loop"])
+def test_ctrl_c_leaves_a_partial_result(spec, tmp_path, path):
     """Ctrl-C reaches the CSV's writer process too (shakefmu.cosim.csv_writer): every row the run
-    recorded is in the partial file, as many as the sidecar says."""
+    recorded is in the partial file, as many as the sidecar says; in-process too, where the ticks
+    run in the compiled loop and Ctrl-C is taken between its calls."""
     out = tmp_path / "int.csv"
-    rc, err, _ = _interrupted_run(spec(), out, signal.SIGINT, tmp_path, group=True)
+    rc, err, _ = _interrupted_run(spec(), out, signal.SIGINT, tmp_path, group=True, extra=path)
     assert rc == 130, err
     assert "interrupted" in err and "Traceback" not in err
     meta, d = _partial(out)

@@ -55,7 +55,10 @@ class TableLimits:
         for n, x in (("stroke", ref.disp), ("velocity", ref.vel), ("acceleration", ref.acc)):
             peak = float(np.max(np.abs(x))) if len(x) else 0.0
             if peak > getattr(self, n):
-                over.append(f"{n} limit (peak {peak:.4g} {units[n]} > {getattr(self, n):.4g} {units[n]})")
+                lim = getattr(self, n)
+                # the excess as a ratio too: a drive iterated up to the limit passes it by a few ppm
+                by = f", {100.0 * (peak / lim - 1.0):.2g} % over" if lim > 0 else ""
+                over.append(f"{n} limit (peak {peak:.4g} {units[n]} > {lim:.4g} {units[n]}{by})")
         return "; ".join(over)
 
 
