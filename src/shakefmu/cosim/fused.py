@@ -145,7 +145,8 @@ def run_ticks(n_from, n_to, j_from, skip, t0, h, vals, rows, due_ptr, due_rows, 
             state[0], state[1], state[2], state[3], state[4] = NOT_FINITE, n, 0, 0, k
             return
         if (n + 1) % rec_every == 0:
-            rec[k, :] = vals
+            for i in range(nv):  # a loop: the slice assignment's broadcasting took 1.8 s to compile
+                rec[k, i] = vals[i]
             rec_n[k] = n + 1
             k += 1
     state[0], state[1], state[2], state[3], state[4] = DONE, n_to, 0, 0, k
