@@ -301,7 +301,8 @@ def run_bench(duration=40.0, common_duration=5.0, sixdof_duration=40.0, progress
     for s in (uni, six):
         ensure_system_built(read_ssd(s))
     from .models import jit as _jit
-    _jit.warm(say)  # a cold kernel cache compiles here, not inside the first case's timing
+    from .cosim import fused
+    fused.warm(say)  # a cold cache compiles here, not inside the first case's timing
     say(_jit.status())
     cases = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -815,9 +815,10 @@ SIMULATING = ("demo", "compare", "compare-6dof", "frf", "identify", "design", "s
 
 
 def _warm(args):
+    from .cosim import fused
     from .models import jit as _jit
     quiet = getattr(args, "quiet", False)
-    _jit.warm(None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
+    fused.warm(None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     log.info("%s", _jit.status())
 
 

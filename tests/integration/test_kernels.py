@@ -136,21 +136,27 @@ def test_a_cold_compile_in_two_processes_fills_the_cache_one_process_does(tmp_pa
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("spec, uses, not_used", [
-    ("sixdof_adc", {"models.sixdof", "control.sixdof"}, {"models.uniaxial", "control.attc"}),
-    ("uniaxial_attc", {"models.uniaxial", "control.attc"}, {"models.sixdof", "control.sixdof"})])
-def test_a_cold_first_run_compiles_once_what_its_fmus_use_and_says_so(specs, tmp_path, spec, uses, not_used):
+@pytest.mark.parametrize("spec, uses, not_used, path", [
+    ("sixdof_adc", {"models.sixdof", "control.sixdof"}, {"models.uniaxial", "control.attc"}, "fmi"),
+    ("uniaxial_attc", {"models.uniaxial", "control.attc"}, {"models.sixdof", "control.sixdof"}, "fmi"),
+    ("sixdof_adc", {"models.sixdof", "control.sixdof", "cosim.fused"}, {"models.uniaxial", "control.attc"},
+     "in-process")])
+def test_a_cold_first_run_compiles_once_what_its_fmus_use_and_says_so(specs, tmp_path, spec, uses, not_used, path):
     """With an empty kernel cache, ``shakefmu run`` of a shipped system through FMI compiles its FMUs'
     bundle only (not the installed package, which this run does not step), and only the modules
-    those FMUs use, said on the progress line; the next run compiles nothing."""
+    those FMUs use, said on the progress line; the next run compiles nothing. In-process it compiles
+    the installed package's modules those FMUs use and the compiled loop, and the run takes it."""
     env = dict(os.environ, SHAKEFMU_CACHE_DIR=str(tmp_path / "cache"))
     cmd = [sys.executable, "-m", "shakefmu.cli", "run", str(specs / f"{spec}.ssd"), "--stop-time", "0.01",
-           "--out", str(tmp_path / "r.csv")]
+           "--out", str(tmp_path / "r.csv")] + (["--in-process"] if path == "in-process" else [])
     first = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert first.returncode == 0, first.stderr[-2000:]
     assert "compiling the model kernels" in first.stderr and "compiled in" in first.stderr, first.stderr[-2000:]
     dirs = {d.name.split("-")[0] for d in (tmp_path / "cache" / "numba").iterdir()}
-    assert dirs and all(d.startswith("sfmu_") for d in dirs), dirs
+    where = "sfmu_" if path == "fmi" else "shakefmu."
+    assert dirs and all(d.startswith(where) for d in dirs), dirs
+    if path == "in-process":
+        assert "in-process, one compiled loop" in first.stdout, first.stdout
     mods = {d.split(".", 1)[1] for d in dirs}
     assert uses <= mods and not mods & not_used, mods
     again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)

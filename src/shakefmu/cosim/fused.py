@@ -66,6 +66,23 @@ def _bind():
     g["carray"], g["_call_entry"], g["_pointer"] = nb_carray, call_entry, pointer
 
 
+def warm(progress=None):
+    """Compile, or load from the cache, every model kernel and this loop: what a command that runs
+    systems in-process in worker processes does first, so that none of them compiles.
+
+    Parameters
+    ----------
+    progress : callable or None
+        As :func:`shakefmu.models.jit.warm` takes it.
+
+    Returns
+    -------
+    float
+        Seconds spent compiling.
+    """
+    return jit.warm(progress, [m.__name__ for m in jit.kernel_modules()] + [__name__])
+
+
 def _example():
     _bind()
     i2 = np.zeros((0, 2), np.int64)
