@@ -10,6 +10,8 @@ Fixed-step, multi-rate master for FMI 2.0 co-simulation FMUs described by an SSP
   FMUs' declared output dependencies;
 * observers receive every tick's values (results streamed, see :mod:`shakefmu.cosim.observers`);
   manipulators may drive unconnected inputs before each tick;
+* in-process, a system whose every component has a compiled step runs as one compiled loop
+  (:mod:`shakefmu.cosim.fused`), with the same values bit for bit;
 * every FMU is freed on every exit path; a failure or Ctrl-C raises :class:`SimulationError`
   naming component, time and cause, after observers were told the run is partial.
 """
@@ -26,8 +28,6 @@ import signal
 import sys
 import threading
 import time as _time
-
-import numpy as np
 
 from ..errors import ConnectionCheckError, Interrupted, SimulationError, SpecError
 from .fmu import FMUInstance
@@ -966,9 +966,7 @@ class Execution:
                 for refresh in ft:
                     refresh()
                 if not isfinite(sum(vals)):
-                    bad = [self.columns[i] for i, v in enumerate(vals) if not isfinite(v)]
-                    raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
-                                          bad[0].split(".")[0], t + h)
+                    raise self._diverged(vals, t + h)
                 for ev, obs in groups:
                     if (n + 1) % ev == 0:
                         tn = t0 + (n + 1) * h
@@ -991,6 +989,10 @@ class Execution:
             if bar is not None:
                 bar.close()
 
+    def _diverged(self, vals, t):
+        """The error of a tick that ended at ``t`` [s] with a value of ``vals`` not finite."""
+        bad = [self.columns[i] for i, v in enumerate(vals) if not math.isfinite(v)] or ["(the values' sum)"]
+        return SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t:.6g} s", bad[0].split(".")[0], t)
 
     def _loop_fused(self, n_from, n_to, info, bar):
         """:meth:`_loop` by the compiled loop: the same ticks, values, records and failures."""
@@ -1019,10 +1021,7 @@ class Execution:
                     n, j, skip = at, jj, 1
                     continue
                 else:
-                    bad = [self.columns[i] for i in np.flatnonzero(~np.isfinite(vals))]
-                    t = t0 + at * h
-                    raise SimulationError(f"run diverged: non-finite {', '.join(bad[:4])} at t={t + h:.6g} s",
-                                          bad[0].split(".")[0], t + h)
+                    raise self._diverged(vals, t0 + at * h + h)  # as the tick-by-tick loop says it
                 self.n, info.t_end = n, t0 + n * h
         finally:
             self.values[:] = vals.tolist()
@@ -1030,4 +1029,3 @@ class Execution:
 
 #: the name the run wrapper had: the same class
 Master = Execution
-
