@@ -833,6 +833,10 @@ class Execution:
         has a compiled step (``SHAKEFMU_FUSED=0``: never)."""
         if not self._may_fuse():
             return None
+        from ..models import jit
+        if not jit.enabled():
+            log.info("in-process, component by component: %s", jit.status())
+            return None
         rows, fts = [], []
         for p in self.plan:
             r = p["fmu"].fused_row(list(p["in_vr"]), list(p["src"]), list(p["out_vr"]),
