@@ -20,7 +20,8 @@ import numpy as np
 
 from ..models import jit
 
-#: ticks per call of the kernel: about 3 ms of the uniaxial system, 15 ms of the 6-DOF one
+#: ticks per call of the kernel: about 1 ms of the uniaxial system, 5 ms of the 6-DOF one (Ctrl-C and the
+#: progress bar are served between calls)
 CHUNK = 1000
 
 #: bound by :func:`_bind` when the loop is compiled: numba's carray and the two intrinsics below
