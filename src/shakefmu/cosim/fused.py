@@ -16,6 +16,8 @@ adapter reports them as its step would and the step stands or is refused; the lo
 after that component), and when a value is not finite. The master checks Ctrl-C and moves its
 progress bar between calls (at most :data:`CHUNK` ticks each).
 """
+import math
+
 import numpy as np
 
 from ..models import jit
@@ -65,6 +67,26 @@ def _bind():
         return sig, codegen
 
     g["carray"], g["_call_entry"], g["_pointer"] = nb_carray, call_entry, pointer
+
+
+def due_phases(decimations):
+    """The components due at each phase of their decimations' common period (the master's loop and
+    this one step by it).
+
+    Parameters
+    ----------
+    decimations : list of int
+        Each component's, in the stepping order.
+
+    Returns
+    -------
+    list of list of int
+        For each tick ``n``, at ``n % len(...)``: the indices of the components that step.
+    """
+    period = 1
+    for d in decimations:
+        period = period * d // math.gcd(period, d)
+    return [[i for i, d in enumerate(decimations) if p % d == 0] for p in range(period)]
 
 
 def warm(progress=None):
@@ -205,10 +227,7 @@ class Loop:
         self.rows = np.array(table, np.int64).reshape(-1, 8)
         self.ft = np.array(fts, np.int64).reshape(-1, 7)
         self.maps = np.array(maps, np.int64).reshape(-1, 2)
-        period = 1
-        for r in rows:
-            period = period * r["d"] // np.gcd(period, r["d"])
-        due = [[i for i, r in enumerate(rows) if p % r["d"] == 0] for p in range(period)]
+        due = due_phases([r["d"] for r in rows])
         self.due_ptr = np.cumsum([0] + [len(x) for x in due]).astype(np.int64)
         self.due_rows = np.array([i for x in due for i in x], np.int64)
         self.names = [r["name"] for r in rows]

@@ -280,16 +280,15 @@ class InProcessInstance(FMUInstance):
             master slot)), ``on_flags(flags, t, h)`` -> None, or (fmi2 function, status)
             when the step is refused.
         """
-        c = self._compiled_plan(in_vr, out_vr)
-        if c is None:
+        row = self._fused(0, in_vr, src, out_vr, range(o0, o0 + len(out_vr)))
+        if row is None:
             return None
-        plan, slot = c
         calls, event = self.fmu, self.fmu.slave.compiled_event
 
         def on_flags(flags, t, h):
             return _step_status(calls, event(flags, t, h) is not None)
-        return dict(entry=plan[0], addr=plan[1], n=plan[2], io=self.fmu.slave.compiled_io()[0], ins=[(slot[vr][0], s) for vr, s in zip(in_vr, src)],
-                    outs=[(slot[vr][0], o0 + k) for k, vr in enumerate(out_vr)], on_flags=on_flags)
+        row["on_flags"] = on_flags
+        return row
 
     def fused_refresh(self, in_vr, src, ft_vr, ft_slots):
         """This component's feedthrough refresh as a row of the master's compiled loop: what
@@ -308,12 +307,18 @@ class InProcessInstance(FMUInstance):
         dict or None
             ``entry``, ``addr``, ``n``, ``io``, ``ins`` and ``outs`` as :meth:`fused_row` gives them.
         """
-        c = self._compiled_plan(in_vr, ft_vr)
-        if c is None or not ft_vr:
+        return self._fused(3, in_vr, src, ft_vr, ft_slots) if ft_vr else None
+
+    def _fused(self, entry, in_vr, src, out_vr, out_slots):
+        """A row of the compiled loop by the plan's entry at index ``entry`` (0: the step, 3: the
+        outputs), its inputs from the master's slots ``src`` and its outputs to ``out_slots``."""
+        c = self._compiled_plan(in_vr, out_vr)
+        if c is None:
             return None
         plan, slot = c
-        return dict(entry=plan[3], addr=plan[1], n=plan[2], io=self.fmu.slave.compiled_io()[0], ins=[(slot[vr][0], s) for vr, s in zip(in_vr, src)],
-                    outs=[(slot[vr][0], s) for vr, s in zip(ft_vr, ft_slots)])
+        return dict(entry=plan[entry], addr=plan[1], n=plan[2], io=self.fmu.slave.compiled_io()[0],
+                    ins=[(slot[vr][0], s) for vr, s in zip(in_vr, src)],
+                    outs=[(slot[vr][0], s) for vr, s in zip(out_vr, out_slots)])
 
     def _compiled_tick(self, in_vr, src, out_vr, o0, vals):
         """:meth:`row_tick` by the adapter's compiled step, as the FMU's binary takes it (the same C

@@ -31,7 +31,7 @@ import time as _time
 
 from ..errors import ConnectionCheckError, Interrupted, SimulationError, SpecError
 from .fmu import FMUInstance
-from .fused import DONE as _DONE, FLAGS as _FLAGS
+from .fused import DONE as _DONE, FLAGS as _FLAGS, due_phases
 from .ssp import Parameter, as_parameters
 
 log = logging.getLogger(__name__)
@@ -923,6 +923,7 @@ class Execution:
         groups = self._groups
         isfinite = math.isfinite
         ft = self._ft
+        fz = self._fused
         n_ticks = n_to - n_from
         bar = None
         if progress and n_ticks > 0:
@@ -935,13 +936,11 @@ class Execution:
         # chunk of at most 1000 ticks, so a long run shows progress within a second, not per 0.5 %
         chunk = max(1, min(n_ticks // 200, 1000))
         t = t0 + n_from * h
-        if gs:  # every row has its tick (_fast): the rows due at each phase of their decimations
-            period = 1
-            for r in rows:
-                period = period * r.d // math.gcd(period, r.d)
-            due_at = [[(r.tick, r.d * h, r.name) for r in rows if p % r.d == 0] for p in range(period)]
+        if gs and fz is None:  # every row has its tick (_fast): the rows due at each phase
+            due_at = [[(rows[i].tick, rows[i].d * h, rows[i].name) for i in phase]
+                      for phase in due_phases([r.d for r in rows])]
+            period = len(due_at)
         info.t_end = t  # then the end of each tick, which is the start of the next (a failed tick's)
-        fz = self._fused
         try:
             if fz is not None:
                 self._loop_fused(n_from, n_to, info, bar)
