@@ -5,8 +5,9 @@ Procedure (what a careful lab does with a displacement loop on a lightly damped 
 1. PI displacement loop ``C = kp (1 + wi/s)``; ``kp`` is set so the loop has exactly the requested
    gain margin (default 6 dB) - the oil-column peak limits the gain, not the user's taste; the
    integral corner ``wi`` sits a decade below the resulting crossover;
-2. the closed loop ``Gcl = CP / (1 + CP)`` is inverted and made proper by a low-pass ``Glp``:
-   shaping ``S = Glp (1 + CP) / (CP)`` (Twitchell and Symans' non-iterative command shaping). The
+2. the closed loop ``Gcl = CPe / (1 + CPe)``, ``e`` the loop delay ``exp(-s td)``, is inverted and made
+   proper by a low-pass ``Glp``: shaping ``S = Glp (1 + CPe) / (CPe)`` (Twitchell and Symans'
+   non-iterative command shaping; ``e`` in the numerator as a first-order Pade approximant). The
    low-pass is a Bessel filter normalized for a DC group delay of ``1/(2 pi f_lp)``: nearly a pure
    delay in the band, which the reference preview takes back -- the same treatment ATTC's
    feed-forward gets, so the comparison is between control structures, not filter phase;
@@ -111,8 +112,14 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     else:
         b, a = signal.butter(lp_order, 2 * math.pi * f_lp, analog=True)
         preview = 0.0
-    num = np.polymul(b, np.polyadd(nl, dl))
-    den = np.polymul(a, nl)
+    # The loop closes through the delay, so the closed loop to invert is C P e / (1 + C P e) with
+    # e = exp(-s td): S = Glp (1 + C P e) / (C P e), of which the preview gives back exp(s td) and the
+    # filter is Glp (C P e + 1) / (C P). Inverting the rational loop alone is off near the crossover
+    # by the delay's phase there (a 0.3 ms delay left DFCS's PSD 2-3 % high at 5-10 Hz). A first-order
+    # Pade approximant is exact to 1e-4 rad at 50 Hz for delays of a control period.
+    pn, pd = (control.pade(td, 1) if td > 0 else ([1.0], [1.0]))
+    num = np.polymul(b, np.polyadd(np.polymul(nl, pn), np.polymul(dl, pd)))
+    den = np.polymul(a, np.polymul(nl, pd))
     num, den = np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
     k = den[0]
     return DFCSDesign(kp=float(kp), ki=float(kp * wi), num=(num / k).tolist(), den=(den / k).tolist(),
