@@ -191,7 +191,8 @@ def uniaxial_identify(fmu_dir="../fmus", payload=False):
     """The table under a weak displacement loop, no reference: the plant ``shakefmu identify`` excites."""
     s = _uniaxial("uniaxial_identify" + _suffix(payload), "DFCS", fmu_dir, payload,
                   "Uniaxial shake table under a weak displacement loop, for identification")
-    s.connections.append(Connection((GROUND, "d_pre"), (CTRL, "x_ref")))
+    # the load pressure, for an identification with the compensation in the loop (identify --compensate)
+    s.connections += [Connection((GROUND, "d_pre"), (CTRL, "x_ref")), Connection((ACTUATOR, "pL"), (CTRL, "pL"))]
     s.parameters += (_params(CTRL, "DFCS", {"kp": IDENT_KP, "ki": 0.0, "kd": 0.0})
                      + _params(GROUND, "GroundMotion", {"signal": 2, "amplitude": 0.0}))
     return s

@@ -242,6 +242,19 @@ def cmd_demo(args):
     return 0
 
 
+def _delay(text, dt):
+    """identify --delay: "hold" (kept as such for a system, whose control period the run knows; half of
+    ``dt`` [s] for data), "fit" (None), or a value [s]."""
+    if text == "fit":
+        return None
+    if text == "hold":
+        return "hold" if dt is None else 0.5 * dt
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigurationError(f"--delay {text!r}: expected 'hold', 'fit' or a delay in seconds") from None
+
+
 def cmd_identify(args):
     from .cosim.ssp import read_ssd
     from .studies.identify import analytic_frfs, identify, identify_data, plot_identification, read_data, write_data
@@ -260,8 +273,10 @@ def cmd_identify(args):
         except ValueError:
             raise ConfigurationError(f"--columns {args.columns!r}: expected u=NAME,xa=NAME,at=NAME") from None
         u, xa, at, fs = read_data(args.data, columns)
+        delay = _delay(args.delay or "fit", 1.0 / fs)
         res = identify_data(u, xa, at, fs, rest=args.rest, band=tuple(args.band), n_storeys=args.storeys,
                             noise_xa=args.noise_xa, noise_at=args.noise_at, shared=not args.free_fit,
+                            segment=args.segment, delay=delay,
                             meta={"system": Path(args.data).stem, "data": str(args.data), "columns": columns})
         print(f"{args.data}: {u.size} samples at {fs:g} Hz ({u.size / fs:.1f} s)")
     else:
@@ -270,7 +285,9 @@ def cmd_identify(args):
         args.spec = system_spec(args.spec)
         res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band),
                        kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params,
-                       shared=not args.free_fit)
+                       shared=not args.free_fit, segment=args.segment,
+                       compensate=None if args.compensate == "none" else args.compensate,
+                       delay=_delay(args.delay or "hold", None))
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
     out = Path(args.out)
@@ -293,6 +310,9 @@ def cmd_identify(args):
     print(f"model: {path}\nplot: {png}")
     if args.save:
         IDENTIFIED_DIR.mkdir(parents=True, exist_ok=True)
+        spec = Path(m.meta.get("spec", "")).resolve()
+        if spec.is_relative_to(repo_dir()):  # a shipped model names its spec as the checkout has it
+            m.meta["spec"] = spec.relative_to(repo_dir()).as_posix()
         m.save(IDENTIFIED_DIR / f"{name}.json")
         print(f"shipped model updated: {IDENTIFIED_DIR / (name + '.json')} (run 'shakefmu specs' next)")
     return 0
@@ -672,9 +692,18 @@ def make_parser():
     i.add_argument("--storeys", type=int, default=0, help="with --data: specimen storeys on the table [0]")
     i.add_argument("--save-data", metavar="FILE.csv", help="also write the series identified from as a CSV that "
                    "--data reads (time, u, xa_m, at_m)")
-    i.add_argument("--duration", type=float, default=120.0, help="excitation length [s] [120]; at the default "
-                   "amplitude, shorter costs accuracy below 1 Hz (40 s: 3 %%)")
-    i.add_argument("--amplitude", type=float, default=0.15, help="valve excitation RMS [V] [0.15]")
+    i.add_argument("--duration", type=float, default=480.0, help="excitation length [s] [480]; shorter costs "
+                   "accuracy at a specimen's mode and below 1 Hz")
+    i.add_argument("--amplitude", type=float, default=0.08, help="valve excitation RMS [V] [0.08]")
+    i.add_argument("--segment", type=float, default=32.768, help="Welch segment [s] [32.768]: resolves a "
+                   "lightly damped specimen mode (2 %% at 3 Hz is 0.12 Hz wide)")
+    i.add_argument("--compensate", choices=("led", "measured", "none"), default="led",
+                   help="the load-pressure compensation in the identifying loop, the model then of the table "
+                        "it linearizes: 'led' (as ATTC compensates) [led], 'measured' (as DFCS does), 'none' "
+                        "(the orifice at this level in the model)")
+    i.add_argument("--delay", default=None, metavar="SECONDS|hold|fit",
+                   help="the model's loop delay: 'hold' (half the control period, the command's hold) for a "
+                        "system [hold], 'fit' for --data [fit], or a value [s]")
     i.add_argument("--free-fit", action="store_true", help="fit the two responses freely, not as one table's "
                    "(shared specimen zeros, a static ratio a_t/(s^2 x_a) of 1): for sensors whose calibrations "
                    "disagree")

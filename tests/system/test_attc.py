@@ -98,3 +98,33 @@ def test_identification_in_process_is_the_fmi_run(specs):
     assert len(doc["xa_db"]) == len(doc["freq_hz"]) == here.f.size
     grid = Figure().subplots(3, 2)
     assert here.plot(ax=grid) is grid[0, 0].figure and grid[0, 0].get_lines()
+
+
+@pytest.mark.slow
+def test_the_shipped_identification_is_the_compensated_small_signal_table(identified, specs):
+    """The shipped procedure (the load-pressure compensation in the identifying loop, led as ATTC
+    leads it, the responses from the command before it, the delay the command's hold) recovers the
+    small-signal table: Nakata eqs. 12-13 behind the hold, within 0.3 % and 1 deg at 1-20 Hz from 60 s
+    (measured: 0.05 % / 0.8 deg for u -> xa, 0.23 % / 0.09 deg for u -> at)."""
+    m = identified.model
+    assert m.meta["compensated"] == "led" and m.meta["delay"] == "given"
+    assert m.td == pytest.approx(0.5 * m.dt, abs=1e-9)
+    hx, ha = analytic_frfs(read_ssd(specs / "uniaxial_identify.ssd"))
+    f = np.linspace(1.0, 20.0, 39)
+    hold = np.exp(-1j * np.pi * f * m.dt)
+    for fit, true in zip(m.frf(f), (hx(f) * hold, ha(f) * hold)):
+        r = fit / true
+        assert np.max(np.abs(np.abs(r) - 1)) < 3e-3 and np.max(np.abs(np.degrees(np.angle(r)))) < 1.0
+
+
+def test_the_compensated_identification_needs_the_load_pressure(tmp_path, specs):
+    text = (specs / "uniaxial_identify.ssd").read_text()
+    line = '<ssd:Connection startElement="actuator" startConnector="pL" endElement="ctrl" endConnector="pL"/>'
+    assert line in text
+    bad = tmp_path / "uniaxial_identify.ssd"
+    bad.write_text(text.replace(line, ""))
+    (tmp_path / "uniaxial_identify.ssv").write_text((specs / "uniaxial_identify.ssv").read_text())
+    r = cli_main(["identify", bad, "--duration", "5", "--out", tmp_path], tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "needs the actuator's pL connected to ctrl.pL" in r.stderr
+    assert "--compensate none" in r.stderr

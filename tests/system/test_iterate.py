@@ -45,7 +45,7 @@ def test_a_drive_of_the_reference_replays_the_run_bit_for_bit(specs, tmp_path, s
     assert whole.info.t_end == pytest.approx(stop + 0.05)  # by default the drive's length is the run's
 
 
-@pytest.mark.parametrize("amplitude, frf, first", [(0.1, "linear", 0.15), (1.0, "auto", 0.5)],
+@pytest.mark.parametrize("amplitude, frf, first", [(0.1, "linear", 0.25), (1.0, "auto", 0.5)],
                          ids=["small: the linear model", "large: each run's own FRF"])
 def test_iterating_a_table_without_noise_takes_its_error_away(specs, tmp_path, amplitude, frf, first):
     # DFCS on a noise-free plant: its error on a random reference all repeats from run to run. At
@@ -56,7 +56,8 @@ def test_iterating_a_table_without_noise_takes_its_error_away(specs, tmp_path, a
                  stop_time=5.0, frf=frf)
     n = [x[0] for x in it.nrms_pct]
     assert it.random_pct == [0.0] and it.floor_pct == 0.0  # without noise two runs are one
-    # a single pass with an error to take away (measured: 0.97 % small, DFCS as designed from the 0.15 V model)
+    # a single pass with an error to take away (measured, small: 0.94 % -> 0.18 % -> 0.063 %, DFCS as
+    # designed from the compensated 0.08 V model)
     assert n[0] > 0.5 and n[1] < first * n[0] and n[2] < 0.8 * n[1], n
     assert np.allclose(it.true_nrms_pct, n)
     assert ("H1" in it.frf) == (frf == "auto")

@@ -145,7 +145,7 @@ def test_specimen_study_end_to_end(tmp_path, specs):
     from shakefmu.studies.uniaxial import run_metrics
     res, out = run_campaign(
         tmp_path, f"name: s\nsystems: [{specs / 'uniaxial_attc.ssd'}]\nrecords: [{SPECIMEN_RECORD}]\nstop_time: 4\n"
-                  "specimen: {mass: [250], freq: [3], reidentify: [false, true], identify_duration: 120}\n", 2)
+                  "specimen: {mass: [250], freq: [3], reidentify: [false, true]}\n", 2)
     by = {x["reidentified"]: x for x in res}
     heavy_nom, heavy_re = by["False"], by["True"]
     assert heavy_nom["specimen_freq_hz"] == "3.0" and float(heavy_nom["specimen_mass_kg"]) == 250.0
@@ -159,7 +159,7 @@ def test_specimen_study_end_to_end(tmp_path, specs):
     shipped = run_metrics(specs / "uniaxial_attc_payload.ssd", rec, stop_time=4.0)[0]["nrms_pct"]
     # 4 s of El Centro (strong from 1.5 s). The specimen degrades the bare-table design (measured:
     # NRMS 0.58 % bare, 2.58 % with the specimen), and the design for the re-identified table
-    # recovers much of it (1.36 %). 120 s as shipped: at 0.15 V, 40 s left the model 3 % off below 1 Hz
+    # recovers much of it (1.36 %). The shipped procedure's 480 s, as the campaign's default
     nom, re_ = float(heavy_nom["nrms_pct"]), float(heavy_re["nrms_pct"])
     assert bare < 2.0
     assert nom > 2.0 * bare

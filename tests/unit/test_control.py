@@ -73,6 +73,27 @@ def test_dfcs_design_margins_and_inverse():
     np.testing.assert_allclose(np.angle(g), 0.0, atol=1e-4)        # and the phase is taken back
 
 
+def test_dfcs_shaping_inverts_the_loop_through_its_delay():
+    """The loop closes through the delay: the shaping times the delayed closed loop, advanced by the
+    preview, is the low-pass alone (the preview's delay taken back) to 1e-4 up to 30 Hz. Inverting
+    the rational loop alone left 1-3 % at the crossover for a delay of 0.3 ms."""
+    td = 3.0e-4
+    d = design_dfcs(td=td)
+    f = np.array([0.5, 2.0, 5.0, 9.0, 15.0, 30.0])
+    s = 2j * np.pi * f
+    P = nakata_tfs()["xa_u"]
+    L = control.tf([d.kp, d.ki], [1, 0])(s) * P(s) * np.exp(-s * td)
+    shaped = control.tf(d.num, d.den)(s) * L / (1 + L) * np.exp(s * d.preview)
+    b, a = signal.bessel(4, 2 * np.pi * 100.0, analog=True, norm="delay")
+    glp = control.tf(b, a)(s) * np.exp(s / (2 * np.pi * 100.0))
+    np.testing.assert_allclose(shaped, glp, rtol=1e-4)
+    assert d.preview == pytest.approx(1 / (2 * np.pi * 100.0) + td)
+    # the rational loop's inverse is what the fix replaced: it is off by far more
+    Lr = control.tf([d.kp, d.ki], [1, 0])(s) * P(s)
+    off = (1 + Lr) / Lr * L / (1 + L) * np.exp(s * td)
+    assert np.max(np.abs(off - 1)) > 1e-2
+
+
 def test_dfcs_controller_unit_dc_and_antiwindup():
     d = design_dfcs()
     c = DFCS(5e-4, d.kp, d.ki, 0.0, 200.0, d.num, d.den)
@@ -98,3 +119,23 @@ def test_dfcs_design_sets_its_corner_by_the_bandwidth_not_the_oil_column_peak():
 def test_dfcs_design_refuses_an_unstable_loop():
     with pytest.raises(ConfigurationError, match="unstable"):
         design_dfcs(gm_db=-3.0)
+
+
+def test_dfcs_u_lin_is_the_command_before_the_load_pressure_compensation():
+    """u_lin, which a compensated identification fits from, is the command the compensation then
+    divides by the orifice's flow factor: pushing against the load pressure, the valve opens wider."""
+    from shakefmu.control.valve import DeltaPCompensation
+    Ps, Pr = 20.7e6, 0.35e6
+    plain = DFCS(5e-4, 100.0, 0.0, 0.0, 200.0)
+    comp = DFCS(5e-4, 100.0, 0.0, 0.0, 200.0, dp_comp=DeltaPCompensation(Ps, Pr))
+    for pL, e in ((4e6, 1e-3), (4e6, -1e-3), (-2e6, 1e-3), (0.0, 1e-3)):
+        plain.reset(), comp.reset()
+        plain.step(e, 0.0, pL=pL), comp.step(e, 0.0, pL=pL)
+        assert plain.u_lin == plain.u == pytest.approx(0.1 * np.sign(e))
+        assert comp.u_lin == pytest.approx(plain.u)
+        r = pL / (Ps - Pr)
+        assert comp.u == pytest.approx(comp.u_lin / np.sqrt(1 - np.sign(e) * r), rel=1e-12)
+    state = comp.get_state()
+    comp.reset()
+    comp.set_state(state)
+    assert comp.u_lin == pytest.approx(plain.u)

@@ -147,13 +147,13 @@ def test_the_polish_jacobian_is_the_residuals_derivative(monkeypatch, n_extra):
     import shakefmu.design.fit as fit
     checked, polish = [], fit._polish
 
-    def check(fun, x0, td_max, jac):
+    def check(fun, x0, td_max, jac, td_min=0.0):
         x = x0.copy()
         x[-1] = min(max(x[-1], 1e-3), td_max * 1e3)  # inside the delay's bounds
         ja, jn = jac(x), approx_derivative(fun, x, method="3-point")
         assert ja.shape == jn.shape
         checked.append(float(np.max(np.max(np.abs(ja - jn), axis=0) / np.max(np.abs(jn), axis=0))))  # per parameter
-        return polish(fun, x0, td_max, jac)
+        return polish(fun, x0, td_max, jac, td_min)
 
     monkeypatch.setattr(fit, "_polish", check)
     if n_extra:
@@ -168,3 +168,20 @@ def test_the_polish_jacobian_is_the_residuals_derivative(monkeypatch, n_extra):
     fit.fit_plant(f, hx, ha, coh, coh, n_extra=n_extra)
     assert len(checked) == (2 + n_extra) // 2 + 2  # a start per pole pairs left out, and the shared form
     assert max(checked) < 1e-4, checked  # central differences agree to 1e-5; a term 1 % off shows as 1e-2
+
+
+def test_a_given_delay_is_the_models_and_the_rational_part_takes_the_rest():
+    """The delay trades against the poles beyond the band: given, it is the model's. Exact data of a
+    0.25 ms loop delay fitted with it given are the plant; with none given (0), the rational part
+    takes the delay, and matches the data in the band all the same."""
+    f = F[F <= 30.0]
+    hx, ha, c = truth(f)
+    coh = np.full(f.size, 0.99)
+    given = fit_plant(f, hx, ha, coh, coh, td_min=TD, td_max=TD)
+    none = fit_plant(f, hx, ha, coh, coh, td_min=0.0, td_max=0.0)
+    assert given.td == pytest.approx(TD, abs=1e-9) and none.td == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(np.sort_complex(np.roots(given.at_den)), np.sort_complex(np.roots(c["at_u"][1])),
+                               rtol=1e-4)
+    for m, tol in ((given, 1e-5), (none, 3e-3)):
+        mx, ma = m.frf(f)
+        assert np.max(np.abs(mx / hx - 1)) < tol and np.max(np.abs(ma / ha - 1)) < tol, m.td

@@ -23,7 +23,7 @@ Two studies add their own keys:
   at once (:func:`shakefmu.studies.sixdof_frf.measure` ``simultaneous=True``), and the linear model's matrix for
   the same plant (:func:`shakefmu.studies.sixdof_frf.linear_frf`); coupling and bandwidth go into the row.
 * ``specimen`` (uniaxial systems): ``{mass: [0, 250], freq: [1, 5], zeta: 0.02, reidentify:
-  [false, true], identify_duration: 120}`` -- each task puts a one-storey specimen of that mass
+  [false, true], identify_duration: 480}`` -- each task puts a one-storey specimen of that mass
   [kg] and fixed-base frequency [Hz] on the table (mass 0: the bare table). Without
   re-identification the controller is the one designed for the bare table; with it, the table
   carrying the specimen is identified first (:func:`shakefmu.studies.identify.identify`) and the

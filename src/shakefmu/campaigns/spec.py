@@ -13,6 +13,7 @@ from ..catalogue import CTRL
 from ..cosim.ssp import parameter_from_text, parameter_from_value
 from ..errors import SpecError
 from ..models.sixdof import DOFS
+from ..studies.identify import DURATION as IDENTIFY_DURATION
 
 
 #: Table-1 metrics of a uniaxial run
@@ -174,9 +175,9 @@ def _specimen_variations(path, doc):
     reid = reid if isinstance(reid, list) else [reid]
     if not reid or not all(isinstance(r, bool) for r in reid):
         raise SpecError(f"{path}: specimen: reidentify must be true, false or a list of them")
-    dur = _number(f"{path}: specimen identify_duration", sp.get("identify_duration", 120.0))
+    dur = _number(f"{path}: specimen identify_duration", sp.get("identify_duration", IDENTIFY_DURATION))
     if dur < 40:
-        raise SpecError(f"{path}: specimen: identify_duration must be >= 40 s (two 16 s Welch segments plus "
+        raise SpecError(f"{path}: specimen: identify_duration must be >= 40 s (two Welch segments plus "
                         f"tapers), got {dur}")
     out = []
     for r in reid:

@@ -59,6 +59,7 @@ class DFCS:
         self.e_prev = 0.0
         self.deriv = 0.0
         self.u = 0.0
+        self.u_lin = 0.0
         self.x_cmd = 0.0
 
     def step(self, x_ref, x_meas, u_ext=0.0, pL=0.0):
@@ -75,6 +76,7 @@ class DFCS:
         u = max(-self.u_max, min(self.u_max, u_lin))
         if u == u_lin or (u_lin > 0) != (e > 0):
             self.integral += e * self.dt
+        self.u_lin = u
         if self.dp_comp is not None:
             u = max(-self.u_max, min(self.u_max, self.dp_comp(u, pL)))
         self.u = u
@@ -83,10 +85,11 @@ class DFCS:
 
     def get_state(self):
         return {"shaper": self.shaper.get_state(), "pid": [self.integral, self.e_prev, self.deriv, self.u, self.x_cmd],
-                "dp": self.dp_comp.get_state() if self.dp_comp is not None else None}
+                "dp": self.dp_comp.get_state() if self.dp_comp is not None else None, "u_lin": self.u_lin}
 
     def set_state(self, s):
         self.shaper.set_state(s["shaper"])
         if self.dp_comp is not None:
             self.dp_comp.set_state(s.get("dp"))
         self.integral, self.e_prev, self.deriv, self.u, self.x_cmd = (float(v) for v in s["pid"])
+        self.u_lin = float(s.get("u_lin", self.u))

@@ -247,20 +247,20 @@ def _jacobian(cols_x, cols_a):
     return np.vstack([jc.real, jc.imag])
 
 
-def _polish(fun, x0, td_max, jac):
+def _polish(fun, x0, td_max, jac, td_min=0.0):
     """Nonlinear least-squares polish of ``x0`` (its last entry the loop delay in ms, kept causal and
     at most ``td_max`` [s]) with the analytic Jacobian ``jac`` (finite differences cost a residual
     per parameter and were nine tenths of an identification's fit); returns scipy's solution."""
     lo = np.full(x0.size, -np.inf)
     hi = np.full(x0.size, np.inf)
-    lo[-1], hi[-1] = 0.0, td_max * 1e3
-    x0[-1] = min(max(x0[-1], 0.0), td_max * 1e3)
+    lo[-1], hi[-1] = td_min * 1e3, max(td_max, td_min * (1 + 1e-9) + 1e-12) * 1e3
+    x0[-1] = min(max(x0[-1], lo[-1]), hi[-1])
     with np.errstate(all="ignore"):
         return optimize.least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
                                       max_nfev=4000)
 
 
-def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
+def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max, td_min=0.0):
     """Refit ``theta`` with the numerators ``kx C Qx`` and ``ka C Qa``: ``C`` (degree ``n_extra``) shared,
     ``Qx`` and ``Qa`` quadratics, ``ka`` set by a static ratio of 1. Returns (theta, td, cost)."""
     d0, nx0, na0 = _unpack(theta, nd, nn)
@@ -307,7 +307,7 @@ def _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args, td_max):
         dt = -1j * w * 1e-3
         return _jacobian(cx + [sx * dt], ca + [sa * dt])
 
-    sol = _polish(fun, x0, td_max, jac)
+    sol = _polish(fun, x0, td_max, jac, td_min)
     th, td_ = unpack(sol.x)
     if not (np.all(np.isfinite(th)) and td_ >= 0):
         raise ConfigurationError("fit: the shared-zeros polish failed (no finite solution); fit freely "
@@ -329,7 +329,7 @@ def _split_zeros(nx, na, n_shared):
 
 
 def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8, td_max=2e-3, f_scale=None,
-              shared=True):
+              shared=True, td_min=0.0):
     """Fit the joint rational model to measured responses.
 
     Parameters
@@ -340,6 +340,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     n_extra : extra pole/zero pairs (2 per specimen storey)
     coh_min : bins with lower coherence are left out [1]
     td_max : largest delay searched [s]
+    td_min : smallest delay searched [s]
     f_scale : frequency normalization [Hz] (default: geometric middle of the band)
     shared : bool
         Fit the two responses as one table's: the specimen's zeros shared by both numerators, and
@@ -409,7 +410,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     for r in range(0, nn // 2 + 1):
         ndr, nnr = nd - 2 * r, nn - 2 * r
         best = None
-        for td in np.linspace(0.0, td_max, 41):
+        for td in np.linspace(td_min, td_max, 41):
             theta, res = _sk(Hx_, Ha_, p, wx, wa, w, td, ndr, nnr)
             if best is None or res < best[2]:
                 best = (theta, td, res)
@@ -421,7 +422,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
             na0 = np.polymul(na0, [1.0, 0.4 * 1.1 * wh, (1.1 * wh) ** 2]) / (1.1 * wh / wh) ** 2
         x0 = np.concatenate([_factor_params(np.roots(d0)), [nx0[0]], _factor_params(np.roots(nx0)),
                              [na0[0]], _factor_params(np.roots(na0)), [best[1] * 1e3]])
-        sol = _polish(fun, x0, td_max, jac)
+        sol = _polish(fun, x0, td_max, jac, td_min)
         th, td_ = unpack(sol.x)
         if np.all(np.isfinite(th)) and td_ >= 0:
             candidates.append((float(sol.cost), th, td_, r, _cancelling_pairs(th, nd, nn)))
@@ -433,7 +434,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     # pairs are weighed (measured: a 40 s identification with a specimen chose 2 ms, cost 0.67 and
     # 1.2 deg RMS phase error, over 0.27 ms, cost 0.17 and 0.73 deg, whose specimen pair the
     # valve barely excites)
-    interior = [c for c in candidates if c[2] < 0.99 * td_max] or candidates
+    interior = [c for c in candidates if c[2] < 0.99 * td_max or td_max <= td_min] or candidates
     clean = [c for c in interior if not c[4]] or interior
     cost_free, theta, td, r_used, cancel = min(clean, key=lambda c: c[0])
     if cancel:
@@ -441,7 +442,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
                      "barely excites, e.g. a specimen on a stiff actuator, or one the band does not pin)")
     if shared:
         theta, td, cost_shared = _shared_polish(theta, td, nd, nn, n_extra, w0, fun_args=(Hx_, Ha_, p, wx, wa, w),
-                                                td_max=td_max)
+                                                td_max=td_max, td_min=td_min)
         what = "share the specimen's zeros and a static ratio of 1" if n_extra else "have a static ratio of 1"
         notes.append(f"fitted as one table's: the responses {what} (cost {cost_shared:.4g}; {cost_free:.4g} "
                      "fitted freely)")

@@ -34,6 +34,7 @@ class DFCS(SampledControllerSlave):
            Var("xa_m", "input", "m", "measured actuator displacement", 0.0),
            Var("u_ext", "input", "V", "drive added to the command (identification excitation)", 0.0),
            Var("u", "output", "V", "valve command", attr="o_u"),
+           Var("u_lin", "output", "V", "valve command before the load-pressure compensation", attr="o_ul"),
            Var("x_cmd", "output", "m", "shaped displacement command", attr="o_xc")]
     )
 
@@ -52,4 +53,4 @@ class DFCS(SampledControllerSlave):
         self.ctrl.step(self.x_ref, self.xa_m, self.u_ext, self.pL)
 
 
-DFCS.controller_outputs([("o_u", "u"), ("o_xc", "x_cmd")])
+DFCS.controller_outputs([("o_u", "u"), ("o_ul", "u_lin"), ("o_xc", "x_cmd")])

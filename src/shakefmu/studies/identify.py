@@ -151,15 +151,24 @@ def find_components(system, models=None):
 
 
 #: valve excitation RMS of an identification [V]. The table's linear model depends on the level it is
-#: measured at (the orifice's flow and the chambers' volumes move with the load): 0.15 V RMS over
-#: 0.1-30 Hz moves the table at about 1.2 m/s2 RMS, a few times the shipped records' 0.1-0.4 m/s2;
-#: 0.5 V (4 m/s2) made the specimen table's model 4.6 % off its small-signal response at 1-6 Hz
-#: (2.1 % at 0.15 V), and ATTC's inverse of it that much off (docs/studies.md).
-AMPLITUDE = 0.15
+#: measured at: uncompensated, the orifice's flow at that level is in the model (0.5 V RMS, 4 m/s2,
+#: made the specimen table's model 4.6 % off its small-signal response at 1-6 Hz; 0.15 V 2.1 %).
+#: With the load-pressure compensation in the loop (the default) what is left is 0.1-0.2 % of gain
+#: at 0.15-0.3 V; at 0.08 V RMS over 0.1-30 Hz the table moves at 0.7 m/s2 RMS, two to seven times
+#: the shipped records' 0.1-0.4 m/s2, and the specimen table's model is within 0.05 % of the
+#: small-signal one outside the specimen's mode (docs/studies.md).
+AMPLITUDE = 0.08
+#: excitation length [s] and Welch segment [s] of an identification: a 2 %-damped specimen mode
+#: is 0.12 Hz wide, four 32 s bins; 480 s gives those bins 28 averages at 0.08 V
+DURATION = 480.0
+SEGMENT = 32.768
+#: the largest loop delay a fit searches [s]
+TD_MAX = 2e-3
 
 
-def identify(spec, duration=120.0, amplitude=AMPLITUDE, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
-             segment=16.384, coh_min=0.8, progress=False, params=(), in_process=None, shared=True):
+def identify(spec, duration=DURATION, amplitude=AMPLITUDE, band=(0.1, 30.0), kp=50.0, seed=7, rest=1.0,
+             segment=SEGMENT, coh_min=0.8, progress=False, params=(), in_process=None, shared=True,
+             compensate="led", delay="hold"):
     """Identify the table of ``spec`` (.ssd with a DFCS controller).
 
     Parameters
@@ -179,6 +188,18 @@ def identify(spec, duration=120.0, amplitude=AMPLITUDE, band=(0.1, 30.0), kp=50.
     in_process : bool or None
         Run the FMUs in this process (bit-identical to FMI, about twice as fast); None: when every
         component is an FMU shakefmu builds.
+    compensate : {"led", "measured", None}
+        Identify the table as a compensating controller drives it: the identifying loop applies the
+        load-pressure compensation, with the pressure led by the actuator's valve (``"led"``, as
+        ATTC compensates) or as measured (``"measured"``, as DFCS does), and the responses are those
+        of the command before it (the loop's ``u_lin``). The model is then of the table whose
+        orifice flow that compensation linearizes, rather than of the orifice at the
+        identification's level, which a compensating controller would correct a second time.
+        None: no compensation (the plant with its orifice, at this level).
+    delay : "hold", float or None
+        The loop delay of the model: ``"hold"`` half the control period (the command's hold, the one
+        delay a sampled loop surely has; the rational part takes the rest), a value [s], or None to
+        fit it (see :func:`identify_data`).
 
     Returns
     -------
@@ -209,31 +230,55 @@ def identify(spec, duration=120.0, amplitude=AMPLITUDE, band=(0.1, 30.0), kp=50.
             overrides += [Parameter(name, "signal", 2, "Integer"), Parameter(name, "amplitude", 0.0, "Real")]
     params = as_parameters(params)
     overrides += params
+    command = f"{ctrl}.u"
+    if compensate is not None:
+        overrides += _compensation(system, ctrl, models, params, compensate)
+        command = f"{ctrl}.u_lin"
 
     def drive(n, t, master):
         if n % dec == 0:
             k = n // dec
             master.set_input(ctrl, "u_ext", float(exc[k]) if k < n_ctrl else 0.0)
 
-    rec = MemoryRecorder([f"{ctrl}.u", f"{plat}.xa_m", f"{plat}.at_m"])
+    rec = MemoryRecorder([command, f"{plat}.xa_m", f"{plat}.at_m"])
     if in_process is None:
         in_process = all(model in ADAPTERS for model in models.values())
     log.info("%s: the identification run %s", system.name,
              "in-process (shakefmu's FMUs called directly, bit-identical to FMI)" if in_process else "through FMI")
     Master(system, overrides=overrides, observers=[rec], manipulators=[drive], record_every=dec,
            progress=progress, in_process=in_process).run(system.start_time + n_ctrl * dt)
-    u_rows, x_rows, a_rows = rec[f"{ctrl}.u"], rec[f"{plat}.xa_m"], rec[f"{plat}.at_m"]
+    u_rows, x_rows, a_rows = rec[command], rec[f"{plat}.xa_m"], rec[f"{plat}.at_m"]
     # row k+1 holds the command computed at t_k from the measurement of row k
     u, xa, at = u_rows[1:], x_rows[:-1], a_rows[:-1]
     meta = {"spec": str(spec), "system": system.name, "duration_s": duration, "amplitude_V": amplitude,
             "kp_V_per_m": kp, "seed": seed, "params": [f"{q.component}.{q.name}={q.value}" for q in params],
+            "compensated": compensate,
             "plant": plant_parameters(system, params)}
     return identify_data(u, xa, at, fs, rest=rest, band=band, segment=segment, coh_min=coh_min,
-                         n_storeys=n_storeys, meta=meta, shared=shared)
+                         n_storeys=n_storeys, meta=meta, shared=shared, delay=0.5 * dt if delay == "hold" else delay)
 
 
-def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh_min=0.8, n_storeys=0,
-                  noise_xa=None, noise_at=None, meta=None, shared=True):
+def _compensation(system, ctrl, models, params, how):
+    """The identifying loop's load-pressure compensation, from the actuator's pressures and valve
+    (with ``params`` applied), its pressure ``how`` = "led" or "measured": the overrides of
+    ``ctrl``'s parameters."""
+    if how not in ("led", "measured"):
+        raise SpecError(f"identify: compensate must be 'led' or 'measured', got {how!r}")
+    from ..catalogue import params_of
+    from ..models.hydraulics import ActuatorParams
+    act = next((name for name, model in models.items() if model == "HydraulicActuator"), None)
+    if act is None or not any(c.start == (act, "pL") and c.end == (ctrl, "pL") for c in system.connections):
+        raise SpecError(f"{system.path}: identifying with the compensation needs the actuator's pL connected "
+                        f"to {ctrl}.pL (the shipped identification systems have it), or --compensate none")
+    a = params_of(system, act, ActuatorParams, overrides=params)
+    values = {"dp_comp": (True, "Boolean"), "Ps": (a.Ps, "Real"), "Pr": (a.Pr, "Real"),
+              "dp_lead": (int(a.valve_order) if how == "led" else 0, "Integer"), "valve_tau": (a.tau, "Real"),
+              "valve_f": (a.f_v, "Real"), "valve_zeta": (a.zeta_v, "Real")}
+    return [Parameter(ctrl, name, v, kind) for name, (v, kind) in values.items()]
+
+
+def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=SEGMENT, coh_min=0.8, n_storeys=0,
+                  noise_xa=None, noise_at=None, meta=None, shared=True, delay=None):
     """Identify a table from its measured command and responses (a lab's own data, or a co-simulation's).
 
     Parameters
@@ -251,11 +296,18 @@ def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh
         Fit the responses as one table's: shared specimen zeros and a static ratio of 1
         (:func:`shakefmu.design.fit.fit_plant`); False fits them freely (sensors whose calibrations
         disagree).
+    delay : float or None
+        The model's loop delay [s], or None to fit it (0-2 ms). Fitted, the delay trades against the
+        poles beyond the band: fits of one table gave 0-1.2 ms with in-band responses within 0.05
+        deg, but the split moves the designs (ATTC's preview, DFCS's shaping), so a delay known
+        from the loop is better given.
 
     Returns
     -------
     Identification
     """
+    if delay is not None and not (isinstance(delay, (int, float)) and math.isfinite(delay) and 0.0 <= delay <= TD_MAX):
+        raise SpecError(f"identification: the loop delay must be 0-{1e3 * TD_MAX:g} ms, got {delay!r} s")
     u, xa, at = (np.asarray(x, float) for x in (u, xa, at))
     if not (u.size == xa.size == at.size):
         raise SpecError(f"identification data: u, xa and at have {u.size}, {xa.size} and {at.size} samples")
@@ -279,10 +331,12 @@ def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=16.384, coh
     _, ca = signal.coherence(u[sl], at[sl], **kw)
     with np.errstate(divide="ignore", invalid="ignore"):
         Hx, Ha = Pux / Puu, Pua / Puu
-    model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min, shared=shared)
+    td_range = {} if delay is None else {"td_min": float(delay), "td_max": float(delay)}
+    model = fit_plant(f, Hx, Ha, cx, ca, band=band, n_extra=2 * n_storeys, coh_min=coh_min, shared=shared,
+                      **td_range)
     model.noise_xa, model.noise_at, model.dt = noise_xa, noise_at, 1.0 / fs
     model.meta = {**(meta or {}), "band_hz": list(band), "segment_s": nper / fs, "specimen_storeys": n_storeys,
-                  "fit": "shared" if shared else "free"}
+                  "fit": "shared" if shared else "free", "delay": "fitted" if delay is None else "given"}
     model.meta.setdefault("system", "data")
     log.info("identified %s: delay %.3g ms, xa fit %.3f dB rms, at fit %.3f dB rms, noise xa %.3g m",
              model.meta["system"], 1e3 * model.td, model.quality["xa"]["mag_rms_db"],
