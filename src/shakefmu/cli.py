@@ -265,9 +265,13 @@ def cmd_identify(args):
                                  f"model goes to {args.out}/, and 'shakefmu design {args.out}/<name>.json' designs "
                                  f"for it")
     params = _plant_params(args)
+    _delay(args.delay or "fit", None)  # a bad --delay is refused before any data is read or run
     if args.data:
         if args.spec or params:
             raise ConfigurationError("identify --data takes no SPEC, --param or --specimen: the data are the table")
+        if args.compensate is not None:
+            raise ConfigurationError("identify --data takes no --compensate: the data's loop compensated or did not; "
+                                     "if it did, give the command before the compensation as the u column")
         try:
             columns = dict(kv.split("=", 1) for kv in args.columns.split(","))
         except ValueError:
@@ -286,7 +290,7 @@ def cmd_identify(args):
         res = identify(args.spec, duration=args.duration, amplitude=args.amplitude, band=tuple(args.band),
                        kp=args.kp, seed=args.seed, rest=args.rest, progress=not args.quiet, params=params,
                        shared=not args.free_fit, segment=args.segment,
-                       compensate=None if args.compensate == "none" else args.compensate,
+                       compensate={None: "led", "none": None}.get(args.compensate, args.compensate),
                        delay=_delay(args.delay or "hold", None))
     m = res.model
     name = m.meta["system"].replace("_identify", "") or "model"
@@ -697,7 +701,7 @@ def make_parser():
     i.add_argument("--amplitude", type=float, default=0.08, help="valve excitation RMS [V] [0.08]")
     i.add_argument("--segment", type=float, default=32.768, help="Welch segment [s] [32.768]: resolves a "
                    "lightly damped specimen mode (2 %% at 3 Hz is 0.12 Hz wide)")
-    i.add_argument("--compensate", choices=("led", "measured", "none"), default="led",
+    i.add_argument("--compensate", choices=("led", "measured", "none"), default=None,
                    help="the load-pressure compensation in the identifying loop, the model then of the table "
                         "it linearizes: 'led' (as ATTC compensates) [led], 'measured' (as DFCS does), 'none' "
                         "(the orifice at this level in the model)")

@@ -168,6 +168,12 @@ def test_identify_data_errors_name_the_problem(tmp_path):
     assert r.returncode == 2 and "must name u, xa and at" in r.stderr, r.stderr
     r = cli(["identify"], tmp_path)
     assert r.returncode == 2 and "SPEC" in r.stderr, r.stderr
+    good = tmp_path / "good.csv"
+    good.write_text("time,u,xa_m,at_m\n" + "".join(f"{k * 5e-4},0,0,0\n" for k in range(10)))
+    r = cli(["identify", "--data", good, "--delay", "soon"], tmp_path)
+    assert r.returncode == 2 and "--delay 'soon'" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    r = cli(["identify", "--data", good, "--compensate", "led"], tmp_path)
+    assert r.returncode == 2 and "no --compensate" in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 @pytest.mark.slow

@@ -116,7 +116,8 @@ def design_dfcs(plant_xa_u=None, act=None, plat=None, gm_db=6.0, f_lp=100.0, lp_
     # e = exp(-s td): S = Glp (1 + C P e) / (C P e), of which the preview gives back exp(s td) and the
     # filter is Glp (C P e + 1) / (C P). Inverting the rational loop alone is off near the crossover
     # by the delay's phase there (a 0.3 ms delay left DFCS's PSD 2-3 % high at 5-10 Hz). A first-order
-    # Pade approximant is exact to 1e-4 rad at 50 Hz for delays of a control period.
+    # Pade approximant has the delay's unit gain, and its phase to 1e-4 rad up to 50 Hz for the
+    # 0.25 ms hold, and near the crossover for delays up to 2 ms.
     pn, pd = (control.pade(td, 1) if td > 0 else ([1.0], [1.0]))
     num = np.polymul(b, np.polyadd(np.polymul(nl, pn), np.polymul(dl, pd)))
     den = np.polymul(a, np.polymul(nl, pd))

@@ -6,7 +6,7 @@ from shakefmu.errors import ConfigurationError
 from shakefmu.fmi.runtime import Var, array
 from shakefmu.fmus.common import DELTA_P_VARIABLES, SAMPLE_PERIOD_VARIABLES, SampledControllerSlave
 
-N_COEF = 12
+N_COEF = 16  # a two-storey specimen table: 13 shaping coefficients, with the delay
 
 
 class DFCS(SampledControllerSlave):
