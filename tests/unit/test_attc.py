@@ -134,6 +134,18 @@ def test_bad_models_are_refused():
         ATTC(**ok, r_kf=0.0)
 
 
+def test_a_model_with_a_second_pole_at_rest_is_refused_by_name():
+    """A fit that traded a mode for a real pole and zero near s = 0 (a 1 Hz specimen's, in a campaign)
+    leaves the displacement model two poles at rest: the drift loop's Kalman filter cannot estimate
+    from it, and the design says so instead of failing in its arithmetic (a math domain error)."""
+    from pathlib import Path
+    bad = PlantModel.load(Path(__file__).parents[1] / "data" / "model_two_poles_at_rest.json")
+    assert np.sum(np.abs(np.roots(bad.xa_den)) < 1e-6) == 2
+    with pytest.raises(ConfigurationError, match="2 poles at rest"):
+        design_attc(bad)
+    assert design_attc(analytic_model()).q_kf > 0
+
+
 @pytest.mark.parametrize("lead", [False, True], ids=["plain", "delta-p lead"])
 def test_state_round_trip_reproduces_the_output(lead):
     from shakefmu.control.valve import DeltaPCompensation

@@ -85,7 +85,10 @@ def _zoh_model(num, den, dt):
 
 def kalman_gain(A, B, C, q, r):
     """Current-estimate gain M and prior covariance P of the steady-state filter (control.dlqe)."""
-    _, P, _ = control.dlqe(A, B, C, np.array([[q]]), np.array([[r]]))
+    try:
+        _, P, _ = control.dlqe(A, B, C, np.array([[q]]), np.array([[r]]))
+    except (np.linalg.LinAlgError, ValueError) as e:
+        raise _undetectable(A, f"no steady-state Kalman filter ({e})") from None
     P = np.asarray(P)
     M = P @ C.T / (C @ P @ C.T + r).item()
     return M, P
@@ -97,8 +100,26 @@ def noise_gain(A, C, M):
     Bf = A @ M
     Cf = C @ (np.eye(A.shape[0]) - M @ C)
     Df = (C @ M).item()
+    rho = float(np.max(np.abs(np.linalg.eigvals(Af))))
+    if not rho < 1.0:
+        raise _undetectable(A, f"its Kalman filter is unstable (spectral radius {rho:.6g})")
     W = linalg.solve_discrete_lyapunov(Af, Bf @ Bf.T)
-    return math.sqrt(Df * Df + (Cf @ W @ Cf.T).item())
+    g2 = Df * Df + (Cf @ W @ Cf.T).item()
+    if not (math.isfinite(g2) and g2 >= 0.0):
+        raise _undetectable(A, f"its Kalman filter's noise gain is not computable ({g2:.3g})")
+    return math.sqrt(g2)
+
+
+def _undetectable(A, what):
+    """The error for a displacement model ATTC's Kalman filter cannot estimate from: a model whose
+    fit put a second pole at rest beside the integrator (measured: a 1 Hz specimen, 480 s at
+    0.08 V, fitted with a real pole at -5e-8 1/s and a zero at -5e-3 1/s in place of its mode)."""
+    at_rest = int(np.sum(np.abs(np.linalg.eigvals(A) - 1.0) < 1e-6))
+    hint = (f"; its u -> xa has {at_rest} poles at rest where the table has one (the integrator): the fit "
+            "traded a mode for a pole and zero near s = 0. Identify again (longer, another --seed, or "
+            "--free-fit)") if at_rest > 1 else ""
+    return ConfigurationError(f"ATTC design: the identified u -> xa model is not one the drift loop's Kalman "
+                              f"filter can estimate from: {what}{hint}")
 
 
 def _frf_poly(num, den, f):
