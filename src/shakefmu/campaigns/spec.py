@@ -13,7 +13,6 @@ from ..catalogue import CTRL
 from ..cosim.ssp import parameter_from_text, parameter_from_value
 from ..errors import SpecError
 from ..models.sixdof import DOFS
-from ..studies.identify import DURATION as IDENTIFY_DURATION
 
 
 #: Table-1 metrics of a uniaxial run
@@ -175,7 +174,8 @@ def _specimen_variations(path, doc):
     reid = reid if isinstance(reid, list) else [reid]
     if not reid or not all(isinstance(r, bool) for r in reid):
         raise SpecError(f"{path}: specimen: reidentify must be true, false or a list of them")
-    dur = _number(f"{path}: specimen identify_duration", sp.get("identify_duration", IDENTIFY_DURATION))
+    from ..studies.identify import DURATION  # the shipped procedure's; imported only for a specimen study
+    dur = _number(f"{path}: specimen identify_duration", sp.get("identify_duration", DURATION))
     if dur < 40:
         raise SpecError(f"{path}: specimen: identify_duration must be >= 40 s (two Welch segments plus "
                         f"tapers), got {dur}")
