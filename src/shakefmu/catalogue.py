@@ -175,16 +175,36 @@ def _suffix(payload):
     return "_payload" if payload else ""
 
 
+def delta_p_parameters(component, controller, act, lead):
+    """The bindings that turn on a controller's load-pressure compensation of the valve command
+    (shakefmu.control.valve), with the actuator's pressures and valve.
+
+    Parameters
+    ----------
+    component : str
+        The controller component's name.
+    controller : str
+        Its FMU model name (``"DFCS"``, ``"ATTC"``).
+    act : mapping
+        The actuator's ``Ps``, ``Pr`` [Pa], ``valve_order``, ``tau`` [s], ``f_v`` [Hz] and ``zeta_v``.
+    lead : bool
+        The measured pressure is led by the valve's dynamics (else used as measured).
+
+    Returns
+    -------
+    list of Parameter
+    """
+    return _params(component, controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"],
+                                           "dp_lead": int(act["valve_order"]) if lead else 0,
+                                           "valve_tau": act["tau"], "valve_f": act["f_v"],
+                                           "valve_zeta": act["zeta_v"]})
+
+
 def _delta_p(s, controller, lead):
     """Load-pressure compensation of the valve command, with the actuator's pressures and valve as the
-    system sets them (shakefmu.control.valve); ``lead``: the measured pressure is led by the valve's
-    dynamics."""
-    act = s.parameter_values(ACTUATOR)
+    system sets them; ``lead``: the measured pressure is led by the valve's dynamics."""
     s.connections.append(Connection((ACTUATOR, "pL"), (CTRL, "pL")))
-    s.parameters += _params(CTRL, controller, {"dp_comp": True, "Ps": act["Ps"], "Pr": act["Pr"],
-                                               "dp_lead": int(act["valve_order"]) if lead else 0,
-                                               "valve_tau": act["tau"], "valve_f": act["f_v"],
-                                               "valve_zeta": act["zeta_v"]})
+    s.parameters += delta_p_parameters(CTRL, controller, s.parameter_values(ACTUATOR), lead)
 
 
 def uniaxial_identify(fmu_dir="../fmus", payload=False):

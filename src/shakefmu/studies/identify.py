@@ -264,17 +264,15 @@ def _compensation(system, ctrl, models, params, how):
     ``ctrl``'s parameters."""
     if how not in ("led", "measured"):
         raise SpecError(f"identify: compensate must be 'led' or 'measured', got {how!r}")
-    from ..catalogue import params_of
+    from dataclasses import asdict
+    from ..catalogue import delta_p_parameters, params_of
     from ..models.hydraulics import ActuatorParams
     act = next((name for name, model in models.items() if model == "HydraulicActuator"), None)
     if act is None or not any(c.start == (act, "pL") and c.end == (ctrl, "pL") for c in system.connections):
         raise SpecError(f"{system.path}: identifying with the compensation needs the actuator's pL connected "
                         f"to {ctrl}.pL (the shipped identification systems have it), or --compensate none")
-    a = params_of(system, act, ActuatorParams, overrides=params)
-    values = {"dp_comp": (True, "Boolean"), "Ps": (a.Ps, "Real"), "Pr": (a.Pr, "Real"),
-              "dp_lead": (int(a.valve_order) if how == "led" else 0, "Integer"), "valve_tau": (a.tau, "Real"),
-              "valve_f": (a.f_v, "Real"), "valve_zeta": (a.zeta_v, "Real")}
-    return [Parameter(ctrl, name, v, kind) for name, (v, kind) in values.items()]
+    a = asdict(params_of(system, act, ActuatorParams, overrides=params))
+    return delta_p_parameters(ctrl, "DFCS", a, lead=how == "led")
 
 
 def identify_data(u, xa, at, fs, rest=1.0, band=(0.1, 30.0), segment=SEGMENT, coh_min=0.8, n_storeys=0,
