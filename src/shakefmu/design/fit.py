@@ -253,6 +253,7 @@ def _polish(fun, x0, td_max, jac, td_min=0.0):
     per parameter and were nine tenths of an identification's fit); returns scipy's solution."""
     lo = np.full(x0.size, -np.inf)
     hi = np.full(x0.size, np.inf)
+    # a given delay (td_min = td_max): scipy needs lo < hi, so the bound is opened by a hair
     lo[-1], hi[-1] = td_min * 1e3, max(td_max, td_min * (1 + 1e-9) + 1e-12) * 1e3
     x0[-1] = min(max(x0[-1], lo[-1]), hi[-1])
     with np.errstate(all="ignore"):
@@ -410,7 +411,7 @@ def fit_plant(f, Hx, Ha, coh_x, coh_a, band=(0.1, 30.0), n_extra=0, coh_min=0.8,
     for r in range(0, nn // 2 + 1):
         ndr, nnr = nd - 2 * r, nn - 2 * r
         best = None
-        for td in np.linspace(td_min, td_max, 41):
+        for td in (np.linspace(td_min, td_max, 41) if td_max > td_min else [td_min]):  # given: one start
             theta, res = _sk(Hx_, Ha_, p, wx, wa, w, td, ndr, nnr)
             if best is None or res < best[2]:
                 best = (theta, td, res)
